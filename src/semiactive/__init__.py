@@ -1,0 +1,9 @@
+"""semiactive: semi-active vehicle suspensions with magnetorheological dampers.
+
+Simulation core (quarter car, Spencer MR damper), roads, ISO 2631-1 comfort metrics,
+controllers and studies.  All quantities are SI inside the package.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
