@@ -1,0 +1,3 @@
+from semiactive.cli.main import main
+
+main()

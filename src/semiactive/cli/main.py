@@ -1,0 +1,259 @@
+"""The ``semiactive`` command line.
+
+Every command builds the same configuration objects as the Python API and calls the same
+run functions.  User errors print one line ``error: ...`` on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from semiactive.errors import SemiactiveError
+
+app = typer.Typer(
+    name="semiactive",
+    help="Simulate, control and test semi-active suspensions with MR dampers (SI units).",
+    no_args_is_help=True,
+    pretty_exceptions_show_locals=False,
+    add_completion=False,
+)
+
+
+def _fail(msg: str) -> None:
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(2)
+
+
+def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn :class:`SemiactiveError` into a one-line message and exit status 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except SemiactiveError as exc:
+            _fail(str(exc))
+        except FileNotFoundError as exc:
+            _fail(f"file not found: {exc.filename}")
+        except KeyboardInterrupt:
+            typer.echo("interrupted", err=True)
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
+def _check_out_suffix(out: Path | None) -> None:
+    from semiactive.io.results import SUFFIXES
+
+    if out is not None and out.suffix.lower() not in SUFFIXES:
+        from semiactive.errors import ConfigError
+
+        raise ConfigError("out", str(out), "a file ending in " + ", ".join(SUFFIXES))
+
+
+def _json_default(o: Any) -> Any:
+    if hasattr(o, "item"):
+        return o.item()
+    return str(o)
+
+
+def print_metrics(metrics: dict[str, Any], as_json: bool) -> None:
+    """Print metrics as one JSON object (``--json``) or a table."""
+    if as_json:
+        sys.stdout.write(json.dumps(metrics, default=_json_default) + "\n")
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    from semiactive.metrics import METRIC_UNITS
+
+    table = Table(title="metrics")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    for k, v in metrics.items():
+        if isinstance(v, dict):
+            v = ", ".join(
+                f"{a}={b:.4g}" if isinstance(b, float) else f"{a}={b}" for a, b in v.items()
+            )
+        elif isinstance(v, float):
+            v = f"{v:.5g}"
+        table.add_row(k, str(v), METRIC_UNITS.get(k, ""))
+    Console().print(table)
+
+
+Opt = typer.Option
+
+
+@app.command()
+@handle_errors
+def simulate(
+    vehicle: Annotated[
+        str,
+        Opt(help="Vehicle preset (paper-sim, paper-rig) or TOML file (ms, mu, ks, kt, cs in SI)."),
+    ] = "paper-sim",
+    damper: Annotated[
+        str, Opt(help="MR damper preset (spencer1997, paper, vehicle-scale) or TOML file (SI).")
+    ] = "paper",
+    controller: Annotated[
+        str,
+        Opt(help="Controller spec NAME[:key=value,...], e.g. passive, constant:voltage=1.0 [V]."),
+    ] = "passive",
+    road: Annotated[
+        str,
+        Opt(
+            help="Road spec, e.g. sine:amplitude=0.04,frequency=2 [m, Hz]; bump:height=H,length=L,speed=V [m, m, m/s]; iso8608:class=C,speed=V [-, m/s]; random:amplitude=A [m]; file:PATH."
+        ),
+    ] = "sine:amplitude=0.04,frequency=2",
+    duration: Annotated[float, Opt(help="Simulated time [s].")] = 10.0,
+    settle: Annotated[float, Opt(help="Initial time excluded from the metrics [s].")] = 0.0,
+    seed: Annotated[int, Opt(help="Seed of random roads and controllers.")] = 0,
+    control_rate: Annotated[
+        float, Opt(help="Control rate [Hz]; voltage held between steps.")
+    ] = 1000.0,
+    dt: Annotated[
+        float | None, Opt(help="Integration step [s] (default: documented rule).")
+    ] = None,
+    parallel_damping: Annotated[
+        float, Opt(help="Viscous damping in parallel with the MR damper [N s/m].")
+    ] = 0.0,
+    sample_rate: Annotated[
+        float | None,
+        Opt(
+            help="Output rows per second [Hz] (divides the control rate; default one row per control step)."
+        ),
+    ] = None,
+    stroke: Annotated[float, Opt(help="Suspension stroke for the stroke check [m].")] = 0.1,
+    out: Annotated[
+        Path | None, Opt(help="Result file (.h5, .csv or .parquet), written atomically.")
+    ] = None,
+    json_: Annotated[
+        bool, Opt("--json", help="Print the metrics as one JSON object on stdout.")
+    ] = False,
+) -> None:
+    """Simulate the quarter car with a damper, a controller and a road."""
+    from semiactive.simulation import SimulationConfig, run
+
+    _check_out_suffix(out)
+    cfg = SimulationConfig.build(
+        vehicle=vehicle, damper=damper, controller=controller, road=road, duration=duration,
+        settle=settle, seed=seed, control_rate=control_rate, dt=dt,
+        parallel_damping=parallel_damping, sample_rate=sample_rate, stroke=stroke,
+    )  # fmt: skip
+    result = run(cfg)
+    if out is not None:
+        result.save(out)
+    print_metrics(result.metrics, json_)
+
+
+@app.command("damper")
+@handle_errors
+def damper_cmd(
+    damper: Annotated[str, Opt(help="MR damper preset or TOML file (SI).")] = "spencer1997",
+    motion: Annotated[
+        str, Opt(help="Prescribed motion sine:amplitude=A,frequency=F [m, Hz].")
+    ] = "sine:amplitude=0.015,frequency=2.5",
+    voltage: Annotated[float, Opt(help="Command voltage [V], within [0, v_max].")] = 0.0,
+    duration: Annotated[float, Opt(help="Test duration [s].")] = 2.0,
+    sample_rate: Annotated[float, Opt(help="Output sample rate [Hz].")] = 1000.0,
+    dt: Annotated[
+        float | None, Opt(help="Integration step [s] (default: documented rule).")
+    ] = None,
+    out: Annotated[
+        Path | None,
+        Opt(help="Output file (.h5, .csv, .parquet): t, displacement, velocity, voltage, force."),
+    ] = None,
+    json_: Annotated[bool, Opt("--json", help="Print peak forces as JSON.")] = False,
+) -> None:
+    """Drive the MR damper alone with a prescribed motion (hysteresis loops)."""
+    from semiactive.simulation.damper_bench import run_damper_test
+
+    _check_out_suffix(out)
+    res = run_damper_test(damper, motion, voltage, duration, sample_rate=sample_rate, dt=dt)
+    if out is not None:
+        res.save(out)
+    f = res.columns["force"]
+    print_metrics({"force_max": float(f.max()), "force_min": float(f.min())}, json_)
+
+
+@app.command("road")
+@handle_errors
+def road_cmd(
+    road: Annotated[
+        str, Opt(help="Road spec (see `semiactive simulate --help`).")
+    ] = "iso8608:class=C,speed=20",
+    duration: Annotated[float, Opt(help="Duration [s].")] = 10.0,
+    seed: Annotated[int, Opt(help="Seed of random roads.")] = 0,
+    sample_rate: Annotated[float, Opt(help="Sample rate [Hz].")] = 1000.0,
+    out: Annotated[Path | None, Opt(help="Output file (.h5, .csv, .parquet): t, road.")] = None,
+    json_: Annotated[bool, Opt("--json", help="Print statistics as JSON.")] = False,
+) -> None:
+    """Sample a road profile zr(t) [m]."""
+    import numpy as np
+
+    from semiactive.errors import ConfigError
+    from semiactive.io.results import versions, write_table
+    from semiactive.roads import parse_road
+
+    _check_out_suffix(out)
+    if not (duration > 0 and np.isfinite(duration)):
+        raise ConfigError("duration", duration, "> 0 [s]")
+    if not (sample_rate > 0 and np.isfinite(sample_rate)):
+        raise ConfigError("sample_rate", sample_rate, "> 0 [Hz]")
+    r = parse_road(road)
+    t = np.arange(int(round(duration * sample_rate)) + 1) / sample_rate
+    zr = r.elevation(t, seed=seed)
+    if out is not None:
+        meta = {"kind": "road", "road": r.to_config(), "seed": seed, "versions": versions()}
+        write_table(out, {"t": t, "road": zr}, {"t": "s", "road": "m"}, meta)
+    print_metrics(
+        {"rms": float(np.sqrt(np.mean(zr**2))), "max": float(zr.max()), "min": float(zr.min())},
+        json_,
+    )
+
+
+@app.command("plot")
+@handle_errors
+def plot_cmd(
+    file: Annotated[Path, typer.Argument(help="Result file (.h5, .csv, .parquet).")],
+    out: Annotated[Path, Opt(help="Output folder for PNG figures.")] = Path("figures"),
+) -> None:
+    """Draw the time histories and PSDs of a result file to PNG."""
+    from semiactive.plotting import plot_result_file
+
+    for p in plot_result_file(file, out):
+        typer.echo(str(p))
+
+
+@app.command("bench")
+@handle_errors
+def bench_cmd(
+    json_: Annotated[bool, Opt("--json", help="Print the figures as JSON.")] = False,
+    quick: Annotated[bool, Opt(help="Fewer repetitions (for CI smoke runs).")] = False,
+) -> None:
+    """Run the benchmark suite and print its figures (ratios measured in this process)."""
+    from semiactive.bench import run_benchmarks
+
+    figures = run_benchmarks(quick=quick, progress=not json_)
+    if json_:
+        sys.stdout.write(json.dumps(figures, default=_json_default, indent=1) + "\n")
+    else:
+        from rich.pretty import pprint
+
+        pprint(figures)
+
+
+def main() -> None:
+    """Entry point of the ``semiactive`` console script."""
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

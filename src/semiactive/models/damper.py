@@ -1,0 +1,299 @@
+"""Spencer's modified Bouc-Wen MR damper model: parameters and literature presets.
+
+Equations (REFERENCE section 2; Spencer, Dyke, Sain & Carlson, J. Eng. Mech. 123(3), 1997,
+doi:10.1061/(ASCE)0733-9399(1997)123:3(230))::
+
+    F  = c1*y' + k1*(x - x0)
+    y' = (alpha*z + c0*x' + k0*(x - y)) / (c0 + c1)
+    z' = -gamma*|x' - y'|*z*|z|^(n-1) - beta*(x' - y')*|z|^n + A*(x' - y')
+    alpha = alpha_a + alpha_b*u,  c0 = c0a + c0b*u,  c1 = c1a + c1b*u
+    u' = -eta*(u - v)
+
+All parameters are SI.  The literature gives Spencer's set and the paper's Table 4 in
+N, cm, s; they are converted once, here, by :func:`_from_n_cm`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from semiactive.errors import ConfigError, check_positive
+from semiactive.models.vehicle import _read_toml
+
+PARAM_NAMES: tuple[str, ...] = (
+    "c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0",
+    "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta", "v_max",
+)  # fmt: skip
+"""Order of the packed parameter vector used by the compiled kernels."""
+
+
+@dataclass(frozen=True)
+class SpencerDamper:
+    """Parameters of Spencer's modified Bouc-Wen MR damper (SI).
+
+    Parameters
+    ----------
+    c0a, c0b : float
+        Viscous damping at large velocity, c0 = c0a + c0b*u [N s/m], [N s/(m V)].
+    k0 : float
+        Stiffness at large velocity [N/m].
+    c1a, c1b : float
+        Viscous damping for force roll-off at low velocity [N s/m], [N s/(m V)].
+    k1 : float
+        Accumulator stiffness [N/m].
+    x0 : float
+        Initial displacement of the accumulator spring [m] (may be negative).
+    alpha_a, alpha_b : float
+        Bouc-Wen evolutionary coefficient, alpha = alpha_a + alpha_b*u [N/m], [N/(m V)].
+    gamma, beta : float
+        Hysteresis shape parameters [1/m^n]; gamma >= 0, beta >= 0.
+    A : float
+        Hysteresis parameter [-].
+    n : float
+        Hysteresis exponent [-], >= 1.
+    eta : float
+        Current-driver (first-order lag) rate [1/s].
+    v_max : float
+        Highest admissible command voltage [V].
+    name : str
+        Preset name or source file (informational).
+    """
+
+    c0a: float
+    c0b: float
+    k0: float
+    c1a: float
+    c1b: float
+    k1: float
+    x0: float
+    alpha_a: float
+    alpha_b: float
+    gamma: float
+    beta: float
+    A: float
+    n: float
+    eta: float
+    v_max: float = 2.25
+    name: str = "custom"
+
+    UNITS: ClassVar[dict[str, str]] = {
+        "c0a": "N s/m", "c0b": "N s/(m V)", "k0": "N/m", "c1a": "N s/m", "c1b": "N s/(m V)",
+        "k1": "N/m", "x0": "m", "alpha_a": "N/m", "alpha_b": "N/(m V)", "gamma": "1/m^n",
+        "beta": "1/m^n", "A": "-", "n": "-", "eta": "1/s", "v_max": "V",
+    }  # fmt: skip
+
+    def __post_init__(self) -> None:
+        strictly = {"c0a", "c1a", "n", "eta", "v_max", "A"}
+        for f in PARAM_NAMES:
+            val = getattr(self, f)
+            if f == "x0":
+                try:
+                    ok = math.isfinite(float(val)) and not isinstance(val, bool)
+                except (TypeError, ValueError):
+                    ok = False
+                if not ok:
+                    raise ConfigError("damper.x0", val, "a finite number [m]")
+                object.__setattr__(self, f, float(val))
+                continue
+            v = check_positive(f"damper.{f}", val, self.UNITS[f], allow_zero=f not in strictly)
+            object.__setattr__(self, f, v)
+        if self.n < 1.0:
+            raise ConfigError("damper.n", self.n, ">= 1 [-]")
+        if self.gamma + self.beta <= 0.0:
+            raise ConfigError("damper.gamma", self.gamma, "gamma + beta > 0 [1/m^n]")
+
+    # -- derived values ---------------------------------------------------------------
+    def c0(self, u: float) -> float:
+        """c0 at effective voltage ``u`` [V] -> [N s/m]."""
+        return self.c0a + self.c0b * u
+
+    def c1(self, u: float) -> float:
+        """c1 at effective voltage ``u`` [V] -> [N s/m]."""
+        return self.c1a + self.c1b * u
+
+    def alpha(self, u: float) -> float:
+        """alpha at effective voltage ``u`` [V] -> [N/m]."""
+        return self.alpha_a + self.alpha_b * u
+
+    @property
+    def z_max(self) -> float:
+        """Bound of the hysteretic variable, (A/(beta+gamma))^(1/n) [m]."""
+        return (self.A / (self.beta + self.gamma)) ** (1.0 / self.n)
+
+    @property
+    def preload(self) -> float:
+        """Accumulator preload force -k1*x0 at x = 0 [N]."""
+        return -self.k1 * self.x0
+
+    def relaxation_rate(self, u: float) -> float:
+        """Linear (small-z) relaxation rate of z, A*alpha/(c0 + c1) [1/s]."""
+        return self.A * self.alpha(u) / (self.c0(u) + self.c1(u))
+
+    def preyield_stiffness(self, u: float) -> float:
+        """Stiffness of the damper at small motion, alpha*A*c1/(c0+c1) + k1 [N/m].
+
+        Below yield z ~ A*(x - y) and the damper acts as a very stiff spring; this sets the
+        fastest oscillatory mode the integrator must resolve (see
+        :func:`semiactive.simulation.integrators.default_step`).
+        """
+        c0, c1 = self.c0(u), self.c1(u)
+        return self.alpha(u) * self.A * c1 / (c0 + c1) + self.k1
+
+    def stiffness_rate(self, rel_velocity: float) -> float:
+        """Largest |d z'/d z| at relative velocity ``rel_velocity`` [m/s] -> [1/s].
+
+        At v_max and |z| = z_max; used for the documented step rule and checks.
+        """
+        u = self.v_max
+        zm = self.z_max
+        return self.n * zm ** (self.n - 1) * (self.gamma + self.beta) * abs(
+            rel_velocity
+        ) + self.relaxation_rate(u)
+
+    def packed(self) -> np.ndarray:
+        """Parameter vector in :data:`PARAM_NAMES` order for the compiled kernels."""
+        return np.array([getattr(self, f) for f in PARAM_NAMES], dtype=np.float64)
+
+    # -- construction -----------------------------------------------------------------
+    @classmethod
+    def preset(cls, name: str) -> SpencerDamper:
+        """Return a named literature preset (see :data:`DAMPER_PRESETS`)."""
+        key = name.strip().lower()
+        if key not in DAMPER_PRESETS:
+            raise ConfigError(
+                "damper", name, "one of " + ", ".join(DAMPER_PRESETS) + " or a .toml file"
+            )
+        return cls(**DAMPER_PRESETS[key], name=key)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "custom") -> SpencerDamper:
+        """Build from a mapping with the keys of :data:`PARAM_NAMES` (SI; v_max optional)."""
+        allowed = set(PARAM_NAMES)
+        unknown = sorted(set(data) - allowed - {"name"})
+        if unknown:
+            raise ConfigError(
+                f"damper.{unknown[0]}", data[unknown[0]], "known keys: " + ", ".join(PARAM_NAMES)
+            )
+        missing = [k for k in PARAM_NAMES if k not in data and k != "v_max"]
+        if missing:
+            raise ConfigError(f"damper.{missing[0]}", None, "required key (SI units)")
+        kwargs = {k: data[k] for k in PARAM_NAMES if k in data}
+        return cls(**kwargs, name=str(data.get("name", source)))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> SpencerDamper:
+        """Read a TOML file with the keys of :data:`PARAM_NAMES` (SI).
+
+        The parameters may be at top level or in a ``[damper]`` table; other tables
+        (for example ``[metadata]`` written by ``semiactive identify``) are ignored.
+        """
+        data = _read_toml(path, "damper")
+        table = data.get("damper", {k: v for k, v in data.items() if not isinstance(v, dict)})
+        return cls.from_dict(table, source=str(path))
+
+    @classmethod
+    def resolve(cls, spec: str | SpencerDamper) -> SpencerDamper:
+        """Return a preset by name, a damper read from a ``.toml`` path, or ``spec`` itself."""
+        if isinstance(spec, SpencerDamper):
+            return spec
+        if str(spec).lower().endswith(".toml"):
+            return cls.from_toml(spec)
+        return cls.preset(str(spec))
+
+    def replace(self, **changes: Any) -> SpencerDamper:
+        """Copy with some parameters changed (validated again)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d.update(changes)
+        return SpencerDamper(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters as a JSON-serialisable dict (SI)."""
+        return asdict(self)
+
+
+def _from_n_cm(p: dict[str, float]) -> dict[str, float]:
+    """Convert a parameter set given in N, cm, s (and V) to SI, once."""
+    per_cm = {"c0a", "c0b", "k0", "c1a", "c1b", "k1", "alpha_a", "alpha_b"}  # X/cm -> X/m
+    out = {}
+    for k, v in p.items():
+        if k in per_cm:
+            out[k] = v * 100.0
+        elif k == "x0":
+            out[k] = v * 0.01  # cm -> m
+        elif k in ("gamma", "beta"):
+            out[k] = v * 1.0e4  # cm^-2 -> m^-2 (n = 2)
+        else:
+            out[k] = v
+    return out
+
+
+DAMPER_PRESETS: dict[str, dict[str, float]] = {
+    # Spencer et al. 1997, Table 1 (N, cm, s): c0a 21.0 N s/cm, c0b 3.50 N s/(cm V),
+    # k0 46.9 N/cm, c1a 283 N s/cm, c1b 2.95 N s/(cm V), k1 5.00 N/cm, x0 14.3 cm,
+    # alpha_a 140 N/cm, alpha_b 695 N/(cm V), gamma = beta = 363 cm^-2, A 301, n 2, eta 190 1/s.
+    "spencer1997": _from_n_cm(
+        {
+            "c0a": 21.0,
+            "c0b": 3.50,
+            "k0": 46.9,
+            "c1a": 283.0,
+            "c1b": 2.95,
+            "k1": 5.00,
+            "x0": 14.3,
+            "alpha_a": 140.0,
+            "alpha_b": 695.0,
+            "gamma": 363.0,
+            "beta": 363.0,
+            "A": 301.0,
+            "n": 2.0,
+            "eta": 190.0,
+            "v_max": 2.25,
+        }  # fmt: skip
+    ),
+    # Paper Table 4 (N, cm, s); its "viscous coefficient n = 90" is the driver rate eta,
+    # the exponent n is 2 (REFERENCE section 2).  v_max 2.25 V assumed.
+    "paper": _from_n_cm(
+        {
+            "c0a": 21.0,
+            "c0b": 3.50,
+            "k0": 14.0,
+            "c1a": 283.0,
+            "c1b": 2.95,
+            "k1": 5.40,
+            "x0": 18.9,
+            "alpha_a": 140.0,
+            "alpha_b": 695.0,
+            "gamma": 200.0,
+            "beta": 200.0,
+            "A": 207.0,
+            "n": 2.0,
+            "eta": 90.0,
+            "v_max": 2.25,
+        }  # fmt: skip
+    ),
+    # Vehicle-scale set used in many suspension papers (usually attributed to Yao et al.,
+    # Mechatronics 12(7), 2002; attribution not verified).  Already SI.  v_max 2.25 V assumed.
+    "vehicle-scale": {
+        "c0a": 784.0,
+        "c0b": 1803.0,
+        "k0": 3610.0,
+        "c1a": 14649.0,
+        "c1b": 34622.0,
+        "k1": 840.0,
+        "x0": 0.0245,
+        "alpha_a": 12441.0,
+        "alpha_b": 38430.0,
+        "gamma": 136320.0,
+        "beta": 2059020.0,
+        "A": 58.0,
+        "n": 2.0,
+        "eta": 190.0,
+        "v_max": 2.25,
+    },  # fmt: skip
+}
+"""MR damper presets (SI): ``spencer1997``, ``paper`` (Table 4), ``vehicle-scale``."""

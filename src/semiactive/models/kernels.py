@@ -1,0 +1,314 @@
+"""Compiled right-hand sides of the Spencer damper and the quarter car.
+
+Packed parameter vectors keep the kernels free of Python objects:
+
+* damper ``dp``: :data:`semiactive.models.damper.PARAM_NAMES` order (SI);
+* vehicle ``vp``: ``[ms, mu, ks, kt, c_visc, mr]`` where ``c_visc`` is the viscous damping
+  acting on the suspension (the passive ``cs``, or the optional parallel damping beside an
+  MR damper) and ``mr`` is 1.0 when the MR damper is fitted, 0.0 for the passive car.
+
+Vehicle state ``s`` (deviations from static equilibrium, SI):
+``[zs, zu, vs, vu, y, z, u]`` = body/wheel displacement [m], body/wheel velocity [m/s],
+damper internal displacement y (deviation) [m], hysteretic variable z [m], effective
+(driver-lagged) voltage u [V].  At static equilibrium the damper's preload k1*x0 is balanced
+by the spring deflection, so the vehicle uses the dynamic damper force c1*y' + k1*x.
+
+The plain-Python twins in :mod:`semiactive.models.reference` are cross-tested against these.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# Damper parameter indices.
+C0A, C0B, K0, C1A, C1B, K1, X0, ALPHA_A, ALPHA_B, GAMMA, BETA, A_, N_, ETA, VMAX = range(15)
+# Vehicle parameter indices.
+MS, MU, KS, KT, CVISC, MR = range(6)
+N_VP = 6
+# State indices.
+ZS, ZU, VS, VU, Y, Z, U = range(7)
+N_STATE = 7
+
+
+@numba.njit(cache=True, inline="always")
+def spencer_rates(x, xd, y, z, u, v, dp):
+    """Spencer model rates at one instant.
+
+    Parameters
+    ----------
+    x, xd : float
+        Piston displacement [m] and velocity [m/s] (deviation coordinates allowed:
+        only x - y enters the rates).
+    y, z, u : float
+        Internal displacement [m], hysteretic variable [m], effective voltage [V].
+    v : float
+        Commanded voltage [V].
+    dp : ndarray
+        Packed damper parameters.
+
+    Returns
+    -------
+    yd, zd, ud : float
+        Rates [m/s], [m/s], [V/s].
+    c1yd : float
+        Viscous part of the force c1*y' [N] (the caller adds the k1 spring term).
+    jzz : float
+        d z'/d z including the coupling through y' [1/s] (used by the integrator).
+    """
+    alpha = dp[ALPHA_A] + dp[ALPHA_B] * u
+    c0 = dp[C0A] + dp[C0B] * u
+    c1 = dp[C1A] + dp[C1B] * u
+    inv = 1.0 / (c0 + c1)
+    yd = (alpha * z + c0 * xd + dp[K0] * (x - y)) * inv
+    w = xd - yd
+    gamma = dp[GAMMA]
+    beta = dp[BETA]
+    amp = dp[A_]
+    n = dp[N_]
+    az = abs(z)
+    if n == 2.0:
+        zn1 = az
+        zn = az * az
+    elif n == 1.0:
+        zn1 = 1.0
+        zn = az
+    else:
+        zn1 = az ** (n - 1.0)
+        zn = zn1 * az
+    zd = -gamma * abs(w) * z * zn1 - beta * w * zn + amp * w
+    ud = -dp[ETA] * (u - v)
+    # d zd / d z: direct part plus the part through w (dw/dz = -alpha/(c0+c1)).
+    sz = 1.0 if z >= 0.0 else -1.0
+    sw = 1.0 if w >= 0.0 else -1.0
+    direct = -n * zn1 * (gamma * abs(w) + beta * w * sz)
+    dzd_dw = -gamma * sw * z * zn1 - beta * zn + amp
+    jzz = direct - dzd_dw * alpha * inv
+    return yd, zd, ud, c1 * yd, jzz
+
+
+@numba.njit(cache=True)
+def vehicle_rhs(s, zr, v, vp, dp, out):
+    """Quarter-car state derivative; writes ``out`` and returns (damper force [N], jzz).
+
+    Parameters
+    ----------
+    s : ndarray (7,)
+        State (see module docstring).
+    zr : float
+        Road elevation [m].
+    v : float
+        Commanded voltage [V] (ignored for the passive car).
+    vp, dp : ndarray
+        Packed vehicle and damper parameters.
+    out : ndarray (7,)
+        Derivative, written in place.
+    """
+    x = s[ZS] - s[ZU]
+    xd = s[VS] - s[VU]
+    force = vp[CVISC] * xd
+    jzz = 0.0
+    if vp[MR] != 0.0:
+        yd, zd, ud, c1yd, jzz = spencer_rates(x, xd, s[Y], s[Z], s[U], v, dp)
+        force += c1yd + dp[K1] * x
+        out[Y] = yd
+        out[Z] = zd
+        out[U] = ud
+    else:
+        out[Y] = 0.0
+        out[Z] = 0.0
+        out[U] = 0.0
+    spring = vp[KS] * x
+    out[ZS] = s[VS]
+    out[ZU] = s[VU]
+    out[VS] = (-spring - force) / vp[MS]
+    out[VU] = (spring + force - vp[KT] * (s[ZU] - zr)) / vp[MU]
+    return force, jzz
+
+
+_GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
+# Where d z'/d z > 0 (beta > gamma while z turns round) the hysteresis locally expands and
+# the implicit treatment does not help; a step with h*jzz above this is subdivided.
+SPLIT_LIMIT = 0.3
+# A step may move z by at most this fraction of z_max: the Jacobian at the start of a step
+# cannot see the saturation of z, so a larger move overshoots (at a velocity reversal z
+# sweeps from -z_max to +z_max within the "yield" displacement 2*z_max/A).
+DZ_LIMIT = 0.5
+MAX_SPLIT = 256
+
+
+@numba.njit(cache=True, inline="always")
+def n_split(h, jzz, zd, dp):
+    """Sub-steps needed for a step h: expansion (h*jzz) and z movement (h*|z'|) limits."""
+    ratio = jzz * h / SPLIT_LIMIT
+    if dp[N_] == 2.0:
+        zmax = np.sqrt(dp[A_] / (dp[BETA] + dp[GAMMA]))
+    else:
+        zmax = (dp[A_] / (dp[BETA] + dp[GAMMA])) ** (1.0 / dp[N_])
+    r2 = abs(zd) * h / (DZ_LIMIT * zmax)
+    if r2 > ratio:
+        ratio = r2
+    if ratio <= 1.0:
+        return 1
+    return min(int(np.ceil(ratio)), MAX_SPLIT)
+
+
+@numba.njit(cache=True)
+def _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp):
+    g = _GAMMA_ROS2
+    if jzz > 0.0:
+        jzz = 0.0
+    wz = 1.0 / (1.0 - g * h * jzz)
+    wu = 1.0 / (1.0 + g * h * dp[ETA]) if vp[MR] != 0.0 else 1.0
+    k1[Z] *= wz
+    k1[U] *= wu
+    for i in range(N_STATE):
+        tmp[i] = s[i] + h * k1[i]
+    vehicle_rhs(tmp, zr1, v, vp, dp, k2)
+    for i in range(N_STATE):
+        k2[i] -= 2.0 * k1[i]
+    k2[Z] *= wz
+    k2[U] *= wu
+    for i in range(N_STATE):
+        s[i] += h * (1.5 * k1[i] + 0.5 * k2[i])
+
+
+@numba.njit(cache=True)
+def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
+    """One step of the two-stage Rosenbrock-W method ROS2 (Verwer et al. 1999).
+
+    The W matrix is diagonal: exact for the driver lag u (-eta) and d z'/d z for the stiff
+    hysteretic variable (clipped at <= 0 so the step never amplifies); zero for the other,
+    non-stiff states, where the scheme reduces to Heun's second-order method.  ROS2 keeps
+    order two for any W, so the approximation costs no accuracy order while making the
+    z-equation L-stable.  A step that would move z by more than DZ_LIMIT*z_max, or where
+    d z'/d z > 0 with h*jzz > SPLIT_LIMIT, is split into equal sub-steps (road interpolated
+    linearly), never silently accepted (:func:`n_split`).
+
+    Parameters
+    ----------
+    s : ndarray (7,)
+        State, advanced in place from t to t + h.
+    zr0, zr1 : float
+        Road elevation at t and t + h [m].
+    v : float
+        Commanded voltage held over the step [V].
+    h : float
+        Step [s].
+    vp, dp : ndarray
+        Packed parameters.
+    k1, k2, tmp : ndarray (7,)
+        Work arrays.
+
+    Returns
+    -------
+    int
+        Number of sub-steps used (1 when not split).
+    """
+    _, jzz = vehicle_rhs(s, zr0, v, vp, dp, k1)
+    m = n_split(h, jzz, k1[Z], dp) if vp[MR] != 0.0 else 1
+    if m == 1:
+        _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp)
+        return 1
+    hs = h / m
+    for q in range(m):
+        za = zr0 + (zr1 - zr0) * (q / m)
+        zb = zr0 + (zr1 - zr0) * ((q + 1) / m)
+        _, jq = vehicle_rhs(s, za, v, vp, dp, k1)
+        _ros2_vehicle_from_k1(s, jq, zb, v, hs, vp, dp, k1, k2, tmp)
+    return m
+
+
+@numba.njit(cache=True)
+def _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz):
+    g = _GAMMA_ROS2
+    y, z, u = st[0], st[1], st[2]
+    if jzz > 0.0:
+        jzz = 0.0
+    wz = 1.0 / (1.0 - g * h * jzz)
+    wu = 1.0 / (1.0 + g * h * dp[ETA])
+    a1 = yd
+    b1 = zd * wz
+    c1_ = ud * wu
+    yd2, zd2, ud2, _, _ = spencer_rates(x1, xd1, y + h * a1, z + h * b1, u + h * c1_, v, dp)
+    a2 = yd2 - 2.0 * a1
+    b2 = (zd2 - 2.0 * b1) * wz
+    c2 = (ud2 - 2.0 * c1_) * wu
+    st[0] = y + h * (1.5 * a1 + 0.5 * a2)
+    st[1] = z + h * (1.5 * b1 + 0.5 * b2)
+    st[2] = u + h * (1.5 * c1_ + 0.5 * c2)
+
+
+@numba.njit(cache=True)
+def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
+    """One ROS2 step of the damper alone under prescribed motion (see :func:`ros2_step`).
+
+    ``st`` = [y, z, u] is advanced in place; x0_, xd0 / x1, xd1 are the piston
+    displacement [m] and velocity [m/s] at t and t + h.  Returns the number of sub-steps.
+    """
+    yd, zd, ud, _, jzz = spencer_rates(x0_, xd0, st[0], st[1], st[2], v, dp)
+    m = n_split(h, jzz, zd, dp)
+    if m == 1:
+        _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz)
+        return 1
+    hs = h / m
+    for q in range(m):
+        a = q / m
+        b = (q + 1) / m
+        xa = x0_ + a * (x1 - x0_)
+        va = xd0 + a * (xd1 - xd0)
+        yd, zd, ud, _, jq = spencer_rates(xa, va, st[0], st[1], st[2], v, dp)
+        _damper_ros2(
+            st, xa, va, x0_ + b * (x1 - x0_), xd0 + b * (xd1 - xd0), v, hs, dp, yd, zd, ud, jq
+        )
+    return m
+
+
+@numba.njit(cache=True)
+def damper_force(x, xd, y, z, u, dp):
+    """Spencer force c1*y' + k1*(x - x0) [N] at one instant."""
+    yd, _, _, c1yd, _ = spencer_rates(x, xd, y, z, u, u, dp)
+    return c1yd + dp[K1] * (x - dp[X0])
+
+
+@numba.njit(cache=True)
+def simulate_damper_kernel(x, xd, v, n_sub, h, dp, st, force):
+    """Drive the damper with sampled motion; linear interpolation inside each sample.
+
+    Parameters
+    ----------
+    x, xd, v : ndarray (m,)
+        Displacement [m], velocity [m/s] and commanded voltage [V] at the samples
+        (voltage held over each sample interval).
+    n_sub : int
+        Integration steps per sample interval.
+    h : float
+        Integration step [s] (sample interval / n_sub).
+    dp : ndarray
+        Packed damper parameters.
+    st : ndarray (3,)
+        Initial [y, z, u], advanced in place.
+    force : ndarray (m,)
+        Output force at the samples [N].
+
+    Returns
+    -------
+    int
+        Index of the first sample with a non-finite state, or -1.
+    """
+    m = x.shape[0]
+    for i in range(m):
+        force[i] = damper_force(x[i], xd[i], st[0], st[1], st[2], dp)
+        if not (np.isfinite(force[i]) and np.isfinite(st[1])):
+            return i
+        if i == m - 1:
+            break
+        for k in range(n_sub):
+            a = k / n_sub
+            b = (k + 1) / n_sub
+            xa = x[i] + a * (x[i + 1] - x[i])
+            xb = x[i] + b * (x[i + 1] - x[i])
+            va = xd[i] + a * (xd[i + 1] - xd[i])
+            vb = xd[i] + b * (xd[i + 1] - xd[i])
+            damper_ros2_step(st, xa, va, xb, vb, v[i], h, dp)
+    return -1

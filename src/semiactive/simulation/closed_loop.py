@@ -1,0 +1,199 @@
+"""Closed-loop simulation of the quarter car: the single run function of every front end."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from semiactive.control.base import CompiledController, ControlContext, Controller
+from semiactive.control.measurements import Measurement
+from semiactive.control.registry import parse_controller
+from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.models.damper import SpencerDamper
+from semiactive.models.kernels import N_STATE, N_VP
+from semiactive.models.vehicle import QuarterCar
+from semiactive.roads import parse_road
+from semiactive.simulation import kernels as K
+from semiactive.simulation.clock import tick_seconds
+from semiactive.simulation.config import SimulationConfig
+from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.result import SimulationResult
+
+DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
+STATE_NAMES = (
+    "body_disp",
+    "wheel_disp",
+    "body_vel",
+    "wheel_vel",
+    "damper_y",
+    "damper_z",
+    "voltage_eff",
+)
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Resolved models of one run with their packed kernel parameters."""
+
+    vehicle: QuarterCar
+    damper: SpencerDamper | None
+    parallel_damping: float
+
+    @property
+    def vp(self) -> np.ndarray:
+        """Packed vehicle vector ``[ms, mu, ks, kt, c_visc, mr]``."""
+        v = self.vehicle
+        mr = self.damper is not None
+        c = self.parallel_damping if mr else v.cs
+        out = np.array([v.ms, v.mu, v.ks, v.kt, c, 1.0 if mr else 0.0])
+        assert out.size == N_VP
+        return out
+
+    @property
+    def dp(self) -> np.ndarray:
+        """Packed damper vector (zeros with valid placeholders for the passive car)."""
+        if self.damper is None:
+            return SpencerDamper.preset("spencer1997").packed()
+        return self.damper.packed()
+
+    @property
+    def v_max(self) -> float:
+        """Voltage saturation [V] (0 for the passive car)."""
+        return 0.0 if self.damper is None else self.damper.v_max
+
+    @property
+    def z_limit(self) -> float:
+        """Divergence bound of the hysteretic variable [m]."""
+        return 10.0 * self.damper.z_max if self.damper is not None else 1.0
+
+
+def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
+    """Turn a configuration's specs into model, controller and road objects."""
+    vehicle = QuarterCar.resolve(config.vehicle)
+    controller = parse_controller(config.controller)
+    damper = SpencerDamper.resolve(config.damper) if controller.uses_mr_damper else None
+    road = parse_road(config.road) if isinstance(config.road, str) else config.road
+    return Plant(vehicle, damper, config.parallel_damping), controller, road
+
+
+def run(config: SimulationConfig) -> SimulationResult:
+    """Run one closed-loop simulation described by ``config``.
+
+    Built-in (compiled) controllers run inside the compiled loop; any other
+    :class:`~semiactive.control.Controller` runs through the Python path.
+
+    Raises
+    ------
+    ConfigError, SpecError
+        Invalid configuration.
+    SimulationDiverged
+        The state became non-finite or left physical bounds; the error names the time.
+    """
+    plant, controller, road = resolve(config)
+    period = 1.0 / config.control_rate
+    n_ctrl = int(round(config.duration * config.control_rate))
+    if n_ctrl < 2:
+        raise ConfigError("duration", config.duration, f">= 2 control periods ({2 * period:g} s)")
+    h, n_sub = choose_step(period, plant.vehicle, plant.damper, config.dt)
+    stride = 1
+    if config.sample_rate is not None:
+        ratio = config.control_rate / config.sample_rate
+        stride = int(round(ratio))
+        if stride < 1 or abs(ratio - stride) > 1e-9:
+            raise ConfigError(
+                "sample_rate",
+                config.sample_rate,
+                f"control_rate/k for an integer k >= 1 [Hz] (control_rate = {config.control_rate:g})",
+            )
+    t_grid = np.arange(n_ctrl * n_sub + 1) * h
+    zr = np.ascontiguousarray(road.elevation(t_grid, seed=config.seed), dtype=np.float64)
+    ctx = ControlContext(plant.vehicle, plant.damper, period, plant.v_max, config.seed)
+    controller.setup(ctx)
+    controller.reset(config.seed)
+
+    out = np.zeros((n_ctrl, K.N_OUT))
+    n_log = len(controller.log_names)
+    log_out = np.zeros((n_ctrl, n_log))
+    s = np.zeros(N_STATE)
+    wall0 = time.perf_counter()
+    if isinstance(controller, CompiledController):
+        fp, ip, st = controller.packed_arrays()
+        lat = np.zeros(n_ctrl, dtype=np.int64)
+        status = K.closed_loop(
+            s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp, ip,
+            st, out, log_out, lat, DISP_LIMIT, plant.z_limit,
+        )  # fmt: skip
+        lat_s = lat * tick_seconds()
+    else:
+        status, lat_s = _python_loop(s, plant, zr, n_ctrl, n_sub, h, controller, out, log_out)
+    wall = time.perf_counter() - wall0
+    if status != K.STATUS_OK:
+        raise SimulationDiverged(
+            (status + 1) * period,
+            dict(zip(STATE_NAMES, s.tolist(), strict=True)),
+            hint="try a smaller --dt or check the parameters",
+        )
+    return SimulationResult.from_run(
+        config=config,
+        plant=plant,
+        controller=controller,
+        road=road,
+        out=out,
+        log_out=log_out,
+        latency_s=lat_s,
+        step=h,
+        n_sub=n_sub,
+        stride=stride,
+        wall_time=wall,
+    )
+
+
+def _python_loop(s, plant, zr, n_ctrl, n_sub, h, controller, out, log_out):
+    """The Python path: same compiled plant, the controller called from the interpreter."""
+    vp, dp, v_max = plant.vp, plant.dp, plant.v_max
+    k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(4))
+    meas = np.zeros(len(Measurement.__dataclass_fields__))
+    lat = np.zeros(n_ctrl)
+    tc = h * n_sub
+    n_log = log_out.shape[1]
+    for i in range(n_ctrl):
+        j = i * n_sub
+        force = K.measure(s, i * tc, zr[j], tc, vp, dp, der, meas)
+        m = Measurement.from_array(meas)
+        t0 = time.perf_counter()
+        v = controller.step(m)
+        lat[i] = time.perf_counter() - t0
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ConfigError("controller.step()", v, "a voltage (float) [V]") from None
+        if not np.isfinite(v):
+            v = 0.0
+        v = min(max(v, 0.0), v_max)
+        K.record(out[i], s, meas, force, v)
+        if n_log:
+            log_out[i, :] = controller.log()
+        ok = K.advance(s, zr, j, n_sub, h, v, vp, dp, k1, k2, tmp)
+        if not ok or K.state_out_of_bounds(s, DISP_LIMIT, plant.z_limit):
+            return i, lat
+    return K.STATUS_OK, lat
+
+
+def simulate(config: SimulationConfig | None = None, **kwargs: Any) -> SimulationResult:
+    """Simulate the quarter car; keyword arguments are the fields of :class:`SimulationConfig`.
+
+    Examples
+    --------
+    >>> from semiactive import simulate
+    >>> r = simulate(vehicle="paper-sim", damper="paper", controller="constant:voltage=1.0",
+    ...              road="sine:amplitude=0.04,frequency=2", duration=10, settle=5)
+    >>> round(r.metrics["rms_body_acc"], 1)  # doctest: +SKIP
+    """
+    if config is None:
+        config = SimulationConfig.build(**kwargs)
+    elif kwargs:
+        config = SimulationConfig.build(**{**config.model_dump(), **kwargs})
+    return run(config)

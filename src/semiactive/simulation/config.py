@@ -1,0 +1,114 @@
+"""Run configuration: the one object every front end builds.
+
+The CLI, the study runner and (later) the GUI and the rig all construct a
+:class:`SimulationConfig` and call :func:`semiactive.simulation.run` with it.  Strings are
+specs (presets, TOML paths, ``name:key=value`` strings); Python objects (a
+:class:`~semiactive.models.QuarterCar`, a road, a controller) are accepted too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+
+from semiactive.errors import ConfigError
+
+
+FIELD_UNITS = {
+    "duration": "s", "settle": "s", "control_rate": "Hz", "dt": "s",
+    "parallel_damping": "N s/m", "sample_rate": "Hz", "stroke": "m",
+}  # fmt: skip
+
+
+class SimulationConfig(BaseModel):
+    """Complete description of one closed-loop simulation (SI units).
+
+    Attributes
+    ----------
+    vehicle : str or QuarterCar
+        Preset name (``paper-sim``, ``paper-rig``) or TOML path.
+    damper : str or SpencerDamper
+        MR damper preset (``spencer1997``, ``paper``, ``vehicle-scale``) or TOML path;
+        ignored by the passive controller.
+    controller : str or Controller
+        Controller spec, e.g. ``passive`` or ``constant:voltage=1.0``.
+    road : str or Road
+        Road spec, e.g. ``sine:amplitude=0.04,frequency=2``.
+    duration : float
+        Simulated time [s], > 0.
+    settle : float
+        Time excluded from the metrics [s], 0 <= settle < duration.
+    seed : int
+        Seed of the random road and any controller randomness.
+    control_rate : float
+        Control rate [Hz]; the voltage is held between control steps.
+    dt : float or None
+        Integration step [s]; None selects the documented default rule
+        (:mod:`semiactive.simulation.integrators`).
+    parallel_damping : float
+        Viscous damping in parallel with the MR damper [N s/m], >= 0 (default 0: the MR
+        damper replaces the passive damper).
+    sample_rate : float or None
+        Output rows per second [Hz] (must divide the control rate); None = one row per
+        control step.  Metrics always use every control step.
+    stroke : float or None
+        Suspension stroke limit for the stroke check [m] (default 0.1 m, REFERENCE
+        section 1).
+    """
+
+    model_config = ConfigDict(arbitrary_types_allowed=True, frozen=True, extra="forbid")
+
+    vehicle: Any = "paper-sim"
+    damper: Any = "paper"
+    controller: Any = "passive"
+    road: Any = "sine:amplitude=0.04,frequency=2"
+    duration: float = 10.0
+    settle: float = 0.0
+    seed: int = 0
+    control_rate: float = 1000.0
+    dt: float | None = None
+    parallel_damping: float = 0.0
+    sample_rate: float | None = None
+    stroke: float | None = 0.1
+
+    @field_validator("duration", "control_rate")
+    @classmethod
+    def _positive(cls, v: float, info: Any) -> float:
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError("> 0")
+        return v
+
+    @field_validator("settle", "parallel_damping")
+    @classmethod
+    def _non_negative(cls, v: float) -> float:
+        if not math.isfinite(v) or v < 0:
+            raise ValueError(">= 0")
+        return v
+
+    @field_validator("dt", "sample_rate", "stroke")
+    @classmethod
+    def _positive_or_none(cls, v: float | None) -> float | None:
+        if v is not None and (not math.isfinite(v) or v <= 0):
+            raise ValueError("> 0 or unset")
+        return v
+
+    @classmethod
+    def build(cls, **kwargs: Any) -> SimulationConfig:
+        """Construct with errors turned into :class:`ConfigError` (field, value, valid)."""
+        try:
+            cfg = cls(**kwargs)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            field = ".".join(str(p) for p in err["loc"]) or "config"
+            valid = str(err.get("msg", "")).removeprefix("Value error, ")
+            value = err.get("input")
+            if err.get("type") == "extra_forbidden":
+                valid = "known fields: " + ", ".join(cls.model_fields)
+            if field in FIELD_UNITS and valid and "[" not in valid:
+                valid += f" [{FIELD_UNITS[field]}]"
+            raise ConfigError(field, value, valid) from None
+        if cfg.settle >= cfg.duration:
+            raise ConfigError("settle", cfg.settle, f"[0, duration = {cfg.duration:g}) [s]")
+        return cfg

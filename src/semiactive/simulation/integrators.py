@@ -1,0 +1,116 @@
+"""Integration-step rule for the quarter car and the damper.
+
+The hysteretic variable z of Spencer's model is stiff (REFERENCE section 2: explicit RK4
+must stay below ~1.3e-4 s).  The kernels use the Rosenbrock-W method ROS2 with z treated
+linearly implicitly (:func:`semiactive.models.kernels.ros2_step`), so stability no longer
+limits the step through z; accuracy does.  The documented default rule is
+
+    h_max = min(K_Z / lambda_z, K_PRE / omega_pre, K_WHEEL / omega_wheel)
+
+with, at the damper's highest voltage v_max,
+
+* lambda_z = A*alpha/(c0 + c1), the small-amplitude relaxation rate of z [1/s]: it sets
+  how fast the hysteresis loop turns round at a velocity reversal;
+* omega_pre = sqrt(k_pre/mu), k_pre = alpha*A*c1/(c0 + c1) + k1 the pre-yield stiffness of
+  the damper acting on the wheel mass [rad/s] (vehicle only; fastest oscillatory mode,
+  integrated explicitly);
+* omega_wheel = sqrt((ks + kt)/mu) the wheel-hop frequency [rad/s] (vehicle only);
+
+and K_Z = 0.25, K_PRE = 0.15, K_WHEEL = 0.02.  The step is then shortened so an integer
+number of steps fills one control period.  For the ``paper-sim`` car with the
+``spencer1997`` damper at 1 kHz this gives 7 steps of 143 us; the tests check the force
+against ``solve_ivp`` (Radau, rtol 1e-9) within 0.2 % NRMSE and that halving the step
+changes the RMS body acceleration by less than 0.1 %.
+
+A user-given step is accepted only while the explicitly integrated modes stay well inside
+the stability region (h*omega <= 0.5); a larger one is refused with the largest stable
+step named in the error.
+"""
+
+from __future__ import annotations
+
+import math
+
+from semiactive.errors import ConfigError
+from semiactive.models.damper import SpencerDamper
+from semiactive.models.vehicle import QuarterCar
+
+K_Z = 0.25
+K_PRE = 0.15
+K_WHEEL = 0.02
+STABILITY_LIMIT = 0.5  # h*omega above which the explicit part is refused
+
+
+def fastest_modes(vehicle: QuarterCar | None, damper: SpencerDamper | None) -> dict[str, float]:
+    """Rates that bound the step: lambda_z [1/s], omega_pre and omega_wheel [rad/s]."""
+    modes: dict[str, float] = {}
+    if damper is not None:
+        modes["lambda_z"] = damper.relaxation_rate(damper.v_max)
+    if vehicle is not None:
+        modes["omega_wheel"] = math.sqrt((vehicle.ks + vehicle.kt) / vehicle.mu)
+        if damper is not None:
+            modes["omega_pre"] = math.sqrt(damper.preyield_stiffness(damper.v_max) / vehicle.mu)
+    return modes
+
+
+def max_default_step(vehicle: QuarterCar | None, damper: SpencerDamper | None) -> float:
+    """The accuracy rule h_max of the module docstring [s]."""
+    m = fastest_modes(vehicle, damper)
+    limits = []
+    if "lambda_z" in m:
+        limits.append(K_Z / m["lambda_z"])
+    if "omega_pre" in m:
+        limits.append(K_PRE / m["omega_pre"])
+    if "omega_wheel" in m:
+        limits.append(K_WHEEL / m["omega_wheel"])
+    return min(limits) if limits else math.inf
+
+
+def choose_step(
+    period: float,
+    vehicle: QuarterCar | None,
+    damper: SpencerDamper | None,
+    dt: float | None = None,
+) -> tuple[float, int]:
+    """Integration step and steps per period.
+
+    Parameters
+    ----------
+    period : float
+        Control (or sample) period the step must divide [s].
+    vehicle, damper : optional
+        Models being integrated (``damper=None`` for the passive car, ``vehicle=None`` for
+        the damper alone).
+    dt : float, optional
+        Requested step [s]; rounded down so that an integer number fills the period.
+
+    Returns
+    -------
+    h : float
+        Integration step [s].
+    n_sub : int
+        Steps per period.
+
+    Raises
+    ------
+    ConfigError
+        If ``dt`` is not positive, exceeds the period, or would be unstable.
+    """
+    if dt is None:
+        h_max = max_default_step(vehicle, damper)
+    else:
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            raise ConfigError("dt", dt, "> 0 [s]")
+        if dt > period * (1 + 1e-9):
+            raise ConfigError("dt", dt, f"<= control period {period:g} [s]")
+        h_max = dt
+        modes = fastest_modes(vehicle, damper)
+        omegas = [modes[k] for k in ("omega_pre", "omega_wheel") if k in modes]
+        if omegas:
+            h_stable = STABILITY_LIMIT / max(omegas)
+            if dt > h_stable:
+                raise ConfigError(
+                    "dt", dt, f"<= {h_stable:.3g} [s] (stability of the explicit modes)"
+                )
+    n_sub = max(1, math.ceil(period / h_max - 1e-9))
+    return period / n_sub, n_sub

@@ -1,0 +1,158 @@
+"""The result object of a simulation: columns, units, metrics, configuration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from semiactive.simulation import kernels as K
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+# Columns written by ``semiactive simulate`` in this order (the CLI contract), then extras.
+CONTRACT_COLUMNS: tuple[str, ...] = (
+    "t", "road", "body_disp", "wheel_disp", "body_vel", "wheel_vel", "body_acc",
+    "susp_travel", "tyre_defl", "damper_force", "voltage",
+)  # fmt: skip
+
+
+def latency_stats(latency_s: np.ndarray, period: float) -> tuple[dict[str, float], int]:
+    """Controller step latency percentiles [us] and the number of deadline misses."""
+    us = np.asarray(latency_s, dtype=float) * 1e6
+    stats = {
+        "p50": float(np.percentile(us, 50)),
+        "p99": float(np.percentile(us, 99)),
+        "max": float(us.max()),
+    }
+    return stats, int(np.count_nonzero(latency_s > period))
+
+
+@dataclass
+class SimulationResult:
+    """Outcome of one simulation.
+
+    Attributes
+    ----------
+    columns : dict[str, ndarray]
+        Time series, one row per control step (SI; see :attr:`units`).
+    units : dict[str, str]
+        Unit of each column.
+    metrics : dict
+        Scalar metrics over t >= settle (see :data:`semiactive.metrics.METRIC_UNITS`) plus
+        ``controller_step_us`` and ``deadline_misses``.
+    config : dict
+        The resolved configuration (models, controller, road, settings, integration step).
+    latency_s : ndarray
+        Controller wall time per control step [s].
+    stride : int
+        Row decimation applied when saving (``sample_rate``).
+    """
+
+    columns: dict[str, np.ndarray]
+    units: dict[str, str]
+    metrics: dict[str, Any]
+    config: dict[str, Any]
+    latency_s: np.ndarray = field(repr=False)
+    stride: int = 1
+
+    @classmethod
+    def from_run(
+        cls, *, config, plant, controller, road, out, log_out, latency_s, step, n_sub, stride,
+        wall_time,
+    ) -> SimulationResult:  # fmt: skip
+        """Assemble the result of :func:`semiactive.simulation.run` (internal)."""
+        from semiactive.metrics import compute_metrics
+
+        columns = {name: out[:, i].copy() for i, name in enumerate(K.OUT_COLUMNS)}
+        units = dict(K.OUT_UNITS)
+        for q, name in enumerate(controller.log_names):
+            columns[name] = log_out[:, q].copy()
+            units[name] = controller.log_units.get(name, "-")
+        period = 1.0 / config.control_rate
+        metrics = dict(
+            compute_metrics(
+                columns["t"], columns["body_acc"], columns["susp_travel"], columns["tyre_defl"],
+                kt=plant.vehicle.kt, ms=plant.vehicle.ms, mu=plant.vehicle.mu,
+                settle=config.settle, stroke=config.stroke,
+            )
+        )  # fmt: skip
+        stats, misses = latency_stats(latency_s, period)
+        metrics["controller_step_us"] = stats
+        metrics["deadline_misses"] = misses
+        extra = getattr(controller, "summary", None)
+        if callable(extra):
+            metrics.update(extra(columns))
+        metrics["realtime_factor"] = float(config.duration / wall_time) if wall_time > 0 else None
+        cfg = {
+            "vehicle": plant.vehicle.to_dict(),
+            "damper": plant.damper.to_dict() if plant.damper is not None else None,
+            "controller": controller.config(),
+            "road": road.to_config(),
+            "duration": config.duration,
+            "settle": config.settle,
+            "seed": config.seed,
+            "control_rate": config.control_rate,
+            "parallel_damping": config.parallel_damping,
+            "sample_rate": config.sample_rate,
+            "stroke": config.stroke,
+            "integration": {
+                "method": "ROS2 (Rosenbrock-W)",
+                "dt": step,
+                "steps_per_control": n_sub,
+            },
+        }
+        return cls(columns, units, metrics, cfg, np.asarray(latency_s), stride)
+
+    # -- views -------------------------------------------------------------------------
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Time [s]."""
+        return self.columns["t"]
+
+    def output_columns(self) -> dict[str, np.ndarray]:
+        """Columns as saved: contract columns first, decimated by :attr:`stride`."""
+        order = list(CONTRACT_COLUMNS) + [c for c in self.columns if c not in CONTRACT_COLUMNS]
+        return {c: self.columns[c][:: self.stride] for c in order}
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The saved columns as a DataFrame indexed by nothing (``t`` is a column)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.output_columns())
+
+    def metadata(self) -> dict[str, Any]:
+        """Configuration, metrics and versions, as stored in result files."""
+        from semiactive.io.results import versions
+
+        return {
+            "kind": "simulation",
+            "config": self.config,
+            "metrics": self.metrics,
+            "versions": versions(),
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result atomically to ``.h5``, ``.csv`` or ``.parquet`` (by suffix)."""
+        from semiactive.io.results import write_table
+
+        cols = self.output_columns()
+        return write_table(path, cols, {c: self.units[c] for c in cols}, self.metadata())
+
+    def plot(self, columns: list[str] | None = None) -> Figure:
+        """Time histories of the main columns (matplotlib figure)."""
+        from semiactive.io.results import ResultTable
+        from semiactive.plotting import plot_timeseries
+
+        cols = self.output_columns()
+        table = ResultTable(
+            columns=cols, units={c: self.units[c] for c in cols}, metadata=self.metadata()
+        )
+        return plot_timeseries(table, columns)

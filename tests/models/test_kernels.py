@@ -1,0 +1,54 @@
+"""Compiled right-hand sides against the independent plain-Python reference."""
+
+import numpy as np
+import pytest
+
+from semiactive.models import QuarterCar, SpencerDamper
+from semiactive.models.kernels import spencer_rates, vehicle_rhs
+from semiactive.models.reference import spencer_rhs_reference, vehicle_ode
+
+
+@pytest.mark.parametrize("name", ["spencer1997", "paper", "vehicle-scale"])
+def test_spencer_rates_match_reference(name):
+    d = SpencerDamper.preset(name)
+    dp = d.packed()
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        x, xd, y = rng.normal(0, [0.02, 0.3, 0.02])
+        z = rng.uniform(-1, 1) * d.z_max
+        u, v = rng.uniform(0, d.v_max, 2)
+        yd, zd, ud, c1yd, jzz = spencer_rates(x, xd, y, z, u, v, dp)
+        ref = spencer_rhs_reference(d, x, xd, y, z, u, v)
+        np.testing.assert_allclose([yd, zd, ud], ref[:3], rtol=1e-12, atol=1e-12)
+        assert c1yd + d.k1 * (x - d.x0) == pytest.approx(ref[3], rel=1e-12)
+        # jzz is d z'/d z: compare with a central difference of the reference.
+        eps = 1e-9 * d.z_max
+        zp = spencer_rhs_reference(d, x, xd, y, z + eps, u, v)[1]
+        zm = spencer_rhs_reference(d, x, xd, y, z - eps, u, v)[1]
+        assert jzz == pytest.approx((zp - zm) / (2 * eps), rel=1e-4, abs=1e-3)
+
+
+def test_general_exponent_matches_reference():
+    d = SpencerDamper.preset("spencer1997").replace(n=1.5)
+    dp = d.packed()
+    out = spencer_rates(0.01, 0.2, 0.002, 0.3 * d.z_max, 1.0, 2.0, dp)
+    ref = spencer_rhs_reference(d, 0.01, 0.2, 0.002, 0.3 * d.z_max, 1.0, 2.0)
+    np.testing.assert_allclose(out[:3], ref[:3], rtol=1e-12)
+
+
+@pytest.mark.parametrize("mr", [False, True])
+def test_vehicle_rhs_matches_reference(mr):
+    car = QuarterCar.preset("paper-sim")
+    d = SpencerDamper.preset("paper")
+    cpar = 300.0 if mr else car.cs
+    vp = np.array([car.ms, car.mu, car.ks, car.kt, cpar, 1.0 if mr else 0.0])
+    f = vehicle_ode(car, d if mr else None, lambda t: 0.01, lambda t: 1.2, parallel_damping=300.0)
+    rng = np.random.default_rng(2)
+    out = np.zeros(7)
+    for _ in range(50):
+        s = rng.normal(0, [0.02, 0.01, 0.2, 0.4, 0.01, 0.003, 0.5])
+        if not mr:
+            s[4:] = 0
+        vehicle_rhs(s, 0.01, 1.2, vp, d.packed(), out)
+        # Reference gives the absolute Spencer force; the vehicle balances the preload.
+        np.testing.assert_allclose(out, f(0.0, s), rtol=1e-11, atol=1e-9)

@@ -1,0 +1,84 @@
+"""Presets equal the literature values, converted to SI once; validation errors."""
+
+import math
+
+import numpy as np
+import pytest
+
+from semiactive.errors import ConfigError
+from semiactive.models import DAMPER_PRESETS, PARAM_NAMES, QuarterCar, SpencerDamper
+
+# REFERENCE section 2, SI column by column.
+REFERENCE_SI = {
+    "spencer1997": [2100, 350, 4690, 28300, 295, 500, 0.143, 14000, 69500, 3.63e6, 3.63e6, 301, 2, 190, 2.25],
+    "paper": [2100, 350, 1400, 28300, 295, 540, 0.189, 14000, 69500, 2.0e6, 2.0e6, 207, 2, 90, 2.25],
+    "vehicle-scale": [784, 1803, 3610, 14649, 34622, 840, 0.0245, 12441, 38430, 136320, 2059020, 58, 2, 190, 2.25],
+}
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCE_SI))
+def test_damper_presets_match_reference_table(name):
+    d = SpencerDamper.preset(name)
+    np.testing.assert_allclose(d.packed(), REFERENCE_SI[name], rtol=1e-12)
+    assert [*PARAM_NAMES] == [*DAMPER_PRESETS[name]]
+
+
+def test_vehicle_presets_match_paper_tables():
+    sim = QuarterCar.preset("paper-sim")
+    assert (sim.ms, sim.mu, sim.ks, sim.kt, sim.cs) == (290, 60, 16200, 191000, 2500)
+    rig = QuarterCar.preset("paper-rig")
+    assert (rig.ms, rig.mu, rig.ks, rig.kt, rig.cs) == (150, 73, 20750, 150000, 635)
+    # REFERENCE section 1: body about 1.1 Hz, wheel hop about 9 Hz.
+    assert sim.body_frequency == pytest.approx(1.1, abs=0.1)
+    assert sim.wheel_frequency == pytest.approx(9.0, abs=0.5)
+
+
+def test_z_max_bound():
+    d = SpencerDamper.preset("spencer1997")
+    assert d.z_max == pytest.approx(math.sqrt(301 / 7.26e6))
+
+
+@pytest.mark.parametrize("field,value", [("ms", -1.0), ("kt", float("nan")), ("ks", 0.0), ("cs", -5.0)])
+def test_vehicle_rejects_bad_values(field, value):
+    kw = dict(ms=290.0, mu=60.0, ks=16200.0, kt=191000.0, cs=2500.0)
+    kw[field] = value
+    with pytest.raises(ConfigError, match=rf"vehicle\.{field}: value .* valid"):
+        QuarterCar(**kw)
+
+
+def test_unknown_presets_and_keys(tmp_path):
+    with pytest.raises(ConfigError, match="vehicle: value 'nope'.*paper-sim"):
+        QuarterCar.preset("nope")
+    with pytest.raises(ConfigError, match="damper: value 'nope'.*spencer1997"):
+        SpencerDamper.preset("nope")
+    p = tmp_path / "car.toml"
+    p.write_text("ms = 290\nmu = 60\nks = 16200\nkt = 191000\ncs = 2500\nfoo = 1\n")
+    with pytest.raises(ConfigError, match=r"vehicle\.foo"):
+        QuarterCar.from_toml(p)
+    p.write_text("ms = 290\nmu = 60\nks = 16200\nkt = 191000\n")
+    with pytest.raises(ConfigError, match=r"vehicle\.cs"):
+        QuarterCar.from_toml(p)
+
+
+def test_damper_toml_round_trip_and_errors(tmp_path):
+    import tomli_w
+
+    d = SpencerDamper.preset("paper")
+    data = {k: getattr(d, k) for k in PARAM_NAMES}
+    p = tmp_path / "d.toml"
+    p.write_text(tomli_w.dumps({"damper": data, "metadata": {"source": "test"}}))
+    d2 = SpencerDamper.from_toml(p)
+    np.testing.assert_array_equal(d2.packed(), d.packed())
+    data["gamma"] = -1.0
+    p.write_text(tomli_w.dumps(data))
+    with pytest.raises(ConfigError, match=r"damper\.gamma: value -1\.0"):
+        SpencerDamper.from_toml(p)
+    with pytest.raises(ConfigError, match="damper"):
+        SpencerDamper.from_toml(tmp_path / "missing.toml")
+
+
+def test_derived_values_are_not_stored():
+    d = SpencerDamper.preset("spencer1997")
+    d2 = d.replace(A=400.0)
+    assert d2.z_max > d.z_max
+    assert d2.relaxation_rate(1.0) == pytest.approx(400 * d.alpha(1.0) / (d.c0(1.0) + d.c1(1.0)))
