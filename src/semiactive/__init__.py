@@ -7,3 +7,15 @@ controllers and studies.  All quantities are SI inside the package.
 from __future__ import annotations
 
 __version__ = "0.1.0"
+
+from semiactive.models import QuarterCar, SpencerDamper  # noqa: E402
+from semiactive.simulation import SimulationConfig, SimulationResult, simulate  # noqa: E402
+
+__all__ = [
+    "QuarterCar",
+    "SimulationConfig",
+    "SimulationResult",
+    "SpencerDamper",
+    "__version__",
+    "simulate",
+]

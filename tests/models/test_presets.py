@@ -10,9 +10,57 @@ from semiactive.models import DAMPER_PRESETS, PARAM_NAMES, QuarterCar, SpencerDa
 
 # REFERENCE section 2, SI column by column.
 REFERENCE_SI = {
-    "spencer1997": [2100, 350, 4690, 28300, 295, 500, 0.143, 14000, 69500, 3.63e6, 3.63e6, 301, 2, 190, 2.25],
-    "paper": [2100, 350, 1400, 28300, 295, 540, 0.189, 14000, 69500, 2.0e6, 2.0e6, 207, 2, 90, 2.25],
-    "vehicle-scale": [784, 1803, 3610, 14649, 34622, 840, 0.0245, 12441, 38430, 136320, 2059020, 58, 2, 190, 2.25],
+    "spencer1997": [
+        2100,
+        350,
+        4690,
+        28300,
+        295,
+        500,
+        0.143,
+        14000,
+        69500,
+        3.63e6,
+        3.63e6,
+        301,
+        2,
+        190,
+        2.25,
+    ],
+    "paper": [
+        2100,
+        350,
+        1400,
+        28300,
+        295,
+        540,
+        0.189,
+        14000,
+        69500,
+        2.0e6,
+        2.0e6,
+        207,
+        2,
+        90,
+        2.25,
+    ],
+    "vehicle-scale": [
+        784,
+        1803,
+        3610,
+        14649,
+        34622,
+        840,
+        0.0245,
+        12441,
+        38430,
+        136320,
+        2059020,
+        58,
+        2,
+        190,
+        2.25,
+    ],
 }
 
 
@@ -38,7 +86,9 @@ def test_z_max_bound():
     assert d.z_max == pytest.approx(math.sqrt(301 / 7.26e6))
 
 
-@pytest.mark.parametrize("field,value", [("ms", -1.0), ("kt", float("nan")), ("ks", 0.0), ("cs", -5.0)])
+@pytest.mark.parametrize(
+    "field,value", [("ms", -1.0), ("kt", float("nan")), ("ks", 0.0), ("cs", -5.0)]
+)
 def test_vehicle_rejects_bad_values(field, value):
     kw = dict(ms=290.0, mu=60.0, ks=16200.0, kt=191000.0, cs=2500.0)
     kw[field] = value

@@ -186,3 +186,22 @@ def test_class_and_gd0_must_agree():
         Iso8608Road(gd0=512e-6, speed=10.0, road_class="C")
     with pytest.raises(ConfigError, match="length"):
         Iso8608Road(gd0=1e-4, speed=10.0, length=100.0)
+    with pytest.raises(ConfigError, match="length.*harmonics"):
+        Iso8608Road(gd0=1e-4, speed=10.0, method="filter", length=5000.0)
+
+
+def test_filter_road_is_continuous_across_zero_and_two_sided():
+    road = Iso8608Road.from_class("C", speed=20.0, method="filter")
+    dx = road.spatial_step
+    x3 = np.array([-dx, 0.0, dx])
+    # the far point makes the request build a long chain on the x < 0 side
+    steps = np.concatenate(
+        [np.diff(road.profile(np.append(x3, -2000.0), s)[:3]) for s in range(30)]
+    )
+    # AR(1) increments over one step: var = 2 var(h) (1 - exp(-2 pi n00 dx))
+    var_h = math.pi * 256e-6 * N0**2 / (2 * 0.011)
+    expected = math.sqrt(2 * var_h * (1 - math.exp(-2 * math.pi * 0.011 * dx)))
+    assert np.sqrt(np.mean(steps**2)) == pytest.approx(expected, rel=0.3)
+    # x < 0 is not a mirror image of x > 0
+    x = np.arange(100.0, 5000.0, 1.0)
+    assert abs(np.corrcoef(road.profile(x, 0), road.profile(-x, 0))[0, 1]) < 0.4

@@ -61,7 +61,9 @@ def test_vehicle_with_mr_damper_matches_radau(name, at_vmax):
     d = SpencerDamper.preset(name)
     volt = d.v_max if at_vmax else 0.0
     road = SineRoad(amplitude=0.08, frequency=2.0)
-    r = simulate(vehicle=car, damper=d, controller=f"constant:voltage={volt}", road=road, duration=1.5)
+    r = simulate(
+        vehicle=car, damper=d, controller=f"constant:voltage={volt}", road=road, duration=1.5
+    )
     t = r.t
     sol = solve_ivp(vehicle_ode(car, d, lambda tt: float(road.elevation(np.array([tt]))[0]),
                                 lambda tt: volt),

@@ -18,7 +18,14 @@ from semiactive.simulation.integrators import choose_step, max_default_step
     ],
 )
 def test_halving_the_default_step_changes_rms_body_acc_below_0p1_percent(damper, controller, road):
-    kw = dict(vehicle="paper-sim", damper=damper, controller=controller, road=road, duration=4.0, settle=1.0)
+    kw = dict(
+        vehicle="paper-sim",
+        damper=damper,
+        controller=controller,
+        road=road,
+        duration=4.0,
+        settle=1.0,
+    )
     r1 = simulate(**kw)
     h = r1.config["integration"]["dt"]
     r2 = simulate(**kw, dt=h / 2)

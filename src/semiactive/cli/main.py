@@ -23,6 +23,7 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_show_locals=False,
     add_completion=False,
+    rich_markup_mode=None,  # help texts contain units in [brackets], not markup
 )
 
 
@@ -237,11 +238,16 @@ def plot_cmd(
 def bench_cmd(
     json_: Annotated[bool, Opt("--json", help="Print the figures as JSON.")] = False,
     quick: Annotated[bool, Opt(help="Fewer repetitions (for CI smoke runs).")] = False,
+    only: Annotated[list[str] | None, Opt(help="Run only these benchmarks (repeatable).")] = None,
 ) -> None:
     """Run the benchmark suite and print its figures (ratios measured in this process)."""
-    from semiactive.bench import run_benchmarks
+    from semiactive.bench import BENCHMARKS, run_benchmarks
+    from semiactive.errors import ConfigError
 
-    figures = run_benchmarks(quick=quick, progress=not json_)
+    for name in only or []:
+        if name not in BENCHMARKS:
+            raise ConfigError("only", name, "one of " + ", ".join(BENCHMARKS))
+    figures = run_benchmarks(quick=quick, progress=not json_, only=only)
     if json_:
         sys.stdout.write(json.dumps(figures, default=_json_default, indent=1) + "\n")
     else:

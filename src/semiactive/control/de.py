@@ -50,21 +50,25 @@ Compilation and caching (measured with numba 0.68.1)
 Passing an ``@njit`` objective as an ordinary argument to an ``@njit(cache=True)`` function
 works but defeats caching twice: the callee is never found in the cache (its signature holds
 the objective's Dispatcher type, pickled with a per-process id, so each process compiles it
-again and writes a new cache file), and every cached caller that passes the objective is
-refused ("uses dynamic globals").  Two patterns work and are used here:
+again and writes one more cache file), and every cached caller that passes the objective is
+refused ("uses dynamic globals").  Hence:
 
-* inside compiled code, :func:`de_minimize` and :func:`de_minimize_full` are numba overloads
-  inlined at IR level (``inline='always'``): the objective call resolves statically in the
-  caller, no function object is passed at run time, and the caller caches normally.  The DE
-  loop is compiled into each caller (about 1 s cold, 0 warm; see the report in the tests);
-* from Python, the same source is compiled once, cached, with the objective typed as a
-  first-class function (``numba.types.FunctionType``), so no per-objective compilation of the
-  DE loop happens; the objective is called through a pointer (a few ns per call).
+* :func:`de_minimize` and :func:`de_minimize_full` are ``@numba.njit(inline="always")``: numba
+  inlines them at IR level into the caller, the objective call resolves statically, no function
+  object is passed at run time, and the caller caches normally.  The objective-free parts (trial
+  generation, checks, stop tests) are separate cached functions, so the inlined loop is short:
+  a new caller costs about 1 s of compilation cold, nothing warm.  (A numba ``overload`` with
+  ``inline="always"`` also works but compiles about twice as slowly; a factory closing over the
+  objective lets callers cache too, but the closure itself is never cache-hit.)
+* :func:`de_minimize_fp` and :func:`de_minimize_full_fp` are the Python-side twins, compiled
+  once and cached with the objective typed as a first-class function
+  (``numba.types.FunctionType``, called through a pointer): a new objective costs no
+  compilation of the DE loop.  :func:`differential_evolution` uses them.  They cannot serve
+  cached compiled callers (passing the objective would again be a dynamic global).
 
-A factory that closes over the objective (``make_minimizer(obj)``) also lets cached callers
-work, but the closure itself is never cache-hit, so it is not offered.  As everywhere with
-numba, a cached caller in another file does not notice edits to this module or to the
-objective: clear the ``__pycache__`` (or ``NUMBA_CACHE_DIR``) after such edits.
+Same source, same random stream: the two routes give identical results (tested).  As
+everywhere with numba, a cached caller in another file does not notice edits to this module or
+to the objective: clear the ``__pycache__`` (or ``NUMBA_CACHE_DIR``) after such edits.
 
 The wall-clock budget reads ``clock_gettime(CLOCK_MONOTONIC)`` through an intrinsic that
 declares the libc symbol by name (a ctypes binding would bake an address into the code and
@@ -87,7 +91,7 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.core.registry import CPUDispatcher
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 
 from semiactive.control.rng import (
     STATE_SIZE,
@@ -110,6 +114,8 @@ __all__ = [
     "DEResult",
     "de_minimize",
     "de_minimize_full",
+    "de_minimize_fp",
+    "de_minimize_full_fp",
     "de_minimize_reference",
     "de_minimize_full_reference",
     "de_workspace",
@@ -374,63 +380,7 @@ def _de_core(
 _de_core_inline = numba.njit(inline="always")(_de_core)
 
 
-def _online_impl(
-    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state,
-    work_pop, work_fit, out_x, max_eval=0, max_time=0.0,
-):  # fmt: skip
-    fr = f_ref if f_ref == f_ref else np.inf
-    n_gen, n_eval, f_best, status = _de_core_inline(
-        obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
-        rng_state, work_pop, work_fit, out_x, -1.0, fr, max_eval, max_time,
-    )  # fmt: skip
-    improved = f_best < fr
-    if not improved:
-        # Fallback to the reference point exactly, even if an equal-valued member drifted in.
-        for j in range(x_ref.shape[0]):
-            out_x[j] = x_ref[j]
-        f_best = f_ref
-    return n_gen, n_eval, improved, f_best, status
-
-
-def _full_impl(
-    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state,
-    work_pop, work_fit, out_x, tol=0.0, vtr=-np.inf, max_eval=0, max_time=0.0,
-):  # fmt: skip
-    fr = f_ref if f_ref == f_ref else np.inf
-    n_gen, n_eval, f_best, status = _de_core_inline(
-        obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
-        rng_state, work_pop, work_fit, out_x, tol, vtr, max_eval, max_time,
-    )  # fmt: skip
-    return n_gen, n_eval, f_best < fr, f_best, status
-
-
-# Objective type of the Python-side kernels: one compiled DE loop for every objective.
-_OBJ_TYPE = types.FunctionType(types.float64(types.float64[::1], types.float64[::1]))
-_VEC = types.float64[::1]
-_RET = types.Tuple((types.int64, types.int64, types.boolean, types.float64, types.int64))
-_HEAD = (_OBJ_TYPE, _VEC, _VEC, types.float64, _VEC, _VEC, types.int64, types.float64)
-_MID = (types.float64, types.int64, types.float64, types.uint64[::1], types.float64[:, ::1])
-_ONLINE_SIG = _RET(*_HEAD, *_MID, _VEC, _VEC, types.int64, types.float64)
-_FULL_SIG = _RET(
-    *_HEAD, *_MID, _VEC, _VEC, types.float64, types.float64, types.int64, types.float64
-)
-
-
-@functools.cache
-def _online_kernel() -> Any:
-    return numba.njit(_ONLINE_SIG, cache=True)(_online_impl)
-
-
-@functools.cache
-def _full_kernel() -> Any:
-    return numba.njit(_FULL_SIG, cache=True)(_full_impl)
-
-
-def _require_jitted(obj: Any) -> None:
-    if not isinstance(obj, CPUDispatcher):
-        raise ConfigError("de.obj", obj, "an @numba.njit function obj(x, data) -> float")
-
-
+@numba.njit(inline="always")
 def de_minimize(
     obj: Callable[[np.ndarray, np.ndarray], float],
     data: np.ndarray,
@@ -452,8 +402,9 @@ def de_minimize(
 ) -> tuple[int, int, bool, float, int]:
     """Online DE step (paper, section II.B): stop at the first generation that improves.
 
-    Callable from Python and from ``@njit`` code (inlined there, see the module docstring).
-    Allocates nothing.
+    Entry point for compiled code: inlined into the ``@njit`` caller, which stays cacheable
+    (module docstring).  Also callable from Python, but then compiled for each objective in
+    each process; Python callers should use :func:`de_minimize_fp`.  Allocates nothing.
 
     Parameters
     ----------
@@ -509,16 +460,22 @@ def de_minimize(
     Notes
     -----
     When a budget stops the run mid-generation, the best candidate so far is returned if it
-    improves on ``f_ref``, else ``x_ref``.  From Python, arrays must have exactly the dtypes
-    and C layout above.
+    improves on ``f_ref``, else ``x_ref``.
     """
-    _require_jitted(obj)
-    return _online_kernel()(
+    fr = f_ref if f_ref == f_ref else np.inf
+    n_gen, n_eval, f_best, status = _de_core_inline(
         obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
-        rng_state, work_pop, work_fit, out_x, max_eval, max_time,
+        rng_state, work_pop, work_fit, out_x, -1.0, fr, max_eval, max_time,
     )  # fmt: skip
+    improved = f_best < fr
+    if not improved:
+        # Fallback to the reference point exactly, even if an equal-valued member drifted in.
+        _copy_row(x_ref, out_x)
+        f_best = f_ref
+    return n_gen, n_eval, improved, f_best, status
 
 
+@numba.njit(inline="always")
 def de_minimize_full(
     obj: Callable[[np.ndarray, np.ndarray], float],
     data: np.ndarray,
@@ -563,27 +520,105 @@ work_pop, work_fit, out_x, max_eval, max_time
     n_gen, n_eval, improved, f_best, status
         As in :func:`de_minimize`; ``improved`` is ``f_best < f_ref``.
     """
+    fr = f_ref if f_ref == f_ref else np.inf
+    n_gen, n_eval, f_best, status = _de_core_inline(
+        obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
+        rng_state, work_pop, work_fit, out_x, tol, vtr, max_eval, max_time,
+    )  # fmt: skip
+    return n_gen, n_eval, f_best < fr, f_best, status
+
+
+# Objective type of the Python-side kernels: one compiled DE loop for every objective.
+_OBJ_TYPE = types.FunctionType(types.float64(types.float64[::1], types.float64[::1]))
+_VEC = types.float64[::1]
+_RET = types.Tuple((types.int64, types.int64, types.boolean, types.float64, types.int64))
+_HEAD = (_OBJ_TYPE, _VEC, _VEC, types.float64, _VEC, _VEC, types.int64, types.float64)
+_MID = (types.float64, types.int64, types.float64, types.uint64[::1], types.float64[:, ::1])
+_ONLINE_SIG = _RET(*_HEAD, *_MID, _VEC, _VEC, types.int64, types.float64)
+_FULL_SIG = _RET(
+    *_HEAD, *_MID, _VEC, _VEC, types.float64, types.float64, types.int64, types.float64
+)
+
+
+@functools.cache
+def _online_kernel() -> Any:
+    return numba.njit(_ONLINE_SIG, cache=True)(de_minimize.py_func)
+
+
+@functools.cache
+def _full_kernel() -> Any:
+    return numba.njit(_FULL_SIG, cache=True)(de_minimize_full.py_func)
+
+
+def _require_jitted(obj: Any) -> None:
+    if not isinstance(obj, CPUDispatcher):
+        raise ConfigError("de.obj", obj, "an @numba.njit function obj(x, data) -> float")
+
+
+def de_minimize_fp(
+    obj: Callable[[np.ndarray, np.ndarray], float],
+    data: np.ndarray,
+    x_ref: np.ndarray,
+    f_ref: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    pop_size: int,
+    F: float,
+    CR: float,
+    max_gen: int,
+    init_spread: float,
+    rng_state: np.ndarray,
+    work_pop: np.ndarray,
+    work_fit: np.ndarray,
+    out_x: np.ndarray,
+    max_eval: int = 0,
+    max_time: float = 0.0,
+) -> tuple[int, int, bool, float, int]:
+    """Python-side :func:`de_minimize`, compiled and cached once for every objective.
+
+    Same arguments, results and random stream as :func:`de_minimize`; the objective is typed
+    as a first-class function and called through a pointer, so a new objective costs no
+    compilation of the DE loop.  Arrays must be float64 (``rng_state`` uint64), 1-D
+    C-contiguous (``work_pop`` 2-D C-contiguous).  Not for use inside compiled code (a caller
+    passing the objective could not be cached).
+    """
+    _require_jitted(obj)
+    return _online_kernel()(
+        obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
+        rng_state, work_pop, work_fit, out_x, max_eval, max_time,
+    )  # fmt: skip
+
+
+def de_minimize_full_fp(
+    obj: Callable[[np.ndarray, np.ndarray], float],
+    data: np.ndarray,
+    x_ref: np.ndarray,
+    f_ref: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    pop_size: int,
+    F: float,
+    CR: float,
+    max_gen: int,
+    init_spread: float,
+    rng_state: np.ndarray,
+    work_pop: np.ndarray,
+    work_fit: np.ndarray,
+    out_x: np.ndarray,
+    tol: float = 0.0,
+    vtr: float = -np.inf,
+    max_eval: int = 0,
+    max_time: float = 0.0,
+) -> tuple[int, int, bool, float, int]:
+    """Python-side :func:`de_minimize_full`, compiled and cached once for every objective.
+
+    See :func:`de_minimize_fp` for the array requirements.
+    """
     _require_jitted(obj)
     return _full_kernel()(
         obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
         rng_state, work_pop, work_fit, out_x, tol, vtr, max_eval, max_time,
     )  # fmt: skip
-
-
-@overload(de_minimize, inline="always")
-def _de_minimize_overload(
-    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state,
-    work_pop, work_fit, out_x, max_eval=0, max_time=0.0,
-):  # fmt: skip  # pragma: no cover - typing hook
-    return _online_impl
-
-
-@overload(de_minimize_full, inline="always")
-def _de_minimize_full_overload(
-    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state,
-    work_pop, work_fit, out_x, tol=0.0, vtr=-np.inf, max_eval=0, max_time=0.0,
-):  # fmt: skip  # pragma: no cover - typing hook
-    return _full_impl
 
 
 @numba.njit(cache=True)

@@ -18,6 +18,7 @@ ISO 8041-1:2017, Human response to vibration - Measuring instrumentation, Annex 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -224,17 +225,18 @@ def weighting_sos(fs: float, weighting: str = "wk") -> NDArray[np.float64]:
 
     Each analog section becomes one biquad.  Sections with all poles below 0.35 fs use the
     matched z-transform (poles and finite zeros mapped by z = exp(sT), so no frequency
-    warping) with every surplus pole compensated by a zero at z = -(5 - 2 sqrt 6), which
-    cancels the matched-z magnitude error to second order in wT; the gain is matched to the
+    warping) with every surplus pole compensated by a zero at z = -beta or its mirror
+    -1/beta, beta = 5 - 2 sqrt 6, which cancels the matched-z magnitude error to second
+    order in wT; the gain is matched to the
     analog section at DC (pass-band for the high-pass).  This beats the bilinear transform,
     whose warping of the 1/f asymptote above 12.5 Hz (Wk) or 2 Hz (Wd) costs about 0.5 % at
     20 Hz for fs = 500 Hz even with pre-warping.  Sections with faster poles (the 100 Hz
     low-pass for fs < 286 Hz) are bilinear-transformed, pre-warped at min(f2, fs/10).
 
     Measured magnitude error against :func:`weighting_response`: < 0.1 % from 0.5 Hz to
-    fs/10 for fs >= 200 Hz (< 0.01 % over 0.5-20 Hz for fs >= 500 Hz); 4-6 % at fs/4;
+    fs/10 for fs >= 200 Hz (< 0.01 % over 0.5-20 Hz for fs >= 500 Hz); 1-6.5 % at fs/4;
     unusable near fs/2.  The full ISO 2631-1 band (0.5-80 Hz) thus needs fs >= 800 Hz.  The
-    phase leads the analog one by a constant delay of about 0.4 samples (the
+    phase leads the analog one by a constant delay of at most 0.4 samples (from the
     acceleration-velocity section).
 
     Parameters
@@ -253,6 +255,12 @@ def weighting_sos(fs: float, weighting: str = "wk") -> NDArray[np.float64]:
     fs = check_positive("fs", fs, "Hz")
     if fs < MIN_FS:
         raise ConfigError("fs", fs, f">= {MIN_FS:g} [Hz] (weighting valid up to fs/10)")
+    return _weighting_sos_cached(p, fs).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _weighting_sos_cached(p: WeightingParameters, fs: float) -> NDArray[np.float64]:
+    # Designing the sections costs ~2 ms (polynomial roots); every simulation needs them.
     rows = []
     for b, a, f_corner in _analog_sections(p):
         if np.max(np.abs(np.roots(a))) < 2.0 * math.pi * _MATCHED_Z_MAX * fs:

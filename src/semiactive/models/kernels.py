@@ -21,6 +21,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+# Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
 # Damper parameter indices.
 C0A, C0B, K0, C1A, C1B, K1, X0, ALPHA_A, ALPHA_B, GAMMA, BETA, A_, N_, ETA, VMAX = range(15)
 # Vehicle parameter indices.
@@ -31,7 +34,7 @@ ZS, ZU, VS, VU, Y, Z, U = range(7)
 N_STATE = 7
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def spencer_rates(x, xd, y, z, u, v, dp):
     """Spencer model rates at one instant.
 
@@ -87,7 +90,7 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     return yd, zd, ud, c1 * yd, jzz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def vehicle_rhs(s, zr, v, vp, dp, out):
     """Quarter-car state derivative; writes ``out`` and returns (damper force [N], jzz).
 
@@ -137,7 +140,7 @@ DZ_LIMIT = 0.5
 MAX_SPLIT = 256
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def n_split(h, jzz, zd, dp):
     """Sub-steps needed for a step h: expansion (h*jzz) and z movement (h*|z'|) limits."""
     ratio = jzz * h / SPLIT_LIMIT
@@ -153,7 +156,7 @@ def n_split(h, jzz, zd, dp):
     return min(int(np.ceil(ratio)), MAX_SPLIT)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp):
     g = _GAMMA_ROS2
     if jzz > 0.0:
@@ -173,7 +176,7 @@ def _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp):
         s[i] += h * (1.5 * k1[i] + 0.5 * k2[i])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     """One step of the two-stage Rosenbrock-W method ROS2 (Verwer et al. 1999).
 
@@ -219,7 +222,7 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz):
     g = _GAMMA_ROS2
     y, z, u = st[0], st[1], st[2]
@@ -239,7 +242,7 @@ def _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz):
     st[2] = u + h * (1.5 * c1_ + 0.5 * c2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
     """One ROS2 step of the damper alone under prescribed motion (see :func:`ros2_step`).
 
@@ -264,14 +267,14 @@ def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def damper_force(x, xd, y, z, u, dp):
     """Spencer force c1*y' + k1*(x - x0) [N] at one instant."""
     yd, _, _, c1yd, _ = spencer_rates(x, xd, y, z, u, u, dp)
     return c1yd + dp[K1] * (x - dp[X0])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def simulate_damper_kernel(x, xd, v, n_sub, h, dp, st, force):
     """Drive the damper with sampled motion; linear interpolation inside each sample.
 

@@ -264,6 +264,8 @@ class Iso8608Road:
                 raise ConfigError(
                     "iso8608.length", self.length, f"[{lo:g}, {hi:g}] m for these n_min, n_max"
                 )
+        elif length != 10_000.0:
+            raise ConfigError("iso8608.length", self.length, "the default; only method='harmonics'")
 
     @classmethod
     def from_class(cls, road_class: str, speed: float, **kwargs: Any) -> Iso8608Road:

@@ -271,7 +271,7 @@ def _read_road_csv(path: Path, abscissa: str) -> tuple[np.ndarray, np.ndarray]:
             path,
             f"column '{abscissa}' row {k + 2}",
             float(s[k]),
-            f"strictly increasing, > {s[k - 1]!r} [{unit}]",
+            f"strictly increasing, > {float(s[k - 1])!r} [{unit}]",
         )
     return s, z
 

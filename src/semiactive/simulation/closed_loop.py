@@ -74,7 +74,9 @@ def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
     """Turn a configuration's specs into model, controller and road objects."""
     vehicle = QuarterCar.resolve(config.vehicle)
     controller = parse_controller(config.controller)
-    damper = SpencerDamper.resolve(config.damper) if controller.uses_mr_damper else None
+    damper = SpencerDamper.resolve(config.damper)  # validated even when unused: typos surface
+    if not controller.uses_mr_damper:
+        damper = None
     road = parse_road(config.road) if isinstance(config.road, str) else config.road
     return Plant(vehicle, damper, config.parallel_damping), controller, road
 
@@ -114,7 +116,7 @@ def run(config: SimulationConfig) -> SimulationResult:
     controller.setup(ctx)
     controller.reset(config.seed)
 
-    out = np.zeros((n_ctrl, K.N_OUT))
+    out = np.zeros((n_ctrl, K.N_OUT), order="F")  # columns contiguous: results are views
     n_log = len(controller.log_names)
     log_out = np.zeros((n_ctrl, n_log))
     s = np.zeros(N_STATE)

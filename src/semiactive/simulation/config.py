@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
 from semiactive.errors import ConfigError
 
+MIN_METRIC_WINDOW = 1.0  # [s]: ISO 2631-1 running RMS window (MTVV)
 
 FIELD_UNITS = {
     "duration": "s", "settle": "s", "control_rate": "Hz", "dt": "s",
@@ -109,6 +110,17 @@ class SimulationConfig(BaseModel):
             if field in FIELD_UNITS and valid and "[" not in valid:
                 valid += f" [{FIELD_UNITS[field]}]"
             raise ConfigError(field, value, valid) from None
-        if cfg.settle >= cfg.duration:
-            raise ConfigError("settle", cfg.settle, f"[0, duration = {cfg.duration:g}) [s]")
+        if cfg.duration < MIN_METRIC_WINDOW:
+            raise ConfigError(
+                "duration",
+                cfg.duration,
+                f">= {MIN_METRIC_WINDOW:g} [s] (the metrics need 1 s of record)",
+            )
+        if cfg.settle > cfg.duration - MIN_METRIC_WINDOW:
+            raise ConfigError(
+                "settle",
+                cfg.settle,
+                f"[0, duration - {MIN_METRIC_WINDOW:g} = {cfg.duration - MIN_METRIC_WINDOW:g}] [s] "
+                "(the metrics need 1 s of record, e.g. for the 1 s running RMS)",
+            )
         return cfg

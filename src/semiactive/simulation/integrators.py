@@ -16,11 +16,14 @@ with, at the damper's highest voltage v_max,
   integrated explicitly);
 * omega_wheel = sqrt((ks + kt)/mu) the wheel-hop frequency [rad/s] (vehicle only);
 
-and K_Z = 0.25, K_PRE = 0.15, K_WHEEL = 0.02.  The step is then shortened so an integer
-number of steps fills one control period.  For the ``paper-sim`` car with the
-``spencer1997`` damper at 1 kHz this gives 7 steps of 143 us; the tests check the force
-against ``solve_ivp`` (Radau, rtol 1e-9) within 0.2 % NRMSE and that halving the step
-changes the RMS body acceleration by less than 0.1 %.
+and K_Z = 0.5, K_PRE = 0.3, K_WHEEL = 0.02.  The damper alone under prescribed motion
+(no inertia filters the velocity it sees) uses K_Z = 0.25 and no vehicle terms.  The step
+is then shortened so an integer number of steps fills one control period.  For the
+``paper-sim`` car with the ``spencer1997`` damper at 1 kHz this gives 4 steps of 250 us
+(measured force NRMSE against ``solve_ivp``, Radau rtol 1e-9: <= 0.07 % on 4-12 cm
+2 Hz sines at 0 V and v_max); the tests check <= 0.2 % for all presets and that halving
+the step changes the RMS body acceleration by less than 0.1 %.  Inside a step, the
+kernel subdivides wherever z would move too far (:func:`semiactive.models.kernels.n_split`).
 
 A user-given step is accepted only while the explicitly integrated modes stay well inside
 the stability region (h*omega <= 0.5); a larger one is refused with the largest stable
@@ -35,8 +38,9 @@ from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
 
-K_Z = 0.25
-K_PRE = 0.15
+K_Z = 0.5
+K_Z_BENCH = 0.25  # damper alone, prescribed motion
+K_PRE = 0.3
 K_WHEEL = 0.02
 STABILITY_LIMIT = 0.5  # h*omega above which the explicit part is refused
 
@@ -58,7 +62,7 @@ def max_default_step(vehicle: QuarterCar | None, damper: SpencerDamper | None) -
     m = fastest_modes(vehicle, damper)
     limits = []
     if "lambda_z" in m:
-        limits.append(K_Z / m["lambda_z"])
+        limits.append((K_Z if vehicle is not None else K_Z_BENCH) / m["lambda_z"])
     if "omega_pre" in m:
         limits.append(K_PRE / m["omega_pre"])
     if "omega_wheel" in m:

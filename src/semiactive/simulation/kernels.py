@@ -13,7 +13,7 @@ import numpy as np
 
 from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
-from semiactive.models.kernels import N_STATE, U, VS, VU, Y, Z, ZS, ZU, ros2_step, vehicle_rhs
+from semiactive.models.kernels import N_STATE, VS, VU, ZS, ZU, U, Y, Z, ros2_step, vehicle_rhs
 from semiactive.simulation.clock import ticks
 
 # Output columns of the closed-loop kernel (one row per control step).

@@ -68,10 +68,10 @@ class SimulationResult:
         """Assemble the result of :func:`semiactive.simulation.run` (internal)."""
         from semiactive.metrics import compute_metrics
 
-        columns = {name: out[:, i].copy() for i, name in enumerate(K.OUT_COLUMNS)}
+        columns = {name: out[:, i] for i, name in enumerate(K.OUT_COLUMNS)}
         units = dict(K.OUT_UNITS)
         for q, name in enumerate(controller.log_names):
-            columns[name] = log_out[:, q].copy()
+            columns[name] = np.ascontiguousarray(log_out[:, q])
             units[name] = controller.log_units.get(name, "-")
         period = 1.0 / config.control_rate
         metrics = dict(

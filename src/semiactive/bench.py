@@ -1,0 +1,154 @@
+"""Benchmark suite behind ``semiactive bench``: every figure is a ratio measured in-process.
+
+Timings are best-of-N wall times on the current machine; the figures that matter are the
+ratios (against real time, against scipy's LSODA on the same model, batch against single
+runs, compiled fuzzy against scikit-fuzzy), which are far less sensitive to the machine
+than absolute seconds.  Nothing here is asserted in the unit tests.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+
+def _best(fn: Callable[[], Any], repeat: int) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return float(best)
+
+
+def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
+    """MR quarter car, 10 s simulated at the default step: real-time factor and LSODA ratio."""
+    from scipy.integrate import solve_ivp
+
+    from semiactive.models import QuarterCar, SpencerDamper
+    from semiactive.models.kernels import vehicle_rhs
+    from semiactive.simulation import simulate
+
+    kw = dict(vehicle="paper-sim", damper="spencer1997", controller="constant:voltage=1.0",
+              road="sine:amplitude=0.04,frequency=2", duration=10.0)  # fmt: skip
+    r = simulate(**kw)  # compile / warm
+    t_ours = _best(lambda: simulate(**kw), repeat)
+    from semiactive.simulation.closed_loop import Plant
+
+    car, d = QuarterCar.preset("paper-sim"), SpencerDamper.preset("spencer1997")
+    plant = Plant(car, d, 0.0)
+    vp, dp = plant.vp, plant.dp
+    out = np.zeros(7)
+    w = 2 * np.pi * 2.0
+
+    def rhs(t, s):
+        vehicle_rhs(s, 0.04 * np.sin(w * t), 1.0, vp, dp, out)
+        return out.copy()
+
+    t_eval = r.t
+    sol_holder = {}
+
+    def lsoda():
+        sol_holder["sol"] = solve_ivp(rhs, (0, t_eval[-1]), np.zeros(7), method="LSODA", rtol=1e-6,
+                                      atol=1e-9, t_eval=t_eval)  # fmt: skip
+
+    t_lsoda = _best(lsoda, max(1, repeat // 3))
+    sol = sol_holder["sol"]
+    err = float(np.sqrt(np.mean((sol.y[0] - r["body_disp"]) ** 2)) / np.std(r["body_disp"]))
+    return {
+        "simulated_s": 10.0,
+        "wall_s": t_ours,
+        "realtime_factor": 10.0 / t_ours,
+        "lsoda_wall_s": t_lsoda,
+        "lsoda_nfev": int(sol.nfev),
+        "speedup_vs_lsoda": t_lsoda / t_ours,
+        "body_disp_nrmse_vs_lsoda": err,
+        "integration_step_s": r.config["integration"]["dt"],
+    }
+
+
+def bench_batch(n_runs: int = 64, repeat: int = 3) -> dict[str, Any]:
+    """64 seeds of an ISO 8608 road: batch (1 thread, all threads) against single runs."""
+    import numba
+
+    from semiactive.simulation import SimulationConfig, simulate
+    from semiactive.simulation.batch import simulate_batch
+
+    base = dict(vehicle="paper-sim", damper="paper", controller="constant:voltage=1.0",
+                road="iso8608:class=C,speed=20", duration=5.0)  # fmt: skip
+    cfgs = [SimulationConfig.build(**base, seed=s) for s in range(n_runs)]
+    simulate(**base)
+    simulate_batch(cfgs[:2], jobs=1)
+    n_single = min(n_runs, 16)
+    t_single = _best(lambda: [simulate(**base, seed=s) for s in range(n_single)], repeat) / n_single
+    t_b1 = _best(lambda: simulate_batch(cfgs, jobs=1), repeat) / n_runs
+    threads = numba.config.NUMBA_NUM_THREADS
+    t_bn = _best(lambda: simulate_batch(cfgs, jobs=threads), repeat) / n_runs
+    return {
+        "runs": n_runs,
+        "single_run_s": t_single,
+        "batch_per_run_1_thread_s": t_b1,
+        "batch_per_run_all_threads_s": t_bn,
+        "threads": threads,
+        "throughput_per_core_ratio_vs_single": t_single / t_b1,
+        "parallel_speedup": t_b1 / t_bn,
+    }
+
+
+def bench_startup() -> dict[str, Any]:
+    """Cold (empty numba cache) and warm start of ``semiactive simulate`` as a subprocess."""
+    args = [sys.executable, "-m", "semiactive", "simulate", "--controller", "constant:voltage=1",
+            "--duration", "2", "--json"]  # fmt: skip
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        times = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run(args, env=env, check=True, capture_output=True)
+            times.append(time.perf_counter() - t0)
+    return {
+        "cold_start_s": times[0],
+        "warm_start_s": times[1],
+        "cold_over_warm": times[0] / times[1],
+    }
+
+
+def bench_fuzzy_engine(quick: bool) -> dict[str, Any]:
+    """Compiled fuzzy inference against scikit-fuzzy's ControlSystemSimulation.compute()."""
+    try:
+        from semiactive.control.fuzzy.bench import bench_fuzzy
+    except ImportError as exc:  # pragma: no cover
+        return {"skipped": str(exc)}
+    try:
+        return bench_fuzzy(n=50_000 if quick else 200_000, n_skfuzzy=50 if quick else 300)
+    except ImportError as exc:
+        return {"skipped": f"scikit-fuzzy not installed ({exc})"}
+
+
+BENCHMARKS: dict[str, Callable[[bool], dict[str, Any]]] = {
+    "mr_quarter_car": lambda q: bench_mr_quarter_car(repeat=2 if q else 5),
+    "batch": lambda q: bench_batch(n_runs=16 if q else 64, repeat=1 if q else 3),
+    "startup": lambda q: bench_startup(),
+    "fuzzy": bench_fuzzy_engine,
+}
+
+
+def run_benchmarks(
+    *, quick: bool = False, progress: bool = True, only: list[str] | None = None
+) -> dict[str, Any]:
+    """Run the suite; returns {benchmark: figures}."""
+    results: dict[str, Any] = {}
+    for name, fn in BENCHMARKS.items():
+        if only and name not in only:
+            continue
+        if progress:
+            print(f"running {name} ...", file=sys.stderr, flush=True)
+        results[name] = fn(quick)
+    return results

@@ -1,0 +1,133 @@
+"""Batches of independent closed-loop runs in one compiled call (seed sweeps, grids).
+
+All runs of a batch share the duration, control rate and integration step; vehicles,
+dampers, roads, seeds and built-in controllers may differ.  Runs are distributed over
+threads with numba's ``prange`` (``jobs`` threads), so a batch scales across local cores
+without process start-up or pickling; large studies go through the same function per
+worker (for example one batch per Dask task).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+from semiactive.control.base import CompiledController, ControlContext
+from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.models.kernels import N_STATE
+from semiactive.simulation import kernels as K
+from semiactive.simulation.clock import tick_seconds
+from semiactive.simulation.closed_loop import DISP_LIMIT, STATE_NAMES, resolve
+from semiactive.simulation.config import SimulationConfig
+from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.result import SimulationResult
+
+
+@numba.njit(cache=True, parallel=True)
+def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out,
+                  lat, disp_limit, z_limit, status):  # fmt: skip
+    for r in numba.prange(s.shape[0]):
+        status[r] = K.closed_loop(
+            s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind[r], fp[r], ip[r],
+            cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r],
+        )  # fmt: skip
+
+
+def _pad(arrays: list[np.ndarray], dtype) -> np.ndarray:
+    width = max(1, max(a.size for a in arrays))
+    out = np.zeros((len(arrays), width), dtype=dtype)
+    for i, a in enumerate(arrays):
+        out[i, : a.size] = a
+    return out
+
+
+def simulate_batch(
+    configs: list[SimulationConfig], *, jobs: int | None = None
+) -> list[SimulationResult]:
+    """Run many configurations in one compiled, multi-threaded call.
+
+    Parameters
+    ----------
+    configs : list of SimulationConfig
+        Runs; they must share ``duration``, ``control_rate`` and the integration step, and
+        use built-in (compiled) controllers.
+    jobs : int, optional
+        Threads (default: numba's default, all cores).
+
+    Returns
+    -------
+    list of SimulationResult
+        In the order of ``configs``.
+    """
+    if not configs:
+        return []
+    c0 = configs[0]
+    setups = []
+    for i, c in enumerate(configs):
+        if (c.duration, c.control_rate) != (c0.duration, c0.control_rate):
+            raise ConfigError(f"configs[{i}]", "duration/control_rate", "the same as configs[0]")
+        plant, ctrl, road = resolve(c)
+        if not isinstance(ctrl, CompiledController):
+            raise ConfigError(
+                f"configs[{i}].controller", ctrl.name, "a built-in (compiled) controller"
+            )
+        setups.append((plant, ctrl, road))
+    period = 1.0 / c0.control_rate
+    n_ctrl = int(round(c0.duration * c0.control_rate))
+    steps = [
+        choose_step(period, p.vehicle, p.damper, c.dt)
+        for (p, _, _), c in zip(setups, configs, strict=True)
+    ]
+    # One step for the batch: the smallest any run needs.
+    h, n_sub = min(steps, key=lambda x: x[0])
+    t_grid = np.arange(n_ctrl * n_sub + 1) * h
+    roads, fps, ips, sts, logs = [], [], [], [], []
+    for (plant, ctrl, road), c in zip(setups, configs, strict=True):
+        roads.append(road.elevation(t_grid, seed=c.seed))
+        ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed))
+        ctrl.reset(c.seed)
+        fp, ip, st = ctrl.packed_arrays()
+        fps.append(fp)
+        ips.append(ip)
+        sts.append(st)
+        logs.append(len(ctrl.log_names))
+    n = len(configs)
+    s = np.zeros((n, N_STATE))
+    vp = np.stack([p.vp for p, _, _ in setups])
+    dp = np.stack([p.dp for p, _, _ in setups])
+    v_max = np.array([p.v_max for p, _, _ in setups])
+    z_limit = np.array([p.z_limit for p, _, _ in setups])
+    kind = np.array([c.kind for _, c, _ in setups], dtype=np.int64)
+    out = np.zeros((n, n_ctrl, K.N_OUT))
+    log_out = np.zeros((n, n_ctrl, max(logs)))
+    lat = np.zeros((n, n_ctrl), dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
+    old = numba.get_num_threads()
+    if jobs is not None:
+        numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        wall0 = time.perf_counter()
+        _batch_kernel(s, vp, dp, np.stack(roads), n_ctrl, n_sub, h, v_max, kind, _pad(fps, np.float64),
+                      _pad(ips, np.int64), _pad(sts, np.float64), out, log_out, lat, DISP_LIMIT,
+                      z_limit, status)  # fmt: skip
+        wall = time.perf_counter() - wall0
+    finally:
+        numba.set_num_threads(old)
+    results = []
+    tick = tick_seconds()
+    for i, ((plant, ctrl, road), c) in enumerate(zip(setups, configs, strict=True)):
+        if status[i] != K.STATUS_OK:
+            raise SimulationDiverged(
+                (status[i] + 1) * period, dict(zip(STATE_NAMES, s[i].tolist(), strict=True)),
+                hint=f"run {i} of the batch",
+            )  # fmt: skip
+        results.append(
+            SimulationResult.from_run(
+                config=c, plant=plant, controller=ctrl, road=road, out=out[i],
+                log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
+                n_sub=n_sub, stride=1, wall_time=wall / n,
+            )
+        )  # fmt: skip
+    return results
