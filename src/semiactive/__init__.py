@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from semiactive import _numba_cache  # noqa: E402,F401  (first: keys numba's cache by source)
 from semiactive.models import QuarterCar, SpencerDamper  # noqa: E402
 from semiactive.simulation import SimulationConfig, SimulationResult, simulate  # noqa: E402
 

@@ -17,7 +17,7 @@ def test_spencer_rates_match_reference(name):
         x, xd, y = rng.normal(0, [0.02, 0.3, 0.02])
         z = rng.uniform(-1, 1) * d.z_max
         u, v = rng.uniform(0, d.v_max, 2)
-        yd, zd, ud, c1yd, jzz = spencer_rates(x, xd, y, z, u, v, dp)
+        yd, zd, ud, c1yd, jzz, dzd_dxd, dfd_dz = spencer_rates(x, xd, y, z, u, v, dp)
         ref = spencer_rhs_reference(d, x, xd, y, z, u, v)
         np.testing.assert_allclose([yd, zd, ud], ref[:3], rtol=1e-12, atol=1e-12)
         assert c1yd + d.k1 * (x - d.x0) == pytest.approx(ref[3], rel=1e-12)
@@ -26,6 +26,15 @@ def test_spencer_rates_match_reference(name):
         zp = spencer_rhs_reference(d, x, xd, y, z + eps, u, v)[1]
         zm = spencer_rhs_reference(d, x, xd, y, z - eps, u, v)[1]
         assert jzz == pytest.approx((zp - zm) / (2 * eps), rel=1e-4, abs=1e-3)
+        # Couplings used by the integrator's W matrix, against central differences.
+        ev = 1e-7
+        zdp = spencer_rhs_reference(d, x, xd + ev, y, z, u, v)[1]
+        zdm = spencer_rhs_reference(d, x, xd - ev, y, z, u, v)[1]
+        assert dzd_dxd == pytest.approx((zdp - zdm) / (2 * ev), rel=1e-4, abs=1e-6)
+        ef = 1e-3 * d.z_max  # the force is linear in z
+        fp_ = spencer_rhs_reference(d, x, xd, y, z + ef, u, v)[3]
+        fm_ = spencer_rhs_reference(d, x, xd, y, z - ef, u, v)[3]
+        assert dfd_dz == pytest.approx((fp_ - fm_) / (2 * ef), rel=1e-8)
 
 
 def test_general_exponent_matches_reference():

@@ -47,8 +47,8 @@ def test_rule_follows_parameters():
 def test_unstable_step_is_refused():
     car = QuarterCar.preset("paper-sim")
     d = SpencerDamper.preset("spencer1997")
-    with pytest.raises(ConfigError, match=r"dt: value 0\.001 is invalid; valid: <= .*stability"):
-        choose_step(1e-3, car, d, dt=1e-3)
+    with pytest.raises(ConfigError, match=r"dt: value 0\.01 is invalid; valid: <= .*stability"):
+        choose_step(1e-2, car, d, dt=1e-2)
     with pytest.raises(ConfigError, match="dt"):
         choose_step(1e-3, car, d, dt=-1.0)
     with pytest.raises(ConfigError, match="control period"):

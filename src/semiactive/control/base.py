@@ -56,6 +56,10 @@ class ControlContext:
         Highest admissible voltage [V].
     seed : int
         Seed for any randomness of the controller.
+    road_preview : ndarray or None
+        The road on the integration grid [m] (simulation only; None on a rig).
+    road_dt : float
+        Grid step of ``road_preview`` [s].
     """
 
     vehicle: QuarterCar
@@ -63,6 +67,8 @@ class ControlContext:
     period: float
     v_max: float
     seed: int = 0
+    road_preview: np.ndarray | None = None
+    road_dt: float = 0.0
 
 
 class Controller(ABC):

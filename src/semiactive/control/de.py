@@ -57,7 +57,8 @@ refused ("uses dynamic globals").  Hence:
   inlines them at IR level into the caller, the objective call resolves statically, no function
   object is passed at run time, and the caller caches normally.  The objective-free parts (trial
   generation, checks, stop tests) are separate cached functions, so the inlined loop is short:
-  a new caller costs about 1 s of compilation cold, nothing warm.  (A numba ``overload`` with
+  a new caller costs about 0.8 s of compilation (2 s for the first one, which also compiles
+  the helpers), nothing once cached.  (A numba ``overload`` with
   ``inline="always"`` also works but compiles about twice as slowly; a factory closing over the
   objective lets callers cache too, but the closure itself is never cache-hit.)
 * :func:`de_minimize_fp` and :func:`de_minimize_full_fp` are the Python-side twins, compiled
@@ -236,8 +237,10 @@ def _check_args(
     if rng_state.shape[0] != STATE_SIZE:
         raise ConfigError("de.rng_state.size", rng_state.shape[0], "4")
     for j in range(dim):
-        if not (lower[j] <= upper[j] and np.isfinite(lower[j]) and np.isfinite(upper[j])):
-            raise ConfigError("de.bounds", j, "finite lower[j] <= upper[j]")
+        if not np.isfinite(lower[j]):
+            raise ConfigError("de.lower", lower[j], "finite")
+        if not (np.isfinite(upper[j]) and upper[j] >= lower[j]):
+            raise ConfigError("de.upper", upper[j], "finite, >= lower (each coordinate)")
 
 
 # --------------------------------------------------------------------------- compiled core
@@ -399,6 +402,7 @@ def de_minimize(
     out_x: np.ndarray,
     max_eval: int = 0,
     max_time: float = 0.0,
+    tol: float = -1.0,
 ) -> tuple[int, int, bool, float, int]:
     """Online DE step (paper, section II.B): stop at the first generation that improves.
 
@@ -443,11 +447,15 @@ def de_minimize(
         Evaluation budget (``f_ref`` not counted); 0 for none.
     max_time : float
         Wall-clock budget [s]; 0 for none.
+    tol : float
+        Stop (and fall back) once the population's objective spread is <= ``tol``, e.g. 0 to
+        give up at once on a locally flat objective; negative (default) disables the test.
 
     Returns
     -------
     n_gen : int
-        Generation at which DE stopped (0: the initial population); ``max_gen`` on fallback.
+        Generation at which DE stopped (0: the initial population; ``max_gen`` if the cap
+        was reached).
     n_eval : int
         Objective evaluations made (at most ``(max_gen + 1) * pop_size - 1``).
     improved : bool
@@ -457,6 +465,11 @@ def de_minimize(
     status : int
         One of the ``STOP_*`` constants.
 
+    Raises
+    ------
+    ConfigError
+        On an invalid option or inconsistent array sizes (field names ``de.*``).
+
     Notes
     -----
     When a budget stops the run mid-generation, the best candidate so far is returned if it
@@ -465,7 +478,7 @@ def de_minimize(
     fr = f_ref if f_ref == f_ref else np.inf
     n_gen, n_eval, f_best, status = _de_core_inline(
         obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
-        rng_state, work_pop, work_fit, out_x, -1.0, fr, max_eval, max_time,
+        rng_state, work_pop, work_fit, out_x, tol, fr, max_eval, max_time,
     )  # fmt: skip
     improved = f_best < fr
     if not improved:
@@ -581,6 +594,12 @@ def de_minimize_fp(
     compilation of the DE loop.  Arrays must be float64 (``rng_state`` uint64), 1-D
     C-contiguous (``work_pop`` 2-D C-contiguous).  Not for use inside compiled code (a caller
     passing the objective could not be cached).
+
+    Parameters
+    ----------
+    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state, \
+work_pop, work_fit, out_x, max_eval, max_time
+        As in :func:`de_minimize`.
     """
     _require_jitted(obj)
     return _online_kernel()(
@@ -613,6 +632,12 @@ def de_minimize_full_fp(
     """Python-side :func:`de_minimize_full`, compiled and cached once for every objective.
 
     See :func:`de_minimize_fp` for the array requirements.
+
+    Parameters
+    ----------
+    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state, \
+work_pop, work_fit, out_x, tol, vtr, max_eval, max_time
+        As in :func:`de_minimize_full`.
     """
     _require_jitted(obj)
     return _full_kernel()(
@@ -764,6 +789,12 @@ def de_minimize_reference(
     Uses the ``*_reference`` generator functions of :mod:`semiactive.control.rng`; with the
     same seed it returns the same results and leaves ``rng_state`` and ``out_x`` identical.
     ``obj`` may be any Python callable.
+
+    Parameters
+    ----------
+    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state, \
+work_pop, work_fit, out_x, max_eval, max_time
+        As in :func:`de_minimize`.
     """
     fr = math.inf if math.isnan(f_ref) else float(f_ref)
     n_gen, n_eval, f_best, status = _reference_core(
@@ -798,7 +829,14 @@ def de_minimize_full_reference(
     max_eval: int = 0,
     max_time: float = 0.0,
 ) -> tuple[int, int, bool, float, int]:
-    """Plain-Python twin of :func:`de_minimize_full` (same arguments, same random stream)."""
+    """Plain-Python twin of :func:`de_minimize_full` (same arguments, same random stream).
+
+    Parameters
+    ----------
+    obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state, \
+work_pop, work_fit, out_x, tol, vtr, max_eval, max_time
+        As in :func:`de_minimize_full`.
+    """
     fr = math.inf if math.isnan(f_ref) else float(f_ref)
     n_gen, n_eval, f_best, status = _reference_core(
         obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
@@ -817,7 +855,7 @@ class DEResult:
     Attributes
     ----------
     x : numpy.ndarray
-        Best point found (the starting point if nothing improved on it).
+        Best point found (the starting point, member 0, takes part).
     fun : float
         Objective at ``x``.
     nit : int

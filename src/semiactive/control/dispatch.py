@@ -21,8 +21,17 @@ from __future__ import annotations
 
 import numba
 
+from semiactive.control.fuzzy_de_pid import fuzzy_de_pid_step
+from semiactive.control.fuzzy_pid import fuzzy_pid_step
+from semiactive.control.laws import hybrid_step
+from semiactive.control.pid import pid_step
+
 KIND_PASSIVE = 0
 KIND_CONSTANT = 1
+KIND_HYBRID = 2
+KIND_PID = 5
+KIND_FUZZY_PID = 6
+KIND_FUZZY_DE_PID = 7
 
 
 @numba.njit(cache=True)
@@ -30,4 +39,12 @@ def controller_step(kind, fp, ip, state, meas, log):
     """Run one step of the controller ``kind``; returns the commanded voltage [V]."""
     if kind == KIND_CONSTANT:
         return fp[0]
+    if kind == KIND_HYBRID:
+        return hybrid_step(fp, ip, state, meas, log)
+    if kind == KIND_PID:
+        return pid_step(fp, ip, state, meas, log)
+    if kind == KIND_FUZZY_PID:
+        return fuzzy_pid_step(fp, ip, state, meas, log)
+    if kind == KIND_FUZZY_DE_PID:
+        return fuzzy_de_pid_step(fp, ip, state, meas, log)
     return 0.0

@@ -303,19 +303,39 @@ def rng_next_reference(state: np.ndarray) -> int:
 
 
 def rng_uniform_reference(state: np.ndarray) -> float:
-    """Plain-Python twin of :func:`rng_uniform`."""
+    """Plain-Python twin of :func:`rng_uniform`.
+
+    Parameters
+    ----------
+    state : numpy.ndarray of uint64, shape (4,)
+        Generator state, advanced in place.
+    """
     return float(rng_next_reference(state) >> 11) * _TWO_M53
 
 
 def rng_normal_reference(state: np.ndarray) -> float:
-    """Plain-Python twin of :func:`rng_normal`."""
+    """Plain-Python twin of :func:`rng_normal`.
+
+    Parameters
+    ----------
+    state : numpy.ndarray of uint64, shape (4,)
+        Generator state, advanced in place.
+    """
     u1 = rng_uniform_reference(state)
     u2 = rng_uniform_reference(state)
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(_TWO_PI * u2)
 
 
 def rng_randint_reference(state: np.ndarray, n: int) -> int:
-    """Plain-Python twin of :func:`rng_randint`."""
+    """Plain-Python twin of :func:`rng_randint`.
+
+    Parameters
+    ----------
+    state : numpy.ndarray of uint64, shape (4,)
+        Generator state, advanced in place.
+    n : int
+        Number of values, >= 1.
+    """
     if n < 1:
         raise ConfigError("rng_randint.n", n, ">= 1")
     threshold = ((1 << 64) - n) % n

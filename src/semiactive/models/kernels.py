@@ -58,6 +58,10 @@ def spencer_rates(x, xd, y, z, u, v, dp):
         Viscous part of the force c1*y' [N] (the caller adds the k1 spring term).
     jzz : float
         d z'/d z including the coupling through y' [1/s] (used by the integrator).
+    dzd_dxd : float
+        d z'/d x' [1/m] (coupling of z to the piston velocity; used by the integrator).
+    dfd_dz : float
+        d F/d z = c1*alpha/(c0 + c1) [N/m] (used by the integrator).
     """
     alpha = dp[ALPHA_A] + dp[ALPHA_B] * u
     c0 = dp[C0A] + dp[C0B] * u
@@ -87,12 +91,15 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     direct = -n * zn1 * (gamma * abs(w) + beta * w * sz)
     dzd_dw = -gamma * sw * z * zn1 - beta * zn + amp
     jzz = direct - dzd_dw * alpha * inv
-    return yd, zd, ud, c1 * yd, jzz
+    return yd, zd, ud, c1 * yd, jzz, dzd_dw * c1 * inv, c1 * alpha * inv
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
 def vehicle_rhs(s, zr, v, vp, dp, out):
-    """Quarter-car state derivative; writes ``out`` and returns (damper force [N], jzz).
+    """Quarter-car state derivative; writes ``out``.
+
+    Returns (damper force [N], jzz [1/s], dz'/dx' [1/m], dF/dz [N/m]); the last three are
+    zero for the passive car.
 
     Parameters
     ----------
@@ -111,8 +118,10 @@ def vehicle_rhs(s, zr, v, vp, dp, out):
     xd = s[VS] - s[VU]
     force = vp[CVISC] * xd
     jzz = 0.0
+    cz = 0.0
+    fz = 0.0
     if vp[MR] != 0.0:
-        yd, zd, ud, c1yd, jzz = spencer_rates(x, xd, s[Y], s[Z], s[U], v, dp)
+        yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates(x, xd, s[Y], s[Z], s[U], v, dp)
         force += c1yd + dp[K1] * x
         out[Y] = yd
         out[Z] = zd
@@ -126,7 +135,7 @@ def vehicle_rhs(s, zr, v, vp, dp, out):
     out[ZU] = s[VU]
     out[VS] = (-spring - force) / vp[MS]
     out[VU] = (spring + force - vp[KT] * (s[ZU] - zr)) / vp[MU]
-    return force, jzz
+    return force, jzz, cz, fz
 
 
 _GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
@@ -156,22 +165,38 @@ def n_split(h, jzz, zd, dp):
     return min(int(np.ceil(ratio)), MAX_SPLIT)
 
 
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _w_solve(k, gh, wz_den, cz, fz, ms, mu, wu):
+    """Solve (I - gh*J) k = r in place for the block J of (z, vs, vu) and the u lag.
+
+    J holds d z'/d z (clipped <= 0, in ``wz_den`` = 1 - gh*jzz), d z'/d vs = -d z'/d vu = cz
+    and d vs'/d z = -fz/ms, d vu'/d z = fz/mu: the pre-yield mode of the damper (its stiff
+    Bouc-Wen element against the wheel mass) becomes L-stable, so coarse steps (the online
+    DE's internal model) stay stable.  Other states: W = I.
+    """
+    den = wz_den + gh * gh * cz * fz * (1.0 / ms + 1.0 / mu)
+    kz = (k[Z] + gh * cz * (k[VS] - k[VU])) / den
+    k[Z] = kz
+    k[VS] -= gh * fz / ms * kz
+    k[VU] += gh * fz / mu * kz
+    k[U] *= wu
+
+
 @numba.njit(cache=True, fastmath=FASTMATH)
-def _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp):
+def _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp):
     g = _GAMMA_ROS2
     if jzz > 0.0:
         jzz = 0.0
-    wz = 1.0 / (1.0 - g * h * jzz)
-    wu = 1.0 / (1.0 + g * h * dp[ETA]) if vp[MR] != 0.0 else 1.0
-    k1[Z] *= wz
-    k1[U] *= wu
+    gh = g * h
+    wz_den = 1.0 - gh * jzz
+    wu = 1.0 / (1.0 + gh * dp[ETA]) if vp[MR] != 0.0 else 1.0
+    _w_solve(k1, gh, wz_den, cz, fz, vp[MS], vp[MU], wu)
     for i in range(N_STATE):
         tmp[i] = s[i] + h * k1[i]
     vehicle_rhs(tmp, zr1, v, vp, dp, k2)
     for i in range(N_STATE):
         k2[i] -= 2.0 * k1[i]
-    k2[Z] *= wz
-    k2[U] *= wu
+    _w_solve(k2, gh, wz_den, cz, fz, vp[MS], vp[MU], wu)
     for i in range(N_STATE):
         s[i] += h * (1.5 * k1[i] + 0.5 * k2[i])
 
@@ -180,9 +205,10 @@ def _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp):
 def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     """One step of the two-stage Rosenbrock-W method ROS2 (Verwer et al. 1999).
 
-    The W matrix is diagonal: exact for the driver lag u (-eta) and d z'/d z for the stiff
-    hysteretic variable (clipped at <= 0 so the step never amplifies); zero for the other,
-    non-stiff states, where the scheme reduces to Heun's second-order method.  ROS2 keeps
+    The W matrix holds the exact driver lag u (-eta), d z'/d z for the stiff hysteretic
+    variable (clipped at <= 0 so the step never amplifies) and the coupling of z with the
+    body and wheel velocities (:func:`_w_solve`); it is the identity for the other, non-stiff
+    states, where the scheme reduces to Heun's second-order method.  ROS2 keeps
     order two for any W, so the approximation costs no accuracy order while making the
     z-equation L-stable.  A step that would move z by more than DZ_LIMIT*z_max, or where
     d z'/d z > 0 with h*jzz > SPLIT_LIMIT, is split into equal sub-steps (road interpolated
@@ -208,17 +234,17 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     int
         Number of sub-steps used (1 when not split).
     """
-    _, jzz = vehicle_rhs(s, zr0, v, vp, dp, k1)
+    _, jzz, cz, fz = vehicle_rhs(s, zr0, v, vp, dp, k1)
     m = n_split(h, jzz, k1[Z], dp) if vp[MR] != 0.0 else 1
     if m == 1:
-        _ros2_vehicle_from_k1(s, jzz, zr1, v, h, vp, dp, k1, k2, tmp)
+        _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp)
         return 1
     hs = h / m
     for q in range(m):
         za = zr0 + (zr1 - zr0) * (q / m)
         zb = zr0 + (zr1 - zr0) * ((q + 1) / m)
-        _, jq = vehicle_rhs(s, za, v, vp, dp, k1)
-        _ros2_vehicle_from_k1(s, jq, zb, v, hs, vp, dp, k1, k2, tmp)
+        _, jq, cq, fq = vehicle_rhs(s, za, v, vp, dp, k1)
+        _ros2_vehicle_from_k1(s, jq, cq, fq, zb, v, hs, vp, dp, k1, k2, tmp)
     return m
 
 
@@ -233,7 +259,7 @@ def _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz):
     a1 = yd
     b1 = zd * wz
     c1_ = ud * wu
-    yd2, zd2, ud2, _, _ = spencer_rates(x1, xd1, y + h * a1, z + h * b1, u + h * c1_, v, dp)
+    yd2, zd2, ud2, _, _, _, _ = spencer_rates(x1, xd1, y + h * a1, z + h * b1, u + h * c1_, v, dp)
     a2 = yd2 - 2.0 * a1
     b2 = (zd2 - 2.0 * b1) * wz
     c2 = (ud2 - 2.0 * c1_) * wu
@@ -249,7 +275,7 @@ def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
     ``st`` = [y, z, u] is advanced in place; x0_, xd0 / x1, xd1 are the piston
     displacement [m] and velocity [m/s] at t and t + h.  Returns the number of sub-steps.
     """
-    yd, zd, ud, _, jzz = spencer_rates(x0_, xd0, st[0], st[1], st[2], v, dp)
+    yd, zd, ud, _, jzz, _, _ = spencer_rates(x0_, xd0, st[0], st[1], st[2], v, dp)
     m = n_split(h, jzz, zd, dp)
     if m == 1:
         _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz)
@@ -260,7 +286,7 @@ def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
         b = (q + 1) / m
         xa = x0_ + a * (x1 - x0_)
         va = xd0 + a * (xd1 - xd0)
-        yd, zd, ud, _, jq = spencer_rates(xa, va, st[0], st[1], st[2], v, dp)
+        yd, zd, ud, _, jq, _, _ = spencer_rates(xa, va, st[0], st[1], st[2], v, dp)
         _damper_ros2(
             st, xa, va, x0_ + b * (x1 - x0_), xd0 + b * (xd1 - xd0), v, hs, dp, yd, zd, ud, jq
         )
@@ -270,7 +296,7 @@ def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
 @numba.njit(cache=True, fastmath=FASTMATH)
 def damper_force(x, xd, y, z, u, dp):
     """Spencer force c1*y' + k1*(x - x0) [N] at one instant."""
-    yd, _, _, c1yd, _ = spencer_rates(x, xd, y, z, u, u, dp)
+    yd, _, _, c1yd, _, _, _ = spencer_rates(x, xd, y, z, u, u, dp)
     return c1yd + dp[K1] * (x - dp[X0])
 
 

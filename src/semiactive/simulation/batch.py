@@ -85,8 +85,9 @@ def simulate_batch(
     t_grid = np.arange(n_ctrl * n_sub + 1) * h
     roads, fps, ips, sts, logs = [], [], [], [], []
     for (plant, ctrl, road), c in zip(setups, configs, strict=True):
-        roads.append(road.elevation(t_grid, seed=c.seed))
-        ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed))
+        zr = road.elevation(t_grid, seed=c.seed)
+        roads.append(zr)
+        ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed, zr, h))
         ctrl.reset(c.seed)
         fp, ip, st = ctrl.packed_arrays()
         fps.append(fp)

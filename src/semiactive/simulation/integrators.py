@@ -25,9 +25,10 @@ is then shortened so an integer number of steps fills one control period.  For t
 the step changes the RMS body acceleration by less than 0.1 %.  Inside a step, the
 kernel subdivides wherever z would move too far (:func:`semiactive.models.kernels.n_split`).
 
-A user-given step is accepted only while the explicitly integrated modes stay well inside
-the stability region (h*omega <= 0.5); a larger one is refused with the largest stable
-step named in the error.
+A user-given step is accepted only while the explicitly integrated mode (the wheel hop;
+z, the driver lag and the damper's pre-yield mode are in the integrator's W matrix) stays
+well inside the stability region (h*omega_wheel <= 0.5); a larger one is refused with the
+largest stable step named in the error.
 """
 
 from __future__ import annotations
@@ -109,7 +110,9 @@ def choose_step(
             raise ConfigError("dt", dt, f"<= control period {period:g} [s]")
         h_max = dt
         modes = fastest_modes(vehicle, damper)
-        omegas = [modes[k] for k in ("omega_pre", "omega_wheel") if k in modes]
+        # The pre-yield mode is in the integrator's W matrix (L-stable); only the wheel
+        # mode is integrated explicitly.
+        omegas = [modes[k] for k in ("omega_wheel",) if k in modes]
         if omegas:
             h_stable = STABILITY_LIMIT / max(omegas)
             if dt > h_stable:

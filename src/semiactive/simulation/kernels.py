@@ -36,7 +36,7 @@ STATUS_OK = -1
 @numba.njit(cache=True)
 def measure(s, t, zr, dt, vp, dp, der, meas):
     """Fill ``meas`` from state ``s`` at time ``t`` [s] with road ``zr`` [m]; returns force [N]."""
-    force, _ = vehicle_rhs(s, zr, s[U], vp, dp, der)
+    force, _, _, _ = vehicle_rhs(s, zr, s[U], vp, dp, der)
     meas[M.T] = t
     meas[M.ZS] = s[ZS]
     meas[M.ZU] = s[ZU]

@@ -1,0 +1,44 @@
+"""Point numba's on-disk cache at a folder keyed by the package's source hash.
+
+numba invalidates a cached function only when *its own* file changes, not when a compiled
+function it calls (in another module) does; a stale cache then runs old code silently.
+Keying the cache folder by a hash of every source file of the package makes any edit start a
+fresh cache.  ``NUMBA_CACHE_DIR``, when set, is used as the parent folder.  Must run before
+any ``@numba.njit`` of the package is decorated (it is imported first by ``semiactive``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+
+def source_hash() -> str:
+    """SHA-256 (first 16 hex digits) over the package's ``.py`` files, paths included."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def configure() -> Path | None:
+    """Set ``numba.config.CACHE_DIR`` to ``<base>/semiactive-<hash>``; returns the folder."""
+    import numba
+
+    base = os.environ.get("NUMBA_CACHE_DIR")
+    if not base:
+        xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        base = str(Path(xdg) / "semiactive" / "numba")
+    folder = Path(base) / f"semiactive-{source_hash()}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None  # unwritable: numba falls back to its own locators
+    numba.config.CACHE_DIR = str(folder)
+    return folder
+
+
+CACHE_DIR = configure()

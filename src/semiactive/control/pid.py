@@ -1,0 +1,145 @@
+"""PID control of the body displacement with an MR damper.
+
+The error is e = r - zs with the reference r = 0 (body at static equilibrium) [m].  The PID
+output ``u = kp*e + ki*integral(e) + kd*de`` is the force wanted on the body [N]; since the
+damper acts on the body with -Fd, the desired damper force is ``Fd_des = -u``.  The voltage
+follows from it by Dyke's clipped-optimal law (default, needs the measured damper force) or,
+with ``mode=direct``, proportionally, ``v = clip(Fd_des/f_gain, 0, v_max)`` (the paper's
+literal reading of "PID output as voltage").
+
+* derivative: backward difference of e through a first-order low-pass with time constant
+  ``tf`` [s] (a pure derivative amplifies sensor noise and wheel-hop content);
+* anti-windup: the integral only accumulates while the desired force is one the damper can
+  produce (``Fd_des*vrel >= 0``: an MR damper only dissipates) and ``|ki*I|`` is clamped to
+  ``i_limit`` [N].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+from semiactive.control import measurements as M
+from semiactive.control.base import CompiledController, ControlContext
+from semiactive.control.laws import clipped_optimal, yield_force_gain
+from semiactive.errors import ConfigError, check_positive
+
+# fp layout
+P_KP, P_KI, P_KD, P_TF, P_ILIM, P_FGAIN, P_VMAX, P_DIRECT, P_DT = range(9)
+N_PID_FP = 9
+# state layout
+S_INT, S_EPREV, S_DFILT, S_INIT = range(4)
+N_PID_STATE = 4
+
+
+@numba.njit(cache=True, inline="always")
+def filtered_derivative(e, state, tf, dt):
+    """Low-pass filtered backward difference of e; updates state; returns de [m/s]."""
+    if state[S_INIT] == 0.0:
+        state[S_INIT] = 1.0
+        state[S_EPREV] = e
+        state[S_DFILT] = 0.0
+    raw = (e - state[S_EPREV]) / dt
+    state[S_DFILT] += dt / (tf + dt) * (raw - state[S_DFILT])
+    state[S_EPREV] = e
+    return state[S_DFILT]
+
+
+@numba.njit(cache=True, inline="always")
+def force_to_voltage(fd_des, f_meas, v_max, f_gain, direct):
+    """Voltage from a desired damper force: clipped-optimal or proportional (``direct``)."""
+    if direct != 0.0:
+        return min(max(fd_des / f_gain, 0.0), v_max)
+    return clipped_optimal(fd_des, f_meas, v_max)
+
+
+@numba.njit(cache=True, inline="always")
+def pid_apply(kp, ki, kd, e, de, state, vrel, i_limit, dt):
+    """PID output with conditional integration; returns the desired damper force [N]."""
+    u = kp * e + ki * state[S_INT] + kd * de
+    fd_des = -u
+    if fd_des * vrel >= 0.0:
+        state[S_INT] += e * dt
+        if ki > 0.0:
+            lim = i_limit / ki
+            state[S_INT] = min(max(state[S_INT], -lim), lim)
+    return fd_des
+
+
+@numba.njit(cache=True)
+def pid_step(fp, ip, state, meas, log):
+    """PID controller step; returns voltage [V]. Logs kp, ki, kd."""
+    dt = fp[P_DT]
+    e = -meas[M.ZS]
+    de = filtered_derivative(e, state, fp[P_TF], dt)
+    fd = pid_apply(fp[P_KP], fp[P_KI], fp[P_KD], e, de, state, meas[M.TRAVEL_VEL], fp[P_ILIM], dt)
+    log[0] = fp[P_KP]
+    log[1] = fp[P_KI]
+    log[2] = fp[P_KD]
+    return force_to_voltage(fd, meas[M.FORCE], fp[P_VMAX], fp[P_FGAIN], fp[P_DIRECT])
+
+
+def _mode(mode: str) -> str:
+    if mode not in ("clipped", "direct"):
+        raise ConfigError("controller.mode", mode, "clipped (Dyke's clipped-optimal) or direct")
+    return mode
+
+
+def pid_fp(ctx: ControlContext, kp: float, ki: float, kd: float, tf: float, i_limit: float,
+           mode: str, f_gain: float | None) -> np.ndarray:  # fmt: skip
+    """Packed PID parameters for ``ctx``."""
+    if ctx.damper is None:
+        raise ConfigError("controller", "pid", "a controller for the MR damper (not passive)")
+    g = f_gain if f_gain is not None else yield_force_gain(ctx.damper)
+    return np.array(
+        [kp, ki, kd, tf, i_limit, g, ctx.v_max, 1.0 if mode == "direct" else 0.0, ctx.period]
+    )
+
+
+class PID(CompiledController):
+    """PID on the body displacement (see module docstring).
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain [N/m].
+    ki : float
+        Integral gain [N/(m s)].
+    kd : float
+        Derivative gain [N s/m].
+    tf : float
+        Derivative filter time constant [s].
+    i_limit : float
+        Clamp of the integral force |ki*I| [N].
+    mode : {"clipped", "direct"}
+        Force-to-voltage law.
+    f_gain : float, optional
+        Force per volt of the direct mode [N/V] (default: the damper's yield-force gain).
+    """
+
+    name = "pid"
+    kind = 5
+    log_names = ("kp", "ki", "kd")
+    log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
+
+    def __init__(self, kp: float = 20_000.0, ki: float = 2_000.0, kd: float = 3_000.0,
+                 tf: float = 0.01, i_limit: float = 1_000.0, mode: str = "clipped",
+                 f_gain: float | None = None) -> None:  # fmt: skip
+        super().__init__()
+        self.kp = check_positive("controller.kp", kp, "N/m", allow_zero=True)
+        self.ki = check_positive("controller.ki", ki, "N/(m s)", allow_zero=True)
+        self.kd = check_positive("controller.kd", kd, "N s/m", allow_zero=True)
+        self.tf = check_positive("controller.tf", tf, "s")
+        self.i_limit = check_positive("controller.i_limit", i_limit, "N", allow_zero=True)
+        self.mode = _mode(mode)
+        self.f_gain = None if f_gain is None else check_positive("controller.f_gain", f_gain, "N/V")
+
+    def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        fp = pid_fp(ctx, self.kp, self.ki, self.kd, self.tf, self.i_limit, self.mode, self.f_gain)
+        return fp, np.zeros(1, np.int64), np.zeros(N_PID_STATE)
+
+    def config(self) -> dict[str, Any]:
+        return {"type": self.name, "kp": self.kp, "ki": self.ki, "kd": self.kd, "tf": self.tf,
+                "i_limit": self.i_limit, "mode": self.mode, "f_gain": self.f_gain}  # fmt: skip
