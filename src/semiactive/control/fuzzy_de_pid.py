@@ -124,7 +124,6 @@ def rollout_iae(x, data):
     k1 = data[SCR + N_STATE : SCR + 2 * N_STATE]
     k2 = data[SCR + 2 * N_STATE : SCR + 3 * N_STATE]
     tmp = data[SCR + 3 * N_STATE : SCR + 4 * N_STATE]
-    der = data[SCR + 4 * N_STATE : SCR + 5 * N_STATE]
     pst = data[SCR + 5 * N_STATE : SCR + 5 * N_STATE + N_PID_STATE]
     for i in range(N_STATE):
         s[i] = data[D_S0 + i]
