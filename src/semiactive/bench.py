@@ -132,11 +132,93 @@ def bench_fuzzy_engine(quick: bool) -> dict[str, Any]:
         return {"skipped": f"scikit-fuzzy not installed ({exc})"}
 
 
+def bench_fuzzy_de_pid(duration: float = 10.0) -> dict[str, Any]:
+    """Closed-loop Fuzzy-DE-PID at 1 kHz with the paper's DE settings: latency and speed."""
+    from semiactive.simulation import simulate
+
+    out: dict[str, Any] = {}
+    for road in ("sine:amplitude=0.04,frequency=2", "iso8608:class=C,speed=20"):
+        kw = dict(vehicle="paper-sim", damper="paper", controller="fuzzy-de-pid", road=road,
+                  duration=duration, seed=1)  # fmt: skip
+        simulate(**{**kw, "duration": 1.0})  # compile / warm
+        t0 = time.perf_counter()
+        r = simulate(**kw)
+        wall = time.perf_counter() - t0
+        out[road] = {
+            "controller_step_us": r.metrics["controller_step_us"],
+            "deadline_misses": r.metrics["deadline_misses"],
+            "de": r.metrics["de"],
+            "realtime_factor": duration / wall,
+        }
+    return out
+
+
+def bench_internal_model(n_starts: int = 200, horizon: float = 0.05) -> dict[str, Any]:
+    """Prediction error of the Fuzzy-DE-PID internal model against the plant over the horizon.
+
+    From ``n_starts`` instants of a plant run (Fuzzy-PID, ISO 8608 class C at 20 m/s), the
+    internal model (ROS2 at 1 ms, the controller's default) starts from the plant's true state
+    and is driven with the voltages the plant received, (a) with the true road and (b) with
+    the road held at its value at the start (the controller's default assumption).  Error:
+    RMS of the predicted minus true body displacement over the horizon, divided by the RMS
+    body displacement of the run.
+    """
+    from semiactive.models.kernels import N_STATE, ros2_step
+    from semiactive.roads import parse_road
+    from semiactive.simulation import simulate
+    from semiactive.simulation.closed_loop import Plant, resolve
+    from semiactive.simulation.config import SimulationConfig
+
+    cfg = SimulationConfig.build(vehicle="paper-sim", damper="paper", controller="fuzzy-pid",
+                                 road="iso8608:class=C,speed=20", duration=12.0, seed=4)  # fmt: skip
+    r = simulate(cfg)
+    plant, _, _ = resolve(cfg)
+    vp, dp = Plant(plant.vehicle, plant.damper, 0.0).vp, plant.dp
+    road = parse_road(cfg.road)
+    nh = int(round(horizon * cfg.control_rate))
+    dt = 1.0 / cfg.control_rate
+    cols = [
+        "body_disp",
+        "wheel_disp",
+        "body_vel",
+        "wheel_vel",
+        "damper_y",
+        "damper_z",
+        "voltage_eff",
+    ]
+    rng = np.random.default_rng(0)
+    starts = rng.integers(2000, r.t.size - nh - 1, n_starts)
+    scale = float(np.sqrt(np.mean(r["body_disp"][2000:] ** 2)))
+    k1, k2, tmp = (np.zeros(N_STATE) for _ in range(3))
+    errs = {"true_road": [], "held_road": []}
+    for k in starts:
+        t_h = r.t[k] + np.arange(nh + 1) * dt
+        zr_true = road.elevation(t_h, seed=cfg.seed)
+        for mode in errs:
+            s = np.array([r[c][k] for c in cols])
+            zr = zr_true if mode == "true_road" else np.full(nh + 1, zr_true[0])
+            pred = np.empty(nh)
+            for n in range(nh):
+                ros2_step(s, zr[n], zr[n + 1], r["voltage"][k + n], dt, vp, dp, k1, k2, tmp)
+                pred[n] = s[0]
+            true = r["body_disp"][k + 1 : k + 1 + nh]
+            errs[mode].append(float(np.sqrt(np.mean((pred - true) ** 2)) / scale))
+    return {
+        "horizon_s": horizon,
+        "model_dt_s": dt,
+        "starts": int(n_starts),
+        **{f"{m}_nrmse_median": float(np.median(e)) for m, e in errs.items()},
+        **{f"{m}_nrmse_p95": float(np.percentile(e, 95)) for m, e in errs.items()},
+    }
+
+
 BENCHMARKS: dict[str, Callable[[bool], dict[str, Any]]] = {
     "mr_quarter_car": lambda q: bench_mr_quarter_car(repeat=2 if q else 5),
     "batch": lambda q: bench_batch(n_runs=16 if q else 64, repeat=1 if q else 3),
     "startup": lambda q: bench_startup(),
     "fuzzy": bench_fuzzy_engine,
+    "fuzzy_de_pid": lambda q: bench_fuzzy_de_pid(duration=3.0 if q else 10.0),
+    "internal_model": lambda q: bench_internal_model(n_starts=50 if q else 200),
 }
 
 

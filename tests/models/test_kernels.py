@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from semiactive.models import QuarterCar, SpencerDamper
-from semiactive.models.kernels import spencer_rates, vehicle_rhs
+from semiactive.models.kernels import pack_vehicle, spencer_rates, vehicle_rhs
 from semiactive.models.reference import spencer_rhs_reference, vehicle_ode
 
 
@@ -50,7 +50,7 @@ def test_vehicle_rhs_matches_reference(mr):
     car = QuarterCar.preset("paper-sim")
     d = SpencerDamper.preset("paper")
     cpar = 300.0 if mr else car.cs
-    vp = np.array([car.ms, car.mu, car.ks, car.kt, cpar, 1.0 if mr else 0.0])
+    vp = pack_vehicle(car.ms, car.mu, car.ks, car.kt, cpar, mr, d.packed())
     f = vehicle_ode(car, d if mr else None, lambda t: 0.01, lambda t: 1.2, parallel_damping=300.0)
     rng = np.random.default_rng(2)
     out = np.zeros(7)

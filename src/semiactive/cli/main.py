@@ -132,6 +132,10 @@ def simulate(
         ),
     ] = None,
     stroke: Annotated[float, Opt(help="Suspension stroke for the stroke check [m].")] = 0.1,
+    fis: Annotated[
+        Path | None,
+        Opt(help="Fuzzy system JSON for fuzzy-pid / fuzzy-de-pid (default: the paper's)."),
+    ] = None,
     out: Annotated[
         Path | None, Opt(help="Result file (.h5, .csv or .parquet), written atomically.")
     ] = None,
@@ -140,11 +144,13 @@ def simulate(
     ] = False,
 ) -> None:
     """Simulate the quarter car with a damper, a controller and a road."""
+    from semiactive.control import parse_controller
     from semiactive.simulation import SimulationConfig, run
 
     _check_out_suffix(out)
+    ctrl = parse_controller(controller, fis=fis) if fis is not None else controller
     cfg = SimulationConfig.build(
-        vehicle=vehicle, damper=damper, controller=controller, road=road, duration=duration,
+        vehicle=vehicle, damper=damper, controller=ctrl, road=road, duration=duration,
         settle=settle, seed=seed, control_rate=control_rate, dt=dt,
         parallel_damping=parallel_damping, sample_rate=sample_rate, stroke=stroke,
     )  # fmt: skip
@@ -254,6 +260,38 @@ def bench_cmd(
         from rich.pretty import pprint
 
         pprint(figures)
+
+
+fuzzy_app = typer.Typer(
+    help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
+)
+app.add_typer(fuzzy_app, name="fuzzy")
+
+
+@fuzzy_app.command("export")
+@handle_errors
+def fuzzy_export(
+    out: Annotated[Path, Opt(help="JSON file to write.")] = Path("fis.json"),
+    e_range: Annotated[float, Opt(help="Half width of the e universe [m].")] = 0.05,
+    de_range: Annotated[float, Opt(help="Half width of the de universe [m/s].")] = 0.5,
+) -> None:
+    """Write the built-in (paper) fuzzy system as JSON."""
+    from semiactive.control.fuzzy import export_builtin
+
+    typer.echo(str(export_builtin(out, e_range=e_range, de_range=de_range)))
+
+
+@fuzzy_app.command("eval")
+@handle_errors
+def fuzzy_eval(
+    fis: Annotated[Path, Opt(help="Fuzzy system JSON.")],
+    points: Annotated[Path, Opt(help="CSV with one column per input (header = input names).")],
+    out: Annotated[Path, Opt(help="CSV to write: the inputs and one column per output.")],
+) -> None:
+    """Evaluate a fuzzy system at the points of a CSV file."""
+    from semiactive.control.fuzzy import eval_csv
+
+    typer.echo(str(eval_csv(fis, points, out)))
 
 
 def main() -> None:

@@ -547,7 +547,7 @@ _VEC = types.float64[::1]
 _RET = types.Tuple((types.int64, types.int64, types.boolean, types.float64, types.int64))
 _HEAD = (_OBJ_TYPE, _VEC, _VEC, types.float64, _VEC, _VEC, types.int64, types.float64)
 _MID = (types.float64, types.int64, types.float64, types.uint64[::1], types.float64[:, ::1])
-_ONLINE_SIG = _RET(*_HEAD, *_MID, _VEC, _VEC, types.int64, types.float64)
+_ONLINE_SIG = _RET(*_HEAD, *_MID, _VEC, _VEC, types.int64, types.float64, types.float64)
 _FULL_SIG = _RET(
     *_HEAD, *_MID, _VEC, _VEC, types.float64, types.float64, types.int64, types.float64
 )
@@ -604,7 +604,7 @@ work_pop, work_fit, out_x, max_eval, max_time
     _require_jitted(obj)
     return _online_kernel()(
         obj, data, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, init_spread,
-        rng_state, work_pop, work_fit, out_x, max_eval, max_time,
+        rng_state, work_pop, work_fit, out_x, max_eval, max_time, -1.0,
     )  # fmt: skip
 
 

@@ -62,9 +62,10 @@ from semiactive.control.pid import (
 from semiactive.control.rng import rng_seed
 from semiactive.errors import ConfigError, check_positive, check_range
 from semiactive.models.damper import SpencerDamper
-from semiactive.models.kernels import ETA as ETA_
 from semiactive.models.kernels import (
+    DZ_LIM,
     N_STATE,
+    N_VP,
     VS,
     VU,
     ZS,
@@ -73,9 +74,11 @@ from semiactive.models.kernels import (
     _ros2_vehicle_from_k1,
     damper_ros2_step,
     n_split,
+    pack_vehicle,
     ros2_step,
     vehicle_rhs,
 )
+from semiactive.models.kernels import ETA as ETA_
 from semiactive.models.vehicle import QuarterCar
 from semiactive.simulation.clock import tick_seconds, ticks
 
@@ -85,18 +88,18 @@ D_ZR = 7  # held road [m]
 D_T0 = 8  # current time [s] (preview index)
 D_DE0 = 9  # current filtered de [m/s]
 D_PID = 10  # 4: PID state at the start
-D_VP = 14  # 6: model vehicle
-D_DP = 20  # 15: model damper
-D_DT = 35  # control period [s]
-D_H = 36  # model step [s]
-D_NH = 37  # horizon [control steps]
-D_MSUB = 38  # model steps per control step
-D_TF, D_ILIM, D_FGAIN, D_VMAX, D_DIRECT = 39, 40, 41, 42, 43
-D_PREV = 44  # preview flag
-D_RDT = 45  # preview road grid step [s]
-D_RLEN = 46  # preview road length
-SCR = 48  # scratch: s, k1, k2, tmp, der (7 each), pid state (4)
-D_ROAD = SCR + 5 * N_STATE + N_PID_STATE  # preview road samples start here
+D_VP = 14  # N_VP: model vehicle (pack_vehicle)
+D_DP = D_VP + N_VP  # 15: model damper
+D_DT = D_DP + 15  # control period [s]
+D_H = D_DT + 1  # model step [s]
+D_NH = D_DT + 2  # horizon [control steps]
+D_MSUB = D_DT + 3  # model steps per control step
+D_TF, D_ILIM, D_FGAIN, D_VMAX, D_DIRECT = range(D_DT + 4, D_DT + 9)
+D_PREV = D_DT + 9  # preview flag
+D_RDT = D_DT + 10  # preview road grid step [s]
+D_RLEN = D_DT + 11  # preview road length
+SCR = D_DT + 12  # scratch: s, k1, k2, tmp (7 each), pid state (4)
+D_ROAD = SCR + 4 * N_STATE + N_PID_STATE  # preview road samples start here
 N_DATA_FIXED = D_ROAD
 
 
@@ -124,12 +127,12 @@ def rollout_iae(x, data):
     k1 = data[SCR + N_STATE : SCR + 2 * N_STATE]
     k2 = data[SCR + 2 * N_STATE : SCR + 3 * N_STATE]
     tmp = data[SCR + 3 * N_STATE : SCR + 4 * N_STATE]
-    pst = data[SCR + 5 * N_STATE : SCR + 5 * N_STATE + N_PID_STATE]
+    pst = data[SCR + 4 * N_STATE : SCR + 4 * N_STATE + N_PID_STATE]
     for i in range(N_STATE):
         s[i] = data[D_S0 + i]
     for i in range(N_PID_STATE):
         pst[i] = data[D_PID + i]
-    vp = data[D_VP : D_VP + 6]
+    vp = data[D_VP : D_VP + N_VP]
     dp = data[D_DP : D_DP + 15]
     dt = data[D_DT]
     h = data[D_H]
@@ -152,7 +155,7 @@ def rollout_iae(x, data):
         fd = pid_apply(kp, ki, kd, e, de, pst, s[VS] - s[VU], data[D_ILIM], dt)
         v = force_to_voltage(fd, force, data[D_VMAX], data[D_FGAIN], data[D_DIRECT])
         k1[U] = -dp[ETA_] * (s[U] - v)
-        if msub == 1 and n_split(h, jzz, k1[Z], dp) == 1:
+        if msub == 1 and n_split(h, jzz, k1[Z], vp[DZ_LIM]) == 1:
             _ros2_vehicle_from_k1(s, jzz, cz, fz, _road_at(data, t + h), v, h, vp, dp, k1, k2, tmp)
         else:
             for k in range(msub):
@@ -396,7 +399,9 @@ class FuzzyDEPID(FuzzyPID):
         d_off = C_WORK + 4 * pop
         state = np.zeros(d_off + N_DATA_FIXED + road.size)
         data = state[d_off:]
-        data[D_VP : D_VP + 6] = [veh.ms, veh.mu, veh.ks, veh.kt, 0.0, 1.0]
+        data[D_VP : D_VP + N_VP] = pack_vehicle(
+            veh.ms, veh.mu, veh.ks, veh.kt, 0.0, True, dmp.packed()
+        )
         data[D_DP : D_DP + 15] = dmp.packed()
         data[D_DT], data[D_H], data[D_NH], data[D_MSUB] = ctx.period, h, nh, msub
         data[D_TF], data[D_ILIM], data[D_FGAIN], data[D_VMAX], data[D_DIRECT] = (

@@ -3,9 +3,11 @@
 Packed parameter vectors keep the kernels free of Python objects:
 
 * damper ``dp``: :data:`semiactive.models.damper.PARAM_NAMES` order (SI);
-* vehicle ``vp``: ``[ms, mu, ks, kt, c_visc, mr]`` where ``c_visc`` is the viscous damping
-  acting on the suspension (the passive ``cs``, or the optional parallel damping beside an
-  MR damper) and ``mr`` is 1.0 when the MR damper is fitted, 0.0 for the passive car.
+* vehicle ``vp``: ``[ms, mu, ks, kt, c_visc, mr, 1/ms, 1/mu, dz_lim]`` where ``c_visc`` is
+  the viscous damping acting on the suspension (the passive ``cs``, or the optional parallel
+  damping beside an MR damper), ``mr`` is 1.0 when the MR damper is fitted, 0.0 for the
+  passive car, and the last three are derived by :func:`pack_vehicle` (reciprocal masses and
+  the per-step z movement limit DZ_LIMIT*z_max), so the hot loop divides less.
 
 Vehicle state ``s`` (deviations from static equilibrium, SI):
 ``[zs, zu, vs, vu, y, z, u]`` = body/wheel displacement [m], body/wheel velocity [m/s],
@@ -27,8 +29,8 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 # Damper parameter indices.
 C0A, C0B, K0, C1A, C1B, K1, X0, ALPHA_A, ALPHA_B, GAMMA, BETA, A_, N_, ETA, VMAX = range(15)
 # Vehicle parameter indices.
-MS, MU, KS, KT, CVISC, MR = range(6)
-N_VP = 6
+MS, MU, KS, KT, CVISC, MR, INV_MS, INV_MU, DZ_LIM = range(9)
+N_VP = 9
 # State indices.
 ZS, ZU, VS, VU, Y, Z, U = range(7)
 N_STATE = 7
@@ -133,8 +135,8 @@ def vehicle_rhs(s, zr, v, vp, dp, out):
     spring = vp[KS] * x
     out[ZS] = s[VS]
     out[ZU] = s[VU]
-    out[VS] = (-spring - force) / vp[MS]
-    out[VU] = (spring + force - vp[KT] * (s[ZU] - zr)) / vp[MU]
+    out[VS] = (-spring - force) * vp[INV_MS]
+    out[VU] = (spring + force - vp[KT] * (s[ZU] - zr)) * vp[INV_MU]
     return force, jzz, cz, fz
 
 
@@ -150,14 +152,20 @@ MAX_SPLIT = 256
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
-def n_split(h, jzz, zd, dp):
-    """Sub-steps needed for a step h: expansion (h*jzz) and z movement (h*|z'|) limits."""
-    ratio = jzz * h / SPLIT_LIMIT
+def z_move_limit(dp):
+    """Largest z movement accepted in one step, DZ_LIMIT*z_max [m]."""
     if dp[N_] == 2.0:
         zmax = np.sqrt(dp[A_] / (dp[BETA] + dp[GAMMA]))
     else:
         zmax = (dp[A_] / (dp[BETA] + dp[GAMMA])) ** (1.0 / dp[N_])
-    r2 = abs(zd) * h / (DZ_LIMIT * zmax)
+    return DZ_LIMIT * zmax
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def n_split(h, jzz, zd, dz_lim):
+    """Sub-steps needed for a step h: expansion (h*jzz) and z movement (h*|z'|) limits."""
+    ratio = jzz * h * (1.0 / SPLIT_LIMIT)
+    r2 = abs(zd) * h / dz_lim
     if r2 > ratio:
         ratio = r2
     if ratio <= 1.0:
@@ -165,8 +173,15 @@ def n_split(h, jzz, zd, dp):
     return min(int(np.ceil(ratio)), MAX_SPLIT)
 
 
+def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: bool,
+                 dp: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Packed vehicle vector (see the module docstring) with its derived entries."""
+    return np.array([ms, mu, ks, kt, c_visc, 1.0 if mr else 0.0, 1.0 / ms, 1.0 / mu,
+                     z_move_limit(dp)])  # fmt: skip
+
+
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _w_solve(k, gh, wz_den, cz, fz, ms, mu, wu):
+def _w_solve(k, gh, wz_den, cz, fz, inv_ms, inv_mu, wu):
     """Solve (I - gh*J) k = r in place for the block J of (z, vs, vu) and the u lag.
 
     J holds d z'/d z (clipped <= 0, in ``wz_den`` = 1 - gh*jzz), d z'/d vs = -d z'/d vu = cz
@@ -174,11 +189,11 @@ def _w_solve(k, gh, wz_den, cz, fz, ms, mu, wu):
     Bouc-Wen element against the wheel mass) becomes L-stable, so coarse steps (the online
     DE's internal model) stay stable.  Other states: W = I.
     """
-    den = wz_den + gh * gh * cz * fz * (1.0 / ms + 1.0 / mu)
+    den = wz_den + gh * gh * cz * fz * (inv_ms + inv_mu)
     kz = (k[Z] + gh * cz * (k[VS] - k[VU])) / den
     k[Z] = kz
-    k[VS] -= gh * fz / ms * kz
-    k[VU] += gh * fz / mu * kz
+    k[VS] -= gh * fz * inv_ms * kz
+    k[VU] += gh * fz * inv_mu * kz
     k[U] *= wu
 
 
@@ -190,13 +205,13 @@ def _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp):
     gh = g * h
     wz_den = 1.0 - gh * jzz
     wu = 1.0 / (1.0 + gh * dp[ETA]) if vp[MR] != 0.0 else 1.0
-    _w_solve(k1, gh, wz_den, cz, fz, vp[MS], vp[MU], wu)
+    _w_solve(k1, gh, wz_den, cz, fz, vp[INV_MS], vp[INV_MU], wu)
     for i in range(N_STATE):
         tmp[i] = s[i] + h * k1[i]
     vehicle_rhs(tmp, zr1, v, vp, dp, k2)
     for i in range(N_STATE):
         k2[i] -= 2.0 * k1[i]
-    _w_solve(k2, gh, wz_den, cz, fz, vp[MS], vp[MU], wu)
+    _w_solve(k2, gh, wz_den, cz, fz, vp[INV_MS], vp[INV_MU], wu)
     for i in range(N_STATE):
         s[i] += h * (1.5 * k1[i] + 0.5 * k2[i])
 
@@ -235,7 +250,7 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
         Number of sub-steps used (1 when not split).
     """
     _, jzz, cz, fz = vehicle_rhs(s, zr0, v, vp, dp, k1)
-    m = n_split(h, jzz, k1[Z], dp) if vp[MR] != 0.0 else 1
+    m = n_split(h, jzz, k1[Z], vp[DZ_LIM]) if vp[MR] != 0.0 else 1
     if m == 1:
         _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp)
         return 1
@@ -276,7 +291,7 @@ def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
     displacement [m] and velocity [m/s] at t and t + h.  Returns the number of sub-steps.
     """
     yd, zd, ud, _, jzz, _, _ = spencer_rates(x0_, xd0, st[0], st[1], st[2], v, dp)
-    m = n_split(h, jzz, zd, dp)
+    m = n_split(h, jzz, zd, z_move_limit(dp))
     if m == 1:
         _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz)
         return 1

@@ -13,7 +13,7 @@ from semiactive.control.measurements import Measurement
 from semiactive.control.registry import parse_controller
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.damper import SpencerDamper
-from semiactive.models.kernels import N_STATE, N_VP
+from semiactive.models.kernels import N_STATE, N_VP, pack_vehicle
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads import parse_road
 from semiactive.simulation import kernels as K
@@ -44,11 +44,11 @@ class Plant:
 
     @property
     def vp(self) -> np.ndarray:
-        """Packed vehicle vector ``[ms, mu, ks, kt, c_visc, mr]``."""
+        """Packed vehicle vector (:func:`semiactive.models.kernels.pack_vehicle`)."""
         v = self.vehicle
         mr = self.damper is not None
         c = self.parallel_damping if mr else v.cs
-        out = np.array([v.ms, v.mu, v.ks, v.kt, c, 1.0 if mr else 0.0])
+        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp)
         assert out.size == N_VP
         return out
 

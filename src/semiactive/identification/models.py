@@ -1,0 +1,282 @@
+"""Identifiable damper models: free parameters, bounds and the mapping to the core model.
+
+``spencer``
+    Spencer's modified Bouc-Wen model (:mod:`semiactive.models.damper`), 12 free parameters.
+    Two reductions make it identifiable:
+
+    * A is fixed at Spencer's 301.  For n = 2 the model is invariant under
+      z -> s*z, alpha -> alpha/s, A -> s*A, gamma -> gamma/s, beta -> beta/s (the force and
+      the relaxation rate A*alpha/(c0 + c1) are unchanged), so one of (A, alpha, gamma,
+      beta) is redundant; fitting all four lets the optimiser drift along that valley;
+    * k1 and x0 enter only as k1*x - k1*x0 and the measured displacement has an arbitrary
+      zero, so the preload F0 = -k1*x0 [N] is fitted instead of x0 (x0 = -F0/k1).
+
+    n is fixed at 2 (Spencer 1997; the measured loops give no reason to change it).
+
+``spencer-inertia``
+    Spencer plus a fluid-inertia (inertance) force m_e*x'' in parallel, the extension of
+    Yang, Spencer, Carlson & Sain, "Large-scale MR fluid dampers: modeling and dynamic
+    performance considerations", Eng. Struct. 24(3), 2002, doi:10.1016/S0141-0296(01)00092-X.
+    The MR fluid pushed through the annular gap is accelerated far faster than the piston,
+    so the force leads Spencer's prediction at high frequency.  x'' is the central
+    difference of the measured velocity.  The core damper model has no such term: the
+    written TOML keeps it in an ``[extension]`` table that the core ignores.
+
+Bounds are physical: every coefficient positive (log-uniform search), within 1e-3 to 100
+times Spencer's 1997 values (SI, REFERENCE section 2) where a term may vanish (c0b, c1b, k0,
+beta) and 0.05 to 20 times otherwise; the driver rate eta within 0.1 to 10 times 190 1/s.
+Candidates whose relaxation rate A*alpha(v_max)/(c0 + c1) exceeds :data:`LAMBDA_MAX` are
+refused: they would need a step below 12.5 us and describe no damper of this family.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semiactive.errors import ConfigError
+from semiactive.models.damper import PARAM_NAMES, SpencerDamper
+from semiactive.models.vehicle import _read_toml
+
+__all__ = [
+    "FreeParameter",
+    "ModelSpec",
+    "MODELS",
+    "LAMBDA_MAX",
+    "get_model",
+    "acceleration",
+    "load_model",
+]
+
+LAMBDA_MAX = 2.0e4
+"""Largest admissible relaxation rate A*alpha(v_max)/(c0 + c1) of a candidate [1/s]."""
+
+_NOMINAL = SpencerDamper.preset("spencer1997")
+_IDX = {k: i for i, k in enumerate(PARAM_NAMES)}
+
+
+@dataclass(frozen=True)
+class FreeParameter:
+    """One identified parameter.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name (a key of :data:`PARAM_NAMES`, or ``preload`` / ``m_e``).
+    lo, hi : float
+        Bounds in physical units.
+    log : bool
+        Search log-uniformly (requires lo > 0).
+    unit : str
+        Unit, for reports.
+    """
+
+    name: str
+    lo: float
+    hi: float
+    log: bool
+    unit: str
+
+    def to_search(self, value: float) -> float:
+        """Physical value -> DE search coordinate (clipped into the bounds)."""
+        v = min(max(value, self.lo), self.hi)
+        return math.log(v) if self.log else v
+
+    @property
+    def search_bounds(self) -> tuple[float, float]:
+        """Bounds of the DE search coordinate."""
+        if self.log:
+            return math.log(self.lo), math.log(self.hi)
+        return self.lo, self.hi
+
+
+def _rel(name: str, lo: float, hi: float) -> FreeParameter:
+    nominal = getattr(_NOMINAL, name)
+    return FreeParameter(name, lo * nominal, hi * nominal, True, SpencerDamper.UNITS[name])
+
+
+_SPENCER_FREE: tuple[FreeParameter, ...] = (
+    _rel("c0a", 0.05, 20.0),
+    _rel("c0b", 1e-3, 100.0),
+    _rel("k0", 1e-3, 100.0),
+    _rel("c1a", 0.05, 20.0),
+    _rel("c1b", 1e-3, 100.0),
+    FreeParameter("k1", 10.0, 1.0e4, True, "N/m"),
+    FreeParameter("preload", -1000.0, 1000.0, False, "N"),
+    _rel("alpha_a", 0.05, 20.0),
+    _rel("alpha_b", 0.05, 20.0),
+    _rel("gamma", 1e-3, 100.0),
+    _rel("beta", 1e-3, 100.0),
+    _rel("eta", 0.1, 10.0),
+)
+
+_INERTIA = FreeParameter("m_e", 0.0, 20.0, False, "kg")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """An identifiable model: its free parameters and fixed core values.
+
+    Parameters
+    ----------
+    name : str
+        Model name used by ``--model``.
+    free : tuple of FreeParameter
+        Identified parameters, in search-vector order.
+    fixed : dict
+        Core parameters held fixed (SI).
+    description : str
+        One line for help texts.
+    """
+
+    name: str
+    free: tuple[FreeParameter, ...]
+    fixed: dict[str, float]
+    description: str
+
+    @property
+    def dim(self) -> int:
+        """Number of free parameters [-]."""
+        return len(self.free)
+
+    @property
+    def has_inertia(self) -> bool:
+        """Whether the model has the inertance term m_e*x''."""
+        return any(p.name == "m_e" for p in self.free)
+
+    def bounds(self) -> list[tuple[float, float]]:
+        """DE search bounds."""
+        return [p.search_bounds for p in self.free]
+
+    def to_search(self, damper: SpencerDamper, m_e: float = 0.0) -> np.ndarray:
+        """Search vector of a damper (and inertance [kg]), clipped into the bounds."""
+        vals = []
+        for p in self.free:
+            if p.name == "preload":
+                vals.append(p.to_search(damper.preload))
+            elif p.name == "m_e":
+                vals.append(p.to_search(m_e))
+            else:
+                vals.append(p.to_search(getattr(damper, p.name)))
+        return np.array(vals)
+
+    def unpack(self, theta: np.ndarray, v_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Search vectors -> packed core parameters and inertances.
+
+        Parameters
+        ----------
+        theta : ndarray (S, dim)
+            Search vectors (one candidate per row).
+        v_max : float
+            Voltage range of the damper [V].
+
+        Returns
+        -------
+        P : ndarray (S, 15)
+            Packed parameters in :data:`PARAM_NAMES` order (SI).
+        m_e : ndarray (S,)
+            Inertance [kg] (zeros for ``spencer``).
+        """
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        S = theta.shape[0]
+        vals: dict[str, np.ndarray] = {}
+        for j, p in enumerate(self.free):
+            col = theta[:, j]
+            vals[p.name] = np.exp(col) if p.log else col.copy()
+        P = np.empty((S, len(PARAM_NAMES)))
+        for k, v in self.fixed.items():
+            P[:, _IDX[k]] = v
+        P[:, _IDX["v_max"]] = v_max
+        for k, v in vals.items():
+            if k in _IDX:
+                P[:, _IDX[k]] = v
+        P[:, _IDX["x0"]] = -vals["preload"] / vals["k1"]
+        m_e = vals.get("m_e", np.zeros(S))
+        return P, m_e
+
+    def damper(self, theta: np.ndarray, v_max: float, name: str) -> tuple[SpencerDamper, float]:
+        """One search vector -> (core damper, inertance [kg])."""
+        P, m_e = self.unpack(theta, v_max)
+        d = SpencerDamper(**dict(zip(PARAM_NAMES, P[0].tolist(), strict=True)), name=name)
+        return d, float(m_e[0])
+
+
+MODELS: dict[str, ModelSpec] = {
+    "spencer": ModelSpec(
+        "spencer",
+        _SPENCER_FREE,
+        {"A": _NOMINAL.A, "n": 2.0},
+        "Spencer's modified Bouc-Wen model (A fixed at 301, n = 2, preload fitted)",
+    ),
+    "spencer-inertia": ModelSpec(
+        "spencer-inertia",
+        (*_SPENCER_FREE, _INERTIA),
+        {"A": _NOMINAL.A, "n": 2.0},
+        "Spencer plus fluid inertia m_e*x'' (Yang et al. 2002)",
+    ),
+}
+"""Models offered by ``semiactive identify --model``."""
+
+
+def get_model(name: str) -> ModelSpec:
+    """Look a model up by name (case-insensitive)."""
+    key = str(name).strip().lower()
+    if key not in MODELS:
+        raise ConfigError("model", name, "one of " + ", ".join(MODELS))
+    return MODELS[key]
+
+
+def relaxation_rates(P: np.ndarray) -> np.ndarray:
+    """A*alpha(v_max)/(c0(v_max) + c1(v_max)) of packed parameter rows [1/s]."""
+    P = np.atleast_2d(P)
+    vm = P[:, _IDX["v_max"]]
+    alpha = P[:, _IDX["alpha_a"]] + P[:, _IDX["alpha_b"]] * vm
+    c = P[:, _IDX["c0a"]] + P[:, _IDX["c0b"]] * vm + P[:, _IDX["c1a"]] + P[:, _IDX["c1b"]] * vm
+    return P[:, _IDX["A"]] * alpha / c
+
+
+def acceleration(velocity: np.ndarray, dt: float) -> np.ndarray:
+    """Piston acceleration by central differences of the velocity [m/s^2].
+
+    Parameters
+    ----------
+    velocity : ndarray (m,)
+        Velocity [m/s].
+    dt : float
+        Sample interval [s].
+    """
+    return np.gradient(np.asarray(velocity, dtype=float), dt)
+
+
+def load_model(spec: str | SpencerDamper) -> tuple[SpencerDamper, dict[str, Any]]:
+    """A damper for validation: preset, core TOML, or identified TOML with an extension.
+
+    Parameters
+    ----------
+    spec : str or SpencerDamper
+        Preset name, path of a ``.toml`` file, or a damper.
+
+    Returns
+    -------
+    damper : SpencerDamper
+        Core parameters.
+    extension : dict
+        ``{"model": ..., "m_e": ...}`` from an ``[extension]`` table, or ``{}``.
+    """
+    damper = SpencerDamper.resolve(spec)
+    if isinstance(spec, SpencerDamper) or not str(spec).lower().endswith(".toml"):
+        return damper, {}
+    ext = _read_toml(Path(spec), "damper").get("extension", {})
+    if not ext:
+        return damper, {}
+    model = str(ext.get("model", ""))
+    if model != "spencer-inertia":
+        raise ConfigError("extension.model", model, "spencer-inertia")
+    m_e = ext.get("m_e")
+    if not isinstance(m_e, int | float) or isinstance(m_e, bool) or not (0 <= m_e < math.inf):
+        raise ConfigError("extension.m_e", m_e, "a finite number >= 0 [kg]")
+    return damper, {"model": model, "m_e": float(m_e)}

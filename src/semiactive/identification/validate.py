@@ -1,0 +1,201 @@
+"""Validation of a damper model against a measured record: metrics and figures.
+
+The model is driven with the measured displacement, velocity and voltage by the core
+forward model :func:`semiactive.simulation.damper_bench.simulate_damper` (initial state
+y = x(0), z = 0, u = 0; default step rule), plus m_e*x'' for the ``spencer-inertia``
+extension.  Metrics use the valid (unsaturated) samples only:
+
+* ``nrmse``: RMS force error divided by the standard deviation of the measured force [-];
+* ``rmse_N``: RMS force error [N];
+* ``bias_N``: mean force error, model minus measured [N];
+* ``peak_force_error_N``: max|F_model| - max|F_meas| [N]; ``peak_pos_error_N`` and
+  ``peak_neg_error_N`` are the errors of the positive peak (max F) and of the negative peak
+  (min F), model minus measured [N];
+* ``n_samples``, ``n_excluded`` (saturated), ``n_voltage_clipped`` (command outside
+  [0, v_max] by more than 1 % of v_max, clipped).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semiactive.identification.data import DamperRecord
+from semiactive.identification.models import acceleration, load_model
+from semiactive.models.damper import SpencerDamper
+
+__all__ = ["ValidationResult", "validate", "error_metrics"]
+
+
+def error_metrics(model: np.ndarray, measured: np.ndarray) -> dict[str, float]:
+    """Force error measures of the module docstring.
+
+    Parameters
+    ----------
+    model, measured : ndarray (k,)
+        Model and measured force at the valid samples [N].
+    """
+    e = model - measured
+    rmse = float(np.sqrt(np.mean(e * e)))
+    return {
+        "nrmse": rmse / float(np.std(measured)),
+        "rmse_N": rmse,
+        "bias_N": float(np.mean(e)),
+        "peak_force_error_N": float(np.max(np.abs(model)) - np.max(np.abs(measured))),
+        "peak_pos_error_N": float(np.max(model) - np.max(measured)),
+        "peak_neg_error_N": float(np.min(model) - np.min(measured)),
+    }
+
+
+@dataclass
+class ValidationResult:
+    """Model force on a record and its error measures.
+
+    Parameters
+    ----------
+    record : DamperRecord
+        The record (SI).
+    model_force : ndarray (m,)
+        Model force at every sample [N].
+    metrics : dict
+        Error measures (module docstring).
+    damper : SpencerDamper
+        Core parameters used.
+    extension : dict
+        Extension used (``{}`` for the plain Spencer model).
+    """
+
+    record: DamperRecord
+    model_force: np.ndarray
+    metrics: dict[str, Any]
+    damper: SpencerDamper
+    extension: dict[str, Any]
+
+    def to_pandas(self):
+        """Columns t, displacement, velocity, voltage, force, model_force, valid (SI)."""
+        import pandas as pd
+
+        r = self.record
+        return pd.DataFrame(
+            {
+                "t": r.t,
+                "displacement": r.displacement,
+                "velocity": r.velocity,
+                "voltage": r.voltage,
+                "force": r.force,
+                "model_force": self.model_force,
+                "valid": r.valid,
+            }
+        )
+
+    def figures(self, out_dir: str | Path, *, window: float = 1.0) -> list[Path]:
+        """Write force-time, force-displacement and force-velocity PNGs.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            Folder, created if missing.
+        window : float
+            Length of the detail window drawn as loops, centred in the record [s].
+
+        Returns
+        -------
+        list of Path
+            The files written.
+        """
+        from matplotlib.figure import Figure
+
+        from semiactive.io.atomic import atomic_path
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        r = self.record
+        t = r.t
+        mid = 0.5 * (t[0] + t[-1])
+        sel = (t >= mid - window / 2) & (t <= mid + window / 2)
+        meas = np.where(r.valid, r.force, np.nan)
+        label = self.damper.name + (f" + {self.extension['model']}" if self.extension else "")
+        title = f"{r.source}: NRMSE {self.metrics['nrmse']:.3f}, model {label}"
+        paths: list[Path] = []
+
+        def save(fig: Figure, name: str) -> None:
+            target = out / name
+            with atomic_path(target) as tmp:
+                fig.savefig(tmp, dpi=110, format="png")
+            paths.append(target)
+
+        fig = Figure(figsize=(10, 6.5), layout="constrained")
+        ax1, ax2 = fig.subplots(2, 1)
+        ax1.plot(t, meas, lw=0.5, label="measured")
+        ax1.plot(t, self.model_force, lw=0.5, alpha=0.8, label="model")
+        ax1.set(xlabel="time [s]", ylabel="force [N]", title=title)
+        ax1.legend(loc="upper right")
+        ax2.plot(t[sel], meas[sel], lw=0.8, label="measured")
+        ax2.plot(t[sel], self.model_force[sel], lw=0.8, label="model")
+        ax2.set(xlabel="time [s]", ylabel="force [N]", title=f"detail ({window:g} s)")
+        ax2.legend(loc="upper right")
+        save(fig, "force_time.png")
+
+        for key, name, xlabel, scale in (
+            ("displacement", "force_displacement.png", "displacement [mm]", 1e3),
+            ("velocity", "force_velocity.png", "velocity [m/s]", 1.0),
+        ):
+            fig = Figure(figsize=(6.5, 5), layout="constrained")
+            ax = fig.subplots()
+            xs = getattr(r, key)[sel] * scale
+            ax.plot(xs, meas[sel], lw=0.6, label="measured")
+            ax.plot(xs, self.model_force[sel], lw=0.6, label="model")
+            ax.set(xlabel=xlabel, ylabel="force [N]", title=f"{r.source}, {window:g} s detail")
+            ax.legend(loc="upper left")
+            save(fig, name)
+        return paths
+
+
+def validate(
+    damper: SpencerDamper | str,
+    record: DamperRecord,
+    *,
+    extension: dict[str, Any] | None = None,
+) -> ValidationResult:
+    """Drive a damper model with a record's motion and voltage and score its force.
+
+    Parameters
+    ----------
+    damper : SpencerDamper or str
+        Damper, preset name or TOML path (an ``[extension]`` table in the TOML is used).
+    record : DamperRecord
+        Measured record (SI).
+    extension : dict, optional
+        ``{"model": "spencer-inertia", "m_e": ...}``; overrides one read from the TOML.
+
+    Returns
+    -------
+    ValidationResult
+        Model force and the metrics of the module docstring.
+    """
+    from semiactive.simulation.damper_bench import simulate_damper
+
+    d, ext = load_model(damper)
+    if extension is not None:
+        ext = dict(extension)
+    v, n_clipped = record.voltage_for(d.v_max)
+    force = simulate_damper(d, record.t, record.displacement, record.velocity, v)
+    if ext:
+        force = force + ext["m_e"] * acceleration(record.velocity, record.sample_interval)
+    ok = record.valid
+    metrics: dict[str, Any] = error_metrics(force[ok], record.force[ok])
+    metrics.update(
+        {
+            "n_samples": record.n_samples,
+            "n_used": int(np.count_nonzero(ok)),
+            "n_excluded": record.n_excluded,
+            "n_voltage_clipped": n_clipped,
+            "model": ext.get("model", "spencer"),
+            "damper": d.name,
+            "data_file": record.source,
+        }
+    )
+    return ValidationResult(record, force, metrics, d, ext)
