@@ -432,10 +432,10 @@ def test_inlined_caller_is_cached_across_processes() -> None:
         "print(sum(t.online_gains_jit_defaults.stats.cache_hits.values()))"
     )
     out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ),
+        [sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "NUMBA_DEBUG_CACHE": "1"},
         check=True,
     )  # fmt: skip
-    assert out.stdout.strip() == "1"
+    assert out.stdout.strip().splitlines()[-1] == "1", out.stdout[-3000:]
 
 
 # --------------------------------------------------------------------------- properties

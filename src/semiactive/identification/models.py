@@ -19,8 +19,18 @@
     performance considerations", Eng. Struct. 24(3), 2002, doi:10.1016/S0141-0296(01)00092-X.
     The MR fluid pushed through the annular gap is accelerated far faster than the piston,
     so the force leads Spencer's prediction at high frequency.  x'' is the central
-    difference of the measured velocity.  The core damper model has no such term: the
-    written TOML keeps it in an ``[extension]`` table that the core ignores.
+    difference of the measured velocity.
+
+``spencer-ext``
+    Spencer plus fluid inertia plus shear thinning (the other effect of Yang et al. 2002):
+    the post-yield viscous coefficient falls with the piston speed,
+    c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q), v_c [m/s] and q [-] identified.  The fit
+    record shows the thinning directly: at 2.25 V the median force rises by 2360 N s/m
+    between 0.05 and 0.15 m/s but by only 1040 N s/m between 0.15 and 0.3 m/s.
+
+The core damper model has neither term: the written TOML keeps them in an ``[extension]``
+table that :meth:`SpencerDamper.from_toml` ignores (other commands then use the Spencer
+part alone); :func:`simulate_extended` is the forward model of the extended models.
 
 Bounds are physical: every coefficient positive (log-uniform search), within 1e-3 to 100
 times Spencer's 1997 values (SI, REFERENCE section 2) where a term may vanish (c0b, c1b, k0,
@@ -50,6 +60,10 @@ __all__ = [
     "get_model",
     "acceleration",
     "load_model",
+    "check_extension",
+    "pack_extension",
+    "simulate_extended",
+    "simulate_extended_kernel",
 ]
 
 LAMBDA_MAX = 2.0e4
@@ -114,7 +128,15 @@ _SPENCER_FREE: tuple[FreeParameter, ...] = (
     _rel("eta", 0.1, 10.0),
 )
 
+_EXT_NAMES = ("m_e", "v_c", "q")
+"""Extension parameters, in the order of the packed extension vector ``ep``."""
+_EXT_DEFAULT = {"m_e": 0.0, "v_c": 1.0, "q": 0.0}
+_EXT_UNITS = {"m_e": "kg", "v_c": "m/s", "q": "-"}
 _INERTIA = FreeParameter("m_e", 0.0, 20.0, False, "kg")
+_THINNING = (
+    FreeParameter("v_c", 0.01, 10.0, True, "m/s"),
+    FreeParameter("q", 0.0, 1.0, False, "-"),
+)
 
 
 @dataclass(frozen=True)
@@ -144,28 +166,29 @@ class ModelSpec:
         return len(self.free)
 
     @property
-    def has_inertia(self) -> bool:
-        """Whether the model has the inertance term m_e*x''."""
-        return any(p.name == "m_e" for p in self.free)
+    def extended(self) -> bool:
+        """Whether the model has terms beyond the core Spencer model."""
+        return any(p.name in _EXT_NAMES for p in self.free)
 
     def bounds(self) -> list[tuple[float, float]]:
         """DE search bounds."""
         return [p.search_bounds for p in self.free]
 
-    def to_search(self, damper: SpencerDamper, m_e: float = 0.0) -> np.ndarray:
-        """Search vector of a damper (and inertance [kg]), clipped into the bounds."""
+    def to_search(self, damper: SpencerDamper, ext: dict[str, float] | None = None) -> np.ndarray:
+        """Search vector of a damper (and extension values), clipped into the bounds."""
+        e = dict(_EXT_DEFAULT, **(ext or {}))
         vals = []
         for p in self.free:
             if p.name == "preload":
                 vals.append(p.to_search(damper.preload))
-            elif p.name == "m_e":
-                vals.append(p.to_search(m_e))
+            elif p.name in _EXT_NAMES:
+                vals.append(p.to_search(e[p.name]))
             else:
                 vals.append(p.to_search(getattr(damper, p.name)))
         return np.array(vals)
 
     def unpack(self, theta: np.ndarray, v_max: float) -> tuple[np.ndarray, np.ndarray]:
-        """Search vectors -> packed core parameters and inertances.
+        """Search vectors -> packed core and extension parameters.
 
         Parameters
         ----------
@@ -178,8 +201,8 @@ class ModelSpec:
         -------
         P : ndarray (S, 15)
             Packed parameters in :data:`PARAM_NAMES` order (SI).
-        m_e : ndarray (S,)
-            Inertance [kg] (zeros for ``spencer``).
+        E : ndarray (S, 3)
+            Extension [m_e kg, v_c m/s, q -] (no-op values 0, 1, 0 where not fitted).
         """
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         S = theta.shape[0]
@@ -195,14 +218,22 @@ class ModelSpec:
             if k in _IDX:
                 P[:, _IDX[k]] = v
         P[:, _IDX["x0"]] = -vals["preload"] / vals["k1"]
-        m_e = vals.get("m_e", np.zeros(S))
-        return P, m_e
+        E = np.empty((S, len(_EXT_NAMES)))
+        for j, k in enumerate(_EXT_NAMES):
+            E[:, j] = vals.get(k, np.full(S, _EXT_DEFAULT[k]))
+        return P, E
 
-    def damper(self, theta: np.ndarray, v_max: float, name: str) -> tuple[SpencerDamper, float]:
-        """One search vector -> (core damper, inertance [kg])."""
-        P, m_e = self.unpack(theta, v_max)
+    def damper(
+        self, theta: np.ndarray, v_max: float, name: str
+    ) -> tuple[SpencerDamper, dict[str, Any]]:
+        """One search vector -> (core damper, extension dict; ``{}`` for ``spencer``)."""
+        P, E = self.unpack(theta, v_max)
         d = SpencerDamper(**dict(zip(PARAM_NAMES, P[0].tolist(), strict=True)), name=name)
-        return d, float(m_e[0])
+        ext: dict[str, Any] = {}
+        if self.extended:
+            ext = {"model": self.name}
+            ext.update({k: float(E[0, j]) for j, k in enumerate(_EXT_NAMES)})
+        return d, ext
 
 
 MODELS: dict[str, ModelSpec] = {
@@ -218,8 +249,21 @@ MODELS: dict[str, ModelSpec] = {
         {"A": _NOMINAL.A, "n": 2.0},
         "Spencer plus fluid inertia m_e*x'' (Yang et al. 2002)",
     ),
+    "spencer-ext": ModelSpec(
+        "spencer-ext",
+        (*_SPENCER_FREE, _INERTIA, *_THINNING),
+        {"A": _NOMINAL.A, "n": 2.0},
+        "Spencer plus fluid inertia and shear thinning c0*(1 + |x'|/v_c)^-q (Yang et al. 2002)",
+    ),
 }
 """Models offered by ``semiactive identify --model``."""
+
+
+def pack_extension(ext: dict[str, Any] | None) -> np.ndarray:
+    """Extension dict -> packed vector [m_e, v_c, q] (no-op values where absent)."""
+    e = dict(_EXT_DEFAULT)
+    e.update({k: float(v) for k, v in (ext or {}).items() if k in _EXT_NAMES})
+    return np.array([e[k] for k in _EXT_NAMES])
 
 
 def get_model(name: str) -> ModelSpec:
@@ -265,18 +309,34 @@ def load_model(spec: str | SpencerDamper) -> tuple[SpencerDamper, dict[str, Any]
     damper : SpencerDamper
         Core parameters.
     extension : dict
-        ``{"model": ..., "m_e": ...}`` from an ``[extension]`` table, or ``{}``.
+        ``{"model": ..., "m_e": ..., "v_c": ..., "q": ...}`` from an ``[extension]`` table,
+        or ``{}``.
     """
     damper = SpencerDamper.resolve(spec)
     if isinstance(spec, SpencerDamper) or not str(spec).lower().endswith(".toml"):
         return damper, {}
     ext = _read_toml(Path(spec), "damper").get("extension", {})
+    return damper, check_extension(ext)
+
+
+def check_extension(ext: dict[str, Any]) -> dict[str, Any]:
+    """Validate an ``[extension]`` table; returns a clean copy (``{}`` if empty)."""
     if not ext:
-        return damper, {}
+        return {}
     model = str(ext.get("model", ""))
-    if model != "spencer-inertia":
-        raise ConfigError("extension.model", model, "spencer-inertia")
-    m_e = ext.get("m_e")
-    if not isinstance(m_e, int | float) or isinstance(m_e, bool) or not (0 <= m_e < math.inf):
-        raise ConfigError("extension.m_e", m_e, "a finite number >= 0 [kg]")
-    return damper, {"model": model, "m_e": float(m_e)}
+    if model not in MODELS or model == "spencer":
+        names = ", ".join(k for k in MODELS if k != "spencer")
+        raise ConfigError("extension.model", model, names)
+    out: dict[str, Any] = {"model": model}
+    limits = {"m_e": (0.0, math.inf), "v_c": (1e-12, math.inf), "q": (0.0, 1.0)}
+    for k in _EXT_NAMES:
+        v = ext.get(k, _EXT_DEFAULT[k])
+        lo, hi = limits[k]
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and lo <= v <= hi
+        if not ok or not math.isfinite(v):
+            raise ConfigError(f"extension.{k}", v, f"[{lo:g}, {hi:g}] [{_EXT_UNITS[k]}]")
+        out[k] = float(v)
+    unknown = sorted(set(ext) - {"model", *_EXT_NAMES})
+    if unknown:
+        raise ConfigError(f"extension.{unknown[0]}", ext[unknown[0]], "model, m_e, v_c, q")
+    return out
