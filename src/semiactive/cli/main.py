@@ -262,6 +262,61 @@ def bench_cmd(
         pprint(figures)
 
 
+@app.command("reproduce")
+@handle_errors
+def reproduce_cmd(
+    out: Annotated[Path, Opt(help="Study folder (runs/, tables, figures, report).")] = Path(
+        "results/paper"
+    ),
+    quick: Annotated[
+        bool, Opt(help="Reduced study: 3 seeds, shorter runs (about a minute).")
+    ] = False,
+    jobs: Annotated[int | None, Opt(help="Parallel worker processes (default: all cores).")] = None,
+) -> None:
+    """Run the paper's simulation study and write tables, figures and report.md/html.
+
+    Only runs whose complete result file is missing under OUT/runs are simulated, so an
+    interrupted study resumes where it stopped.
+    """
+    from semiactive.errors import ConfigError
+    from semiactive.studies.report import build_report
+    from semiactive.studies.runner import run_study
+
+    if jobs is not None and jobs < 1:
+        raise ConfigError("jobs", jobs, ">= 1")
+    info = run_study(out, quick=quick, jobs=jobs, progress=True)
+    md, html = build_report(out)
+    typer.echo(
+        f"{info['simulated']} runs simulated, {info['skipped']} reused; report: {md}, {html}"
+    )
+
+
+@app.command("report")
+@handle_errors
+def report_cmd(
+    out: Annotated[Path, typer.Argument(help="Study folder written by `semiactive reproduce`.")],
+) -> None:
+    """Rebuild a study's tables, figures and report from its saved runs (no simulation)."""
+    from semiactive.errors import ConfigError
+    from semiactive.studies.report import build_report
+
+    if not (out / "runs").is_dir():
+        raise ConfigError("out", str(out), "a study folder with a runs/ subfolder")
+    md, html = build_report(out)
+    typer.echo(f"{md}\n{html}")
+
+
+@app.command("tune")
+@handle_errors
+def tune_cmd(
+    json_: Annotated[bool, Opt("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Rerun the one documented tuning of the Fuzzy-PID gain ranges (ISO 8608 class D, 15 m/s)."""
+    from semiactive.studies.tuning import tune_fuzzy_pid
+
+    print_metrics(tune_fuzzy_pid(), json_)
+
+
 fuzzy_app = typer.Typer(
     help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
 )

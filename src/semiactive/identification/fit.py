@@ -41,6 +41,8 @@ from semiactive.identification.models import (
     acceleration,
     get_model,
     relaxation_rates,
+    simulate_extended,
+    simulate_extended_kernel,
 )
 from semiactive.models.damper import PARAM_NAMES, SpencerDamper
 from semiactive.models.kernels import simulate_damper_kernel
@@ -196,18 +198,12 @@ def n_substeps(P: np.ndarray, sample_interval: float) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _loss_one(x, xd, v, xdd, force, weight, scale, n_sub, h, dp, m_e, f):
-    st = np.empty(3)
-    st[0] = x[0]  # y = x(0), z = 0, u = 0 as in simulate_damper
-    st[1] = 0.0
-    st[2] = 0.0
-    if simulate_damper_kernel(x, xd, v, n_sub, h, dp, st, f) >= 0:
-        return np.inf
+def _loss(f, force, weight, scale):
     acc = 0.0
-    for i in range(x.shape[0]):
+    for i in range(f.shape[0]):
         if weight[i] == 0.0:
             continue
-        r = f[i] + m_e * xdd[i] - force[i]
+        r = f[i] - force[i]
         if scale > 0.0:
             e = r / scale
             acc += weight[i] * 2.0 * scale * scale * (np.sqrt(1.0 + e * e) - 1.0)
@@ -219,13 +215,13 @@ def _loss_one(x, xd, v, xdd, force, weight, scale, n_sub, h, dp, m_e, f):
 
 
 @numba.njit(cache=True, parallel=True)
-def batch_loss_kernel(x, xd, v, xdd, force, weight, scale, n_sub, h, P, m_e, out):
-    """Loss of many parameter sets on one record, in parallel over the sets.
+def batch_loss_kernel(x, xd, v, force, weight, scale, n_sub, h, P, out):
+    """Loss of many Spencer parameter sets on one record, in parallel over the sets.
 
     Parameters
     ----------
-    x, xd, v, xdd : ndarray (m,)
-        Displacement [m], velocity [m/s], voltage [V], acceleration [m/s^2].
+    x, xd, v : ndarray (m,)
+        Displacement [m], velocity [m/s], command voltage [V].
     force : ndarray (m,)
         Measured force [N].
     weight : ndarray (m,)
@@ -238,8 +234,6 @@ def batch_loss_kernel(x, xd, v, xdd, force, weight, scale, n_sub, h, P, m_e, out
         Integration step of each set [s].
     P : ndarray (S, 15)
         Packed damper parameters.
-    m_e : ndarray (S,)
-        Inertance of each set [kg].
     out : ndarray (S,)
         Loss [N^2] (sum over samples); inf where the simulation diverged.
     """
@@ -247,7 +241,31 @@ def batch_loss_kernel(x, xd, v, xdd, force, weight, scale, n_sub, h, P, m_e, out
     m = x.shape[0]
     for s in numba.prange(S):
         f = np.empty(m)
-        out[s] = _loss_one(x, xd, v, xdd, force, weight, scale, n_sub[s], h[s], P[s], m_e[s], f)
+        st = np.empty(3)
+        st[0] = x[0]  # y = x(0), z = 0, u = 0 as in simulate_damper
+        st[1] = 0.0
+        st[2] = 0.0
+        if simulate_damper_kernel(x, xd, v, n_sub[s], h[s], P[s], st, f) >= 0:
+            out[s] = np.inf
+        else:
+            out[s] = _loss(f, force, weight, scale)
+
+
+@numba.njit(cache=True, parallel=True)
+def batch_loss_ext_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, E, out):
+    """:func:`batch_loss_kernel` for the extended models (``E``: (S, 3) extensions)."""
+    S = P.shape[0]
+    m = x.shape[0]
+    for s in numba.prange(S):
+        f = np.empty(m)
+        st = np.empty(3)
+        st[0] = x[0]
+        st[1] = 0.0
+        st[2] = 0.0
+        if simulate_extended_kernel(x, xd, xdd, v, n_sub[s], h[s], P[s], E[s], st, f) >= 0:
+            out[s] = np.inf
+        else:
+            out[s] = _loss(f, force, weight, scale)
 
 
 @dataclass
@@ -293,7 +311,7 @@ class FitProblem:
         self.xd = np.ascontiguousarray(r.velocity, dtype=float)
         v, self.n_clipped = r.voltage_for(self.v_max)
         self.v = np.ascontiguousarray(v)
-        self.xdd = np.ascontiguousarray(acceleration(r.velocity, r.sample_interval))
+        self.xdd = np.ascontiguousarray(acceleration(r.velocity, self.ts))
         self.force = np.ascontiguousarray(r.force, dtype=float)
         used = r.valid.copy()
         if self.t_start is not None:
@@ -316,7 +334,7 @@ class FitProblem:
         return np.sqrt(np.asarray(loss) / self.n_used) / self.force_std
 
 
-def batch_loss(problem: FitProblem, P: np.ndarray, m_e: np.ndarray | None = None) -> np.ndarray:
+def batch_loss(problem: FitProblem, P: np.ndarray, E: np.ndarray | None = None) -> np.ndarray:
     """Loss of packed parameter rows on a problem (compiled, parallel).
 
     Parameters
@@ -325,56 +343,64 @@ def batch_loss(problem: FitProblem, P: np.ndarray, m_e: np.ndarray | None = None
         Prepared record.
     P : ndarray (S, 15)
         Packed damper parameters.
-    m_e : ndarray (S,), optional
-        Inertances [kg] (default 0).
+    E : ndarray (S, 3), optional
+        Extensions [m_e, v_c, q] of the extended models; None for the core model
+        (exactly the kernel of ``simulate_damper``).
 
     Returns
     -------
     ndarray (S,)
-        Loss [N^2]; :data:`_BAD` for refused (too stiff) or diverging candidates.
+        Loss [N^2]; a huge finite value for refused (too stiff) or diverging candidates.
     """
     P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
     S = P.shape[0]
-    me = np.zeros(S) if m_e is None else np.ascontiguousarray(m_e, dtype=float)
-    ts = problem.ts
     lam = relaxation_rates(P)
     ok = np.isfinite(lam) & (lam > 0) & (lam <= LAMBDA_MAX)
     out = np.full(S, _BAD)
-    if ok.any():
-        Pk = np.ascontiguousarray(P[ok])
-        nsub = n_substeps(Pk, ts)
-        res = np.empty(Pk.shape[0])
-        batch_loss_kernel(
-            problem.x, problem.xd, problem.v, problem.xdd, problem.force, problem.weight,
-            problem.scale_N, nsub, ts / nsub, Pk, np.ascontiguousarray(me[ok]), res,
-        )  # fmt: skip
-        out[ok] = np.where(np.isfinite(res), res, _BAD)
+    if not ok.any():
+        return out
+    Pk = np.ascontiguousarray(P[ok])
+    nsub = n_substeps(Pk, problem.ts)
+    h = problem.ts / nsub
+    res = np.empty(Pk.shape[0])
+    pr = problem
+    if E is None:
+        batch_loss_kernel(pr.x, pr.xd, pr.v, pr.force, pr.weight, pr.scale_N, nsub, h, Pk, res)
+    else:
+        Ek = np.ascontiguousarray(np.atleast_2d(E)[ok], dtype=float)
+        batch_loss_ext_kernel(
+            pr.x, pr.xd, pr.xdd, pr.v, pr.force, pr.weight, pr.scale_N, nsub, h, Pk, Ek, res
+        )
+    out[ok] = np.where(np.isfinite(res), res, _BAD)
     return out
 
 
-def batch_loss_plain(
-    problem: FitProblem, P: np.ndarray, m_e: np.ndarray | None = None
-) -> np.ndarray:
-    """Plain twin of :func:`batch_loss`: one :func:`simulate_damper` call per row.
+def batch_loss_plain(problem: FitProblem, P: np.ndarray, E: np.ndarray | None = None) -> np.ndarray:
+    """Plain twin of :func:`batch_loss`: one public forward-model call per row.
 
-    Uses the public forward model (its own step rule and checks), so it is the
-    independent reference of the compiled batch kernel.
+    Uses :func:`simulate_damper` (its own step rule and checks) for the core model and
+    :func:`simulate_extended` for extended ones, and a numpy loss, so it is the
+    independent reference of the compiled batch kernels.
     """
     from semiactive.simulation.damper_bench import simulate_damper
 
     P = np.atleast_2d(P)
-    me = np.zeros(P.shape[0]) if m_e is None else np.asarray(m_e, dtype=float)
     out = np.full(P.shape[0], _BAD)
     w = problem.weight > 0
+    t = problem.record.t
     for s, row in enumerate(P):
         if not relaxation_rates(row)[0] <= LAMBDA_MAX:
             continue
         d = SpencerDamper(**dict(zip(PARAM_NAMES, row.tolist(), strict=True)))
         try:
-            f = simulate_damper(d, problem.record.t, problem.x, problem.xd, problem.v)
+            if E is None:
+                f = simulate_damper(d, t, problem.x, problem.xd, problem.v)
+            else:
+                ext = {"m_e": E[s][0], "v_c": E[s][1], "q": E[s][2]}
+                f = simulate_extended(d, ext, t, problem.x, problem.xd, problem.v)
         except SemiactiveError:
             continue
-        r = (f + me[s] * problem.xdd - problem.force)[w]
+        r = (f - problem.force)[w]
         if problem.scale_N > 0:
             c = problem.scale_N
             out[s] = float(np.sum(2 * c * c * (np.sqrt(1 + (r / c) ** 2) - 1)))
@@ -473,7 +499,8 @@ class FitResult:
         ]
         if self.extension:
             head.append(
-                "# [extension] adds m_e*x'' [kg * m/s^2]; the core damper model ignores it."
+                "# [extension]: fluid inertia m_e [kg] and shear thinning v_c [m/s], q [-]; "
+                "the core damper model ignores it."
             )
         body: dict[str, Any] = {"name": f"identified-{self.model}"}
         body.update({k: float(getattr(self.damper, k)) for k in PARAM_NAMES})
@@ -529,9 +556,9 @@ def identify(
     stopped = {"by": "maxiter"}
 
     def objective(theta_t: np.ndarray) -> np.ndarray:
-        P, me = spec.unpack(theta_t.T, start.v_max)
+        P, E = spec.unpack(theta_t.T, start.v_max)
         counter["evals"] += P.shape[0]
-        return batch_loss(problem, P, me)
+        return batch_loss(problem, P, E if spec.extended else None)
 
     def callback(intermediate_result: Any) -> bool:
         elapsed = time.perf_counter() - t0
@@ -569,11 +596,10 @@ def identify(
         stopped["by"] = "converged"
     if not res.fun < _BAD:
         raise SemiactiveError("identification failed: no candidate simulated without diverging")
-    damper, m_e = spec.damper(res.x, start.v_max, f"identified-{spec.name}")
+    damper, extension = spec.damper(res.x, start.v_max, f"identified-{spec.name}")
     # Round to what the TOML shows, so the reported NRMSE is that of the written file.
     damper = damper.replace(**{k: float(f"{getattr(damper, k):.10g}") for k in PARAM_NAMES})
-    m_e = float(f"{m_e:.10g}")
-    extension = {"model": spec.name, "m_e": m_e} if spec.has_inertia else {}
+    extension = {k: v if k == "model" else float(f"{v:.10g}") for k, v in extension.items()}
     check = validate(damper, record, extension=extension)
     return FitResult(
         damper=damper,

@@ -46,10 +46,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
 from semiactive.errors import ConfigError
 from semiactive.models.damper import PARAM_NAMES, SpencerDamper
+from semiactive.models.kernels import n_split, z_move_limit
 from semiactive.models.vehicle import _read_toml
 
 __all__ = [
@@ -340,3 +342,187 @@ def check_extension(ext: dict[str, Any]) -> dict[str, Any]:
     if unknown:
         raise ConfigError(f"extension.{unknown[0]}", ext[unknown[0]], "model, m_e, v_c, q")
     return out
+
+
+# -- forward model of the extended models --------------------------------------------------
+_G_ROS2 = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+@numba.njit(cache=True, inline="always")
+def ext_rates(x, xd, y, z, u, v, dp, ep):
+    """Spencer rates with the shear-thinned c0 of ``spencer-ext``.
+
+    Parameters
+    ----------
+    x, xd : float
+        Piston displacement [m] and velocity [m/s].
+    y, z, u : float
+        Internal displacement [m], hysteretic variable [m], effective voltage [V].
+    v : float
+        Commanded voltage [V].
+    dp, ep : ndarray
+        Packed core parameters and extension [m_e, v_c, q].
+
+    Returns
+    -------
+    yd, zd, ud : float
+        Rates [m/s], [m/s], [V/s].
+    c1yd : float
+        c1*y' [N].
+    jzz : float
+        d z'/d z including the coupling through y' [1/s].
+    """
+    th = 1.0 if ep[2] == 0.0 else (1.0 + abs(xd) / ep[1]) ** (-ep[2])
+    alpha = dp[7] + dp[8] * u
+    c0 = (dp[0] + dp[1] * u) * th
+    c1 = dp[3] + dp[4] * u
+    inv = 1.0 / (c0 + c1)
+    yd = (alpha * z + c0 * xd + dp[2] * (x - y)) * inv
+    w = xd - yd
+    gamma, beta, amp, n = dp[9], dp[10], dp[11], dp[12]
+    az = abs(z)
+    if n == 2.0:
+        zn1 = az
+    else:
+        zn1 = az ** (n - 1.0)
+    zn = zn1 * az
+    zd = -gamma * abs(w) * z * zn1 - beta * w * zn + amp * w
+    ud = -dp[13] * (u - v)
+    sz = 1.0 if z >= 0.0 else -1.0
+    sw = 1.0 if w >= 0.0 else -1.0
+    direct = -n * zn1 * (gamma * abs(w) + beta * w * sz)
+    dzd_dw = -gamma * sw * z * zn1 - beta * zn + amp
+    return yd, zd, ud, c1 * yd, direct - dzd_dw * alpha * inv
+
+
+@numba.njit(cache=True)
+def _ext_ros2(st, x1, xd1, v, h, dp, ep, yd, zd, ud, jzz):
+    # ROS2 with the diagonal W of semiactive.models.kernels (z and u implicit).
+    y, z, u = st[0], st[1], st[2]
+    if jzz > 0.0:
+        jzz = 0.0
+    wz = 1.0 / (1.0 - _G_ROS2 * h * jzz)
+    wu = 1.0 / (1.0 + _G_ROS2 * h * dp[13])
+    a1 = yd
+    b1 = zd * wz
+    c1_ = ud * wu
+    yd2, zd2, ud2, _, _ = ext_rates(x1, xd1, y + h * a1, z + h * b1, u + h * c1_, v, dp, ep)
+    st[0] = y + h * (1.5 * a1 + 0.5 * (yd2 - 2.0 * a1))
+    st[1] = z + h * (1.5 * b1 + 0.5 * (zd2 - 2.0 * b1) * wz)
+    st[2] = u + h * (1.5 * c1_ + 0.5 * (ud2 - 2.0 * c1_) * wu)
+
+
+@numba.njit(cache=True)
+def ext_step(st, x0_, xd0, x1, xd1, v, h, dp, ep, dz_lim):
+    """One ROS2 step of the extended damper, split like the core's damper step."""
+    yd, zd, ud, _, jzz = ext_rates(x0_, xd0, st[0], st[1], st[2], v, dp, ep)
+    m = n_split(h, jzz, zd, dz_lim)
+    if m == 1:
+        _ext_ros2(st, x1, xd1, v, h, dp, ep, yd, zd, ud, jzz)
+        return 1
+    hs = h / m
+    for q in range(m):
+        a = q / m
+        b = (q + 1) / m
+        xa = x0_ + a * (x1 - x0_)
+        va = xd0 + a * (xd1 - xd0)
+        yd, zd, ud, _, jq = ext_rates(xa, va, st[0], st[1], st[2], v, dp, ep)
+        _ext_ros2(st, x0_ + b * (x1 - x0_), xd0 + b * (xd1 - xd0), v, hs, dp, ep, yd, zd, ud, jq)
+    return m
+
+
+@numba.njit(cache=True)
+def simulate_extended_kernel(x, xd, xdd, v, n_sub, h, dp, ep, st, force):
+    """Drive the extended damper with sampled motion (as ``simulate_damper_kernel``).
+
+    Parameters
+    ----------
+    x, xd, xdd, v : ndarray (m,)
+        Displacement [m], velocity [m/s], acceleration [m/s^2], command voltage [V].
+    n_sub : int
+        Integration steps per sample interval.
+    h : float
+        Integration step [s].
+    dp, ep : ndarray
+        Packed core parameters and extension [m_e, v_c, q].
+    st : ndarray (3,)
+        Initial [y, z, u], advanced in place.
+    force : ndarray (m,)
+        Output force c1*y' + k1*(x - x0) + m_e*x'' [N].
+
+    Returns
+    -------
+    int
+        Index of the first sample with a non-finite state, or -1.
+    """
+    m = x.shape[0]
+    dz_lim = z_move_limit(dp)
+    for i in range(m):
+        _, _, _, c1yd, _ = ext_rates(x[i], xd[i], st[0], st[1], st[2], st[2], dp, ep)
+        force[i] = c1yd + dp[5] * (x[i] - dp[6]) + ep[0] * xdd[i]
+        if not (np.isfinite(force[i]) and np.isfinite(st[1])):
+            return i
+        if i == m - 1:
+            break
+        for k in range(n_sub):
+            a = k / n_sub
+            b = (k + 1) / n_sub
+            xa = x[i] + a * (x[i + 1] - x[i])
+            xb = x[i] + b * (x[i + 1] - x[i])
+            va = xd[i] + a * (xd[i + 1] - xd[i])
+            vb = xd[i] + b * (xd[i + 1] - xd[i])
+            ext_step(st, xa, va, xb, vb, v[i], h, dp, ep, dz_lim)
+    return -1
+
+
+def simulate_extended(
+    damper: SpencerDamper,
+    extension: dict[str, Any],
+    t: np.ndarray,
+    x: np.ndarray,
+    xd: np.ndarray,
+    voltage: np.ndarray,
+) -> np.ndarray:
+    """Force of an extended damper model driven by sampled motion.
+
+    Same conventions as :func:`semiactive.simulation.damper_bench.simulate_damper`
+    (initial state y = x(0), z = 0, u = 0; default step rule of the core damper;
+    voltage held over each sample), plus m_e*x'' with x'' the central difference of ``xd``.
+
+    Parameters
+    ----------
+    damper : SpencerDamper
+        Core parameters.
+    extension : dict
+        ``m_e`` [kg], ``v_c`` [m/s], ``q`` [-] (see :func:`check_extension`).
+    t : ndarray (m,)
+        Uniform sample times [s].
+    x, xd : ndarray (m,)
+        Displacement [m] and velocity [m/s].
+    voltage : ndarray (m,)
+        Command voltage within [0, v_max] [V].
+
+    Returns
+    -------
+    ndarray (m,)
+        Force [N].
+    """
+    from semiactive.errors import SimulationDiverged
+    from semiactive.simulation.integrators import max_default_step
+
+    t = np.asarray(t, dtype=float)
+    ts = float(np.mean(np.diff(t)))
+    ext = check_extension({**extension, "model": "spencer-ext"})
+    ep = pack_extension(ext)
+    n_sub = max(1, math.ceil(ts / max_default_step(None, damper) - 1e-9))
+    xd = np.ascontiguousarray(xd, dtype=float)
+    st = np.array([float(x[0]), 0.0, 0.0])
+    force = np.empty(t.size)
+    bad = simulate_extended_kernel(
+        np.ascontiguousarray(x, dtype=float), xd, acceleration(xd, ts),
+        np.ascontiguousarray(voltage, dtype=float), n_sub, ts / n_sub, damper.packed(), ep,
+        st, force,
+    )  # fmt: skip
+    if bad >= 0:
+        raise SimulationDiverged(float(t[bad]), {"y": st[0], "z": st[1], "u": st[2]})
+    return force

@@ -2,8 +2,8 @@
 
 The model is driven with the measured displacement, velocity and voltage by the core
 forward model :func:`semiactive.simulation.damper_bench.simulate_damper` (initial state
-y = x(0), z = 0, u = 0; default step rule), plus m_e*x'' for the ``spencer-inertia``
-extension.  Metrics use the valid (unsaturated) samples only:
+y = x(0), z = 0, u = 0; default step rule), or for the extended models by
+:func:`semiactive.identification.models.simulate_extended` (same conventions).  Metrics use the valid (unsaturated) samples only:
 
 * ``nrmse``: RMS force error divided by the standard deviation of the measured force [-];
 * ``rmse_N``: RMS force error [N];
@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from semiactive.identification.data import DamperRecord
-from semiactive.identification.models import acceleration, load_model
+from semiactive.identification.models import check_extension, load_model, simulate_extended
 from semiactive.models.damper import SpencerDamper
 
 __all__ = ["ValidationResult", "validate", "error_metrics"]
@@ -180,11 +180,12 @@ def validate(
 
     d, ext = load_model(damper)
     if extension is not None:
-        ext = dict(extension)
+        ext = check_extension(extension)
     v, n_clipped = record.voltage_for(d.v_max)
-    force = simulate_damper(d, record.t, record.displacement, record.velocity, v)
     if ext:
-        force = force + ext["m_e"] * acceleration(record.velocity, record.sample_interval)
+        force = simulate_extended(d, ext, record.t, record.displacement, record.velocity, v)
+    else:
+        force = simulate_damper(d, record.t, record.displacement, record.velocity, v)
     ok = record.valid
     metrics: dict[str, Any] = error_metrics(force[ok], record.force[ok])
     metrics.update(

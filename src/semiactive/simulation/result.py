@@ -139,12 +139,18 @@ class SimulationResult:
             "versions": versions(),
         }
 
-    def save(self, path: str | Path) -> Path:
-        """Write the result atomically to ``.h5``, ``.csv`` or ``.parquet`` (by suffix)."""
+    def save(self, path: str | Path, extra_metadata: dict[str, Any] | None = None) -> Path:
+        """Write the result atomically to ``.h5``, ``.csv`` or ``.parquet`` (by suffix).
+
+        ``extra_metadata`` is stored beside the configuration (e.g. the study run spec).
+        """
         from semiactive.io.results import write_table
 
         cols = self.output_columns()
-        return write_table(path, cols, {c: self.units[c] for c in cols}, self.metadata())
+        meta = self.metadata()
+        if extra_metadata:
+            meta.update(extra_metadata)
+        return write_table(path, cols, {c: self.units[c] for c in cols}, meta)
 
     def plot(self, columns: list[str] | None = None) -> Figure:
         """Time histories of the main columns (matplotlib figure)."""

@@ -1,0 +1,185 @@
+"""``semiactive identify`` and ``semiactive validate``: damper identification from data.
+
+Plain functions with typer annotations; the application registers them::
+
+    app.command("identify")(handle_errors(identify_command))
+    app.command("validate")(handle_errors(validate_command))
+
+User errors raise :class:`semiactive.errors.SemiactiveError` subclasses.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from semiactive.errors import ConfigError
+
+Opt = typer.Option
+
+__all__ = ["identify_command", "validate_command"]
+
+
+def _echo_json(obj: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(obj, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    sys.stdout.write("\n")
+
+
+def _print_table(title: str, rows: list[tuple[str, str, str]]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title)
+    for col, justify in (("quantity", "left"), ("value", "right"), ("unit", "left")):
+        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    for row in rows:
+        table.add_row(*row)
+    Console().print(table)
+
+
+def identify_command(
+    data: Annotated[
+        Path,
+        Opt(
+            help="Measured record: Dyke CSV (D cm, V cm/s, Y V, F N) or plain CSV t [s], displacement [m], voltage [V], force [N], optional velocity [m/s]."
+        ),
+    ],
+    out: Annotated[Path, Opt(help="Damper TOML to write (SI; accepted by --damper), atomically.")],
+    model: Annotated[
+        str, Opt(help="Model: spencer, or spencer-inertia (adds fluid inertia m_e*x'' [kg]).")
+    ] = "spencer",
+    seed: Annotated[int, Opt(help="Seed of differential evolution.")] = 0,
+    budget: Annotated[float, Opt(help="Wall-clock limit of the search [s].")] = 240.0,
+    maxiter: Annotated[int, Opt(help="Most DE generations [-].")] = 250,
+    popsize: Annotated[int, Opt(help="DE population per free parameter [-].")] = 8,
+    jobs: Annotated[
+        int | None, Opt(help="Threads evaluating the population [-] (default: all cores).")
+    ] = None,
+    loss: Annotated[
+        str, Opt(help="Loss: soft_l1 (robust, scale loss-scale*std(F)) or mse.")
+    ] = "soft_l1",
+    loss_scale: Annotated[
+        float, Opt(help="Soft-L1 scale as a fraction of the measured force's std [-].")
+    ] = 0.13,
+    t_start: Annotated[float | None, Opt(help="Start of the fit window [s].")] = None,
+    t_end: Annotated[float | None, Opt(help="End of the fit window [s].")] = None,
+    json_: Annotated[bool, Opt("--json", help="Print the result as one JSON object.")] = False,
+) -> None:
+    """Identify the MR damper model from measured motion, voltage and force."""
+    from semiactive.identification.data import load_record
+    from semiactive.identification.fit import FitSettings
+
+    if out.suffix.lower() != ".toml":
+        raise ConfigError("out", str(out), "a file ending in .toml")
+    settings = FitSettings(
+        model=model, seed=seed, budget=budget, maxiter=maxiter, popsize=popsize, jobs=jobs,
+        loss=loss, loss_scale=loss_scale, t_start=t_start, t_end=t_end,
+    )  # fmt: skip
+    record = load_record(data)
+    if not json_:
+        typer.echo(
+            f"{record.source}: {record.n_samples} samples, {record.n_excluded} excluded "
+            f"(saturated: {record.excluded or 'none'})",
+            err=True,
+        )
+    result = _run_with_progress(record, settings, show=not json_)
+    result.write_toml(out)
+    summary = {
+        "out": str(out),
+        "model": result.model,
+        "nrmse_fit_record": result.nrmse,
+        "n_samples": record.n_samples,
+        "n_excluded": record.n_excluded,
+        "generations": result.generations,
+        "evaluations": result.evaluations,
+        "wall_time_s": result.wall_time,
+        "stopped_by": result.stopped_by,
+        "parameters": result.parameters(),
+    }
+    if json_:
+        _echo_json(summary)
+        return
+    units = dict(result.damper.UNITS, m_e="kg")
+    rows = [(k, f"{v:.6g}", units.get(k, "")) for k, v in result.parameters().items()]
+    rows += [
+        ("nrmse (fit record)", f"{result.nrmse:.4f}", "-"),
+        ("excluded samples", str(record.n_excluded), "-"),
+        ("wall time", f"{result.wall_time:.1f}", "s"),
+        ("stopped by", result.stopped_by, ""),
+    ]
+    _print_table(f"identified {result.model} -> {out}", rows)
+
+
+def _run_with_progress(record, settings, *, show: bool):
+    from semiactive.identification.fit import identify
+
+    if not show:
+        return identify(record, settings)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("[bold]identify"),
+        BarColumn(),
+        TextColumn("gen {task.completed:.0f}/{task.total:.0f}"),
+        TextColumn("{task.fields[best]}"),
+        TimeElapsedColumn(),
+        transient=False,
+        console=_stderr_console(),
+    ) as bar:
+        task = bar.add_task("fit", total=settings.maxiter, best="")
+
+        def progress(p) -> None:
+            bar.update(task, completed=p.generation, best=f"best loss-NRMSE {p.best_nrmse:.4f}")
+
+        return identify(record, settings, progress=progress)
+
+
+def _stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def validate_command(
+    damper: Annotated[
+        str, Opt(help="Damper preset (spencer1997, paper, vehicle-scale) or TOML file (SI).")
+    ],
+    data: Annotated[
+        Path, Opt(help="Measured record (Dyke CSV or plain CSV in SI, see `identify --help`).")
+    ],
+    out: Annotated[
+        Path | None,
+        Opt(help="Folder for the PNG figures (force-time, force-displacement, force-velocity)."),
+    ] = None,
+    window: Annotated[float, Opt(help="Detail window of the loop figures [s].")] = 1.0,
+    json_: Annotated[
+        bool, Opt("--json", help="Print nrmse, rmse_N, peak_force_error_N, ... as one JSON object.")
+    ] = False,
+) -> None:
+    """Drive a damper model with measured motion and voltage and compare the force."""
+    from semiactive.identification.data import load_record
+    from semiactive.identification.validate import validate
+
+    if not (window > 0):
+        raise ConfigError("window", window, "> 0 [s]")
+    record = load_record(data)
+    res = validate(damper, record)
+    if out is not None:
+        files = res.figures(out, window=window)
+        if not json_:
+            for f in files:
+                typer.echo(str(f), err=True)
+    m = res.metrics
+    if json_:
+        _echo_json(m)
+        return
+    units = {"rmse_N": "N", "bias_N": "N", "peak_force_error_N": "N"}
+    units.update(peak_pos_error_N="N", peak_neg_error_N="N")
+    rows = [
+        (k, f"{v:.5g}" if isinstance(v, float) else str(v), units.get(k, "-")) for k, v in m.items()
+    ]
+    _print_table(f"validate {damper} on {record.source}", rows)

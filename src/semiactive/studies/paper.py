@@ -1,0 +1,137 @@
+"""The paper's simulation study as data: which runs, with which settings.
+
+Controllers: the paper's three (passive, Fuzzy-PID, Fuzzy-DE-PID) and the classical
+baselines (skyhook, groundhook, hybrid, MR damper at 0 V and at v_max).  Roads: 2 Hz sines
+of 4, 8 and 12 cm (the paper's Table 7 rows), the paper's random road (9 cm; its definition is
+ours, see :class:`semiactive.roads.RandomRoad`) and ISO 8608 class C at 20 m/s.  Random roads
+run over several seeds.  Vehicles: ``paper-sim`` (Table 3) and ``paper-rig`` (Table 5), both
+with the ``paper`` damper (no model parameters of the rig's Lord RD-8041-1 are published).
+
+The Fuzzy-PID gain ranges were tuned once, by :func:`semiactive.studies.tuning.tune_fuzzy_pid`
+on ISO 8608 class D at 15 m/s (a road that is in none of the tables), and are fixed here; the
+same ranges serve Fuzzy-DE-PID.  Nothing is tuned to the paper's numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from semiactive.simulation.config import SimulationConfig
+
+# Result of `semiactive tune` (semiactive.studies.tuning; rerun to reproduce): on ISO 8608
+# class D at 15 m/s the normalised compromise J fell from 0.999 (default ranges) to 0.983,
+# 240 evaluations, 57 s on 2 cores.
+TUNED_RANGES: dict[str, tuple[float, float]] = {
+    "kp": (0.0, 17_700.0),
+    "ki": (0.0, 18_900.0),
+    "kd": (0.0, 9_050.0),
+}
+
+
+def _ranges_spec(ranges: dict[str, tuple[float, float]]) -> str:
+    return ",".join(f"{g}_min={lo:g},{g}_max={hi:g}" for g, (lo, hi) in ranges.items())
+
+
+def controllers(ranges: dict[str, tuple[float, float]] | None = None) -> dict[str, str]:
+    """Controller key -> spec of the study (paper's three first, then baselines)."""
+    r = _ranges_spec(ranges or TUNED_RANGES)
+    return {
+        "passive": "passive",
+        "fuzzy-pid": f"fuzzy-pid:{r}",
+        "fuzzy-de-pid": f"fuzzy-de-pid:{r}",
+        "skyhook": "skyhook",
+        "groundhook": "groundhook",
+        "hybrid": "hybrid:alpha=0.5",
+        "mr-0V": "constant:voltage=0",
+        "mr-vmax": "constant:voltage=2.25",
+    }
+
+
+PAPER_CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid")
+
+ROADS: dict[str, tuple[str, bool]] = {
+    # key: (spec, random)
+    "sine-4cm": ("sine:amplitude=0.04,frequency=2", False),
+    "sine-8cm": ("sine:amplitude=0.08,frequency=2", False),
+    "sine-12cm": ("sine:amplitude=0.12,frequency=2", False),
+    "random-9cm": ("random:amplitude=0.09", True),
+    "iso-C-20": ("iso8608:class=C,speed=20", True),
+}
+PAPER_ROADS = ("sine-4cm", "sine-8cm", "sine-12cm", "random-9cm")
+VEHICLES = ("paper-sim", "paper-rig")
+
+# Paper Table 7 (RMS body acceleration, m/s^2) and Table 8 (improvement, %), REFERENCE s. 3.
+PAPER_TABLE7: dict[str, dict[str, float]] = {
+    "sine-4cm": {"fuzzy-de-pid": 0.2539, "fuzzy-pid": 0.3223, "passive": 0.3244},
+    "sine-8cm": {"fuzzy-de-pid": 0.0805, "fuzzy-pid": 0.08419, "passive": 0.5218},
+    "sine-12cm": {"fuzzy-de-pid": 1.0591, "fuzzy-pid": 1.0669, "passive": 5.1274},
+    "random-9cm": {"fuzzy-de-pid": 0.1082, "fuzzy-pid": 0.1131, "passive": 0.1191},
+}
+PAPER_TABLE8: dict[str, dict[str, float]] = {
+    "sine-4cm": {"vs_fuzzy_pid": 21.0, "vs_passive": 22.0},
+    "sine-8cm": {"vs_fuzzy_pid": 4.0, "vs_passive": 85.0},
+    "sine-12cm": {"vs_fuzzy_pid": 1.0, "vs_passive": 79.0},
+    "random-9cm": {"vs_fuzzy_pid": 4.0, "vs_passive": 9.0},
+}
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One simulation of the study."""
+
+    vehicle: str
+    road_key: str
+    road: str
+    controller_key: str
+    controller: str
+    seed: int
+    duration: float
+    settle: float
+
+    @property
+    def run_id(self) -> str:
+        """File stem of the run's result under ``runs/``."""
+        return f"{self.vehicle}__{self.road_key}__{self.controller_key}__s{self.seed}"
+
+    def config(self) -> SimulationConfig:
+        """The simulation configuration (the same object the CLI builds)."""
+        return SimulationConfig.build(
+            vehicle=self.vehicle, damper="paper", controller=self.controller, road=self.road,
+            duration=self.duration, settle=self.settle, seed=self.seed,
+        )  # fmt: skip
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """Sizes of the study: seeds and durations [s]."""
+
+    seeds: int = 10
+    sine_duration: float = 10.0
+    sine_settle: float = 5.0
+    random_duration: float = 20.0
+    random_settle: float = 2.0
+
+    @classmethod
+    def quick(cls) -> StudySettings:
+        """The ``--quick`` study (CI): 3 seeds, shorter runs."""
+        return cls(seeds=3, sine_duration=6.0, sine_settle=3.0, random_duration=8.0,
+                   random_settle=2.0)  # fmt: skip
+
+
+def paper_study(settings: StudySettings | None = None) -> list[RunSpec]:
+    """All runs of the study, paper's vehicle first."""
+    st = settings or StudySettings()
+    runs = []
+    ctrls = controllers()
+    for veh in VEHICLES:
+        for road_key, (road, random) in ROADS.items():
+            seeds = range(1, st.seeds + 1) if random else (1,)
+            dur = st.random_duration if random else st.sine_duration
+            settle = st.random_settle if random else st.sine_settle
+            for ckey, cspec in ctrls.items():
+                for seed in seeds:
+                    runs.append(RunSpec(veh, road_key, road, ckey, cspec, seed, dur, settle))
+    return runs

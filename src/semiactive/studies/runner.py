@@ -1,0 +1,133 @@
+"""Run a study: every run saved atomically under ``runs/``, missing runs only, in parallel.
+
+A run interrupted half way (Ctrl-C, a crash) leaves no partial file, because every result is
+written to a temporary file and renamed; rerunning the study simulates only the runs whose
+complete result file is missing.  Any table or figure is rebuilt from the saved runs without
+simulating (:func:`semiactive.studies.report.build_report`).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from semiactive.io.atomic import atomic_write_text
+from semiactive.io.results import read_table, versions
+from semiactive.studies.paper import RunSpec, StudySettings, paper_study
+
+RUNS = "runs"
+STUDY_FILE = "study.json"
+
+
+def run_path(out: Path, spec: RunSpec) -> Path:
+    """Result file of one run."""
+    return out / RUNS / f"{spec.run_id}.h5"
+
+
+def is_complete(path: Path, spec: RunSpec) -> bool:
+    """True when ``path`` holds a complete result of exactly this run."""
+    if not path.is_file():
+        return False
+    try:
+        meta = read_table(path).metadata
+    except Exception:  # noqa: BLE001 - any unreadable file counts as missing
+        return False
+    return meta.get("study_run") == spec.to_dict()
+
+
+def _run_one(spec_dict: dict[str, Any], path: str) -> tuple[str, float]:
+    from semiactive.simulation import run
+
+    spec = RunSpec(**spec_dict)
+    t0 = time.perf_counter()
+    result = run(spec.config())
+    result.save(path, extra_metadata={"study_run": spec_dict})
+    return spec.run_id, time.perf_counter() - t0
+
+
+def _warm_up() -> None:
+    # Compile (or load) the kernels once before the workers start, so each worker only
+    # loads them from the on-disk cache.
+    from semiactive.simulation import simulate
+
+    for c in ("passive", "constant:voltage=1", "skyhook", "fuzzy-pid", "fuzzy-de-pid"):
+        simulate(controller=c, damper="paper", duration=1.0)
+
+
+def run_study(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    jobs: int | None = None,
+    progress: bool = True,
+    runs: list[RunSpec] | None = None,
+) -> dict[str, Any]:
+    """Simulate every missing run of the paper study into ``out/runs``.
+
+    Parameters
+    ----------
+    out : path
+        Study folder.
+    quick : bool
+        The reduced ``--quick`` study (3 seeds, shorter runs).
+    jobs : int, optional
+        Parallel worker processes (default: the number of CPU cores).
+    progress : bool
+        Show a progress bar on stderr.
+    runs : list of RunSpec, optional
+        Override the run list (tests).
+
+    Returns
+    -------
+    dict
+        ``{"total": n, "simulated": k, "skipped": n - k, "wall_s": ...}``.
+    """
+    out = Path(out)
+    settings = StudySettings.quick() if quick else StudySettings()
+    specs = runs if runs is not None else paper_study(settings)
+    (out / RUNS).mkdir(parents=True, exist_ok=True)
+    study = {"settings": settings.__dict__, "quick": quick, "runs": [s.to_dict() for s in specs],
+             "versions": versions()}  # fmt: skip
+    atomic_write_text(out / STUDY_FILE, json.dumps(study, indent=1))
+    todo = [s for s in specs if not is_complete(run_path(out, s), s)]
+    # Longest first (online DE) for load balance.
+    todo.sort(key=lambda s: (s.controller_key != "fuzzy-de-pid", -s.duration))
+    t0 = time.perf_counter()
+    if todo:
+        _warm_up()
+        n_jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo)))
+        _execute(out, todo, n_jobs, progress)
+    return {"total": len(specs), "simulated": len(todo), "skipped": len(specs) - len(todo),
+            "wall_s": time.perf_counter() - t0}  # fmt: skip
+
+
+def _execute(out: Path, todo: list[RunSpec], n_jobs: int, progress: bool) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    bar = Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+                   TimeElapsedColumn(), transient=False, disable=not progress)  # fmt: skip
+    with bar:
+        task = bar.add_task("simulating", total=len(todo))
+        if n_jobs == 1:
+            for s in todo:
+                _run_one(s.to_dict(), str(run_path(out, s)))
+                bar.advance(task)
+            return
+        ctx = mp.get_context("spawn")
+        ex = ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx)
+        try:
+            pending = {ex.submit(_run_one, s.to_dict(), str(run_path(out, s))) for s in todo}
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    f.result()  # re-raise a worker's error here
+                    bar.advance(task)
+        except BaseException:
+            ex.shutdown(wait=True, cancel_futures=True)
+            raise
+        ex.shutdown(wait=True)

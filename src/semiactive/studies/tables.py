@@ -1,0 +1,175 @@
+"""Tables of a study, built from its saved runs only (no simulation).
+
+Every table is a pandas DataFrame written as CSV.  Random roads run over several seeds: the
+tables give the mean and a 95 % confidence interval (Student t over seeds), and
+:func:`paired_tests` compares controllers on the same seeds (paired t-test and Wilcoxon
+signed-rank test on the per-seed differences), which is how the paper's "significant
+differences" claim has to be tested.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from semiactive.io.results import read_table
+from semiactive.studies.paper import PAPER_TABLE7, PAPER_TABLE8, RunSpec
+
+METRIC_COLUMNS = ("rms_body_acc", "rms_body_acc_wk", "vdv_wk", "rms_susp_travel",
+                  "peak_susp_travel", "rms_tyre_load", "tyre_load_ratio", "max_tyre_load_ratio")  # fmt: skip
+
+
+def load_runs(out: str | Path) -> pd.DataFrame:
+    """One row per saved run: the run spec and its scalar metrics."""
+    rows = []
+    for p in sorted((Path(out) / "runs").glob("*.h5")):
+        meta = read_table(p).metadata
+        spec = meta.get("study_run")
+        if spec is None:
+            continue
+        m = meta["metrics"]
+        row: dict[str, Any] = {**RunSpec(**spec).to_dict(), "file": p.name}
+        for k, v in m.items():
+            if isinstance(v, dict) and k == "controller_step_us":
+                for q, val in v.items():
+                    row[f"step_us_{q}"] = val
+            elif isinstance(v, dict) and k == "de":
+                for q, val in v.items():
+                    row[f"de_{q}"] = val
+            elif not isinstance(v, dict):
+                row[k] = v
+        rows.append(row)
+    if not rows:
+        raise FileNotFoundError(f"no run results under {Path(out) / 'runs'}")
+    return pd.DataFrame(rows)
+
+
+def _ci(values: np.ndarray) -> tuple[float, float, float]:
+    v = np.asarray(values, dtype=float)
+    mean = float(np.mean(v))
+    if v.size < 2:
+        return mean, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.975, v.size - 1) * np.std(v, ddof=1) / np.sqrt(v.size))
+    return mean, mean - half, mean + half
+
+
+def summary(df: pd.DataFrame, metric: str = "rms_body_acc") -> pd.DataFrame:
+    """Mean and 95 % CI of ``metric`` per vehicle, road and controller."""
+    rows = []
+    for (veh, road, ctrl), g in df.groupby(["vehicle", "road_key", "controller_key"], sort=False):
+        mean, lo, hi = _ci(g[metric].to_numpy())
+        rows.append({"vehicle": veh, "road": road, "controller": ctrl, "n": len(g),
+                     f"{metric}": mean, "ci95_low": lo, "ci95_high": hi})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def table7(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
+    """RMS body acceleration [m/s^2] per road and controller, ours beside the paper's."""
+    s = summary(df[df.vehicle == vehicle])
+    rows = []
+    for road, paper in PAPER_TABLE7.items():
+        for ctrl in ("fuzzy-de-pid", "fuzzy-pid", "passive"):
+            hit = s[(s.road == road) & (s.controller == ctrl)]
+            if hit.empty:
+                continue
+            r = hit.iloc[0]
+            rows.append({"road": road, "controller": ctrl, "ours_rms_body_acc": r.rms_body_acc,
+                         "ours_ci95_low": r.ci95_low, "ours_ci95_high": r.ci95_high, "n": r.n,
+                         "paper_rms_body_acc": paper[ctrl]})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _improvement(base: float, ctrl: float) -> float:
+    return (base - ctrl) / base * 100.0
+
+
+def table8(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
+    """Improvement [%] of Fuzzy-DE-PID over Fuzzy-PID and passive, ours beside the paper's."""
+    s = summary(df[df.vehicle == vehicle]).set_index(["road", "controller"])["rms_body_acc"]
+    rows = []
+    for road, paper in PAPER_TABLE8.items():
+        try:
+            de, fz, ps = (s[(road, c)] for c in ("fuzzy-de-pid", "fuzzy-pid", "passive"))
+        except KeyError:
+            continue
+        rows.append({"road": road, "ours_vs_fuzzy_pid_pct": _improvement(fz, de),
+                     "paper_vs_fuzzy_pid_pct": paper["vs_fuzzy_pid"],
+                     "ours_vs_passive_pct": _improvement(ps, de),
+                     "paper_vs_passive_pct": paper["vs_passive"]})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def all_controllers(df: pd.DataFrame) -> pd.DataFrame:
+    """Every controller (baselines included) on every road: the main metrics' means."""
+    agg = {m: "mean" for m in METRIC_COLUMNS if m in df}
+    if "stroke_exceeded" in df:
+        agg["stroke_exceeded"] = "mean"
+    g = df.groupby(["vehicle", "road_key", "controller_key"], sort=False).agg(agg).reset_index()
+    comfort = df.groupby(["vehicle", "road_key", "controller_key"], sort=False)["comfort"].agg(
+        lambda x: x.mode().iloc[0]
+    )
+    g["comfort"] = comfort.to_numpy()
+    return g.rename(columns={"road_key": "road", "controller_key": "controller",
+                             "stroke_exceeded": "stroke_exceeded_fraction"})  # fmt: skip
+
+
+def paired_tests(df: pd.DataFrame, metric: str = "rms_body_acc") -> pd.DataFrame:
+    """Paired comparisons on random roads: Fuzzy-DE-PID against each other controller.
+
+    For each vehicle and random road: mean per-seed difference (other - Fuzzy-DE-PID), its
+    95 % CI, the paired t-test p-value and the Wilcoxon signed-rank p-value (exact for small
+    n; NaN when every difference is zero).
+    """
+    rows = []
+    rnd = df[df.groupby(["vehicle", "road_key"])["seed"].transform("nunique") > 1]
+    for (veh, road), g in rnd.groupby(["vehicle", "road_key"], sort=False):
+        piv = g.pivot_table(index="seed", columns="controller_key", values=metric)
+        if "fuzzy-de-pid" not in piv:
+            continue
+        for other in piv.columns:
+            if other == "fuzzy-de-pid":
+                continue
+            d = (piv[other] - piv["fuzzy-de-pid"]).dropna().to_numpy()
+            mean, lo, hi = _ci(d)
+            t_p = (
+                float(stats.ttest_rel(piv[other], piv["fuzzy-de-pid"]).pvalue)
+                if d.size > 1
+                else float("nan")
+            )
+            try:
+                w_p = (
+                    float(stats.wilcoxon(d).pvalue)
+                    if d.size > 1 and np.any(d != 0)
+                    else float("nan")
+                )
+            except ValueError:
+                w_p = float("nan")
+            rows.append({"vehicle": veh, "road": road, "other": other, "n_seeds": d.size,
+                         "mean_diff": mean, "diff_ci95_low": lo, "diff_ci95_high": hi,
+                         "t_test_p": t_p, "wilcoxon_p": w_p})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def write_tables(out: str | Path) -> dict[str, Path]:
+    """Build every table from ``out/runs`` and write them as CSV into ``out``."""
+    out = Path(out)
+    df = load_runs(out)
+    from semiactive.io.atomic import atomic_write_text
+
+    tables = {
+        "table7.csv": table7(df, "paper-sim"),
+        "table8.csv": table8(df, "paper-sim"),
+        "table7_rig.csv": table7(df, "paper-rig"),
+        "table8_rig.csv": table8(df, "paper-rig"),
+        "all_controllers.csv": all_controllers(df),
+        "paired_tests.csv": paired_tests(df),
+        "runs.csv": df,
+    }
+    paths = {}
+    for name, t in tables.items():
+        paths[name] = atomic_write_text(out / name, t.to_csv(index=False))
+    return paths

@@ -1,0 +1,178 @@
+"""Identification: compiled batch loss against its plain twin, the step rule, the model
+reductions, recovery of known parameters from synthetic data, determinism, TOML output."""
+
+import tomllib
+
+import numpy as np
+import pytest
+from conftest import TRUE_DAMPER, synthetic_motion, synthetic_record
+from scipy.integrate import solve_ivp
+
+from semiactive.errors import ConfigError
+from semiactive.identification.fit import (
+    FitProblem,
+    FitSettings,
+    batch_loss,
+    batch_loss_plain,
+    identify,
+    n_substeps,
+)
+from semiactive.identification.models import (
+    MODELS,
+    get_model,
+    load_model,
+    simulate_extended,
+)
+from semiactive.identification.validate import validate
+from semiactive.models.damper import PARAM_NAMES, SpencerDamper
+from semiactive.simulation.damper_bench import simulate_damper
+from semiactive.simulation.integrators import max_default_step
+
+
+def nrmse(a, ref):
+    return float(np.sqrt(np.mean((a - ref) ** 2)) / np.std(ref))
+
+
+def _random_sets(spec, k, seed):
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array(spec.bounds()).T
+    return spec.unpack(lo + (hi - lo) * rng.random((k, spec.dim)), 2.25)
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+@pytest.mark.parametrize("loss", ["soft_l1", "mse"])
+def test_batch_kernel_matches_plain_twin(synth, model, loss):
+    rec, _ = synth
+    spec = get_model(model)
+    P, E = _random_sets(spec, 5, seed=11)
+    P = np.vstack([P, TRUE_DAMPER.packed()])
+    E = np.vstack([E, [2.0, 0.3, 0.4]]) if spec.extended else None
+    prob = FitProblem(rec, loss=loss)
+    a = batch_loss(prob, P, E)
+    b = batch_loss_plain(prob, P, E)
+    np.testing.assert_allclose(a, b, rtol=1e-10)
+
+
+def test_substeps_follow_the_simulation_step_rule():
+    P, _ = _random_sets(get_model("spencer"), 30, seed=2)
+    ts = 1 / 3004.8
+    ns = n_substeps(P, ts)
+    for row, n in zip(P, ns, strict=True):
+        d = SpencerDamper(**dict(zip(PARAM_NAMES, row.tolist(), strict=True)))
+        assert n == max(1, int(np.ceil(ts / max_default_step(None, d) - 1e-9)))
+
+
+def test_scale_invariance_justifies_fixing_A():
+    # z -> s z with alpha/s, A*s, gamma/s, beta/s leaves the force unchanged (n = 2).
+    t, x, xd, v = synthetic_motion(1.0, 1000.0, seed=4)
+    s = 2.7
+    d2 = TRUE_DAMPER.replace(
+        alpha_a=TRUE_DAMPER.alpha_a / s, alpha_b=TRUE_DAMPER.alpha_b / s, A=TRUE_DAMPER.A * s,
+        gamma=TRUE_DAMPER.gamma / s, beta=TRUE_DAMPER.beta / s,
+    )  # fmt: skip
+    f1 = simulate_damper(TRUE_DAMPER, t, x, xd, v)
+    f2 = simulate_damper(d2, t, x, xd, v)
+    assert nrmse(f2, f1) < 1e-6
+
+
+def test_extended_model_noop_equals_core_and_matches_radau():
+    t, x, xd, v = synthetic_motion(0.5, 2000.0, seed=5, f_hi=20.0)
+    f_core = simulate_damper(TRUE_DAMPER, t, x, xd, v)
+    f_noop = simulate_extended(TRUE_DAMPER, {}, t, x, xd, v)
+    np.testing.assert_allclose(f_noop, f_core, rtol=0, atol=1e-9 * np.abs(f_core).max())
+    # Independent reference: the extended ODE written out here, integrated by Radau.
+    m_e, v_c, q = 3.0, 0.05, 0.6
+    d = TRUE_DAMPER
+    xs = lambda tt: np.interp(tt, t, x)  # noqa: E731
+    vs = lambda tt: np.interp(tt, t, xd)  # noqa: E731
+    vcmd = lambda tt: v[min(int(np.floor(tt * 2000.0 + 1e-9)), v.size - 1)]  # noqa: E731
+
+    def rates(tt, s):
+        y, z, u = s
+        c0 = (d.c0a + d.c0b * u) * (1 + abs(vs(tt)) / v_c) ** (-q)
+        c1 = d.c1a + d.c1b * u
+        yd = ((d.alpha_a + d.alpha_b * u) * z + c0 * vs(tt) + d.k0 * (xs(tt) - y)) / (c0 + c1)
+        w = vs(tt) - yd
+        zd = -d.gamma * abs(w) * z * abs(z) - d.beta * w * z * z + d.A * w
+        return [yd, zd, -d.eta * (u - vcmd(tt))], c1 * yd
+
+    sol = solve_ivp(lambda tt, s: rates(tt, s)[0], (0, t[-1]), [x[0], 0, 0], method="Radau",
+                    rtol=1e-9, atol=1e-12, t_eval=t, max_step=1 / 2000.0)  # fmt: skip
+    acc = np.gradient(xd, t[1] - t[0])
+    f_ref = np.array([rates(tt, sol.y[:, i])[1] for i, tt in enumerate(t)])
+    f_ref += d.k1 * (x - d.x0) + m_e * acc
+    f_ext = simulate_extended(d, {"m_e": m_e, "v_c": v_c, "q": q}, t, x, xd, v)
+    assert nrmse(f_ext, f_ref) < 0.003
+
+
+def test_identify_recovers_known_parameters():
+    # 3 s of synthetic data from TRUE_DAMPER with 1 % force noise; start from Spencer 1997.
+    rec, f_true = synthetic_record(duration=3.0, fs=1000.0, seed=0, noise=0.01)
+    res = identify(rec, FitSettings(seed=1, maxiter=200, popsize=8, loss="mse", budget=600))
+    f_fit = simulate_damper(res.damper, rec.t, rec.displacement, rec.velocity, rec.voltage)
+    assert nrmse(f_fit, f_true) < 0.01  # the force within 1 %
+    assert res.nrmse < 0.02  # against the noisy record: noise (1 %) plus fit error
+    # The dominant parameters within a few percent.
+    for k in ("c0a", "c1a", "alpha_a", "alpha_b", "eta"):
+        assert getattr(res.damper, k) == pytest.approx(getattr(TRUE_DAMPER, k), rel=0.05), k
+    assert res.damper.preload == pytest.approx(TRUE_DAMPER.preload, abs=5.0)
+
+
+def test_identify_is_deterministic_for_a_seed(synth):
+    rec, _ = synth
+    s = FitSettings(seed=7, maxiter=4, popsize=3)
+    a, b = identify(rec, s), identify(rec, s)
+    assert a.parameters() == b.parameters()
+    assert a.stopped_by == "maxiter" and a.generations == 4
+    c = identify(rec, FitSettings(seed=8, maxiter=4, popsize=3))
+    assert c.parameters() != a.parameters()
+
+
+def test_budget_stops_the_search(synth):
+    rec, _ = synth
+    res = identify(rec, FitSettings(seed=0, maxiter=10_000, popsize=3, budget=0.5))
+    assert res.stopped_by == "budget" and res.generations < 10_000
+
+
+@pytest.mark.parametrize("model", ["spencer", "spencer-ext"])
+def test_toml_round_trip(tmp_path, synth, model):
+    rec, _ = synth
+    res = identify(rec, FitSettings(model=model, seed=0, maxiter=3, popsize=3))
+    path = res.write_toml(tmp_path / "fit.toml")
+    d = SpencerDamper.from_toml(path)
+    for k in PARAM_NAMES:
+        assert getattr(d, k) == getattr(res.damper, k)
+    data = tomllib.loads(path.read_text())
+    meta = data["metadata"]
+    assert meta["data_sha256"] == rec.sha256 and meta["data_file"] == rec.source
+    assert meta["settings"]["seed"] == 0 and meta["n_excluded"] == rec.n_excluded
+    assert meta["nrmse_fit_record"] == pytest.approx(res.nrmse)
+    assert "numpy" in meta["versions"] and meta["wall_time_s"] > 0
+    # The reported NRMSE is that of an independent simulation of the written file.
+    assert validate(str(path), rec).metrics["nrmse"] == pytest.approx(res.nrmse, rel=1e-12)
+    _, ext = load_model(str(path))
+    assert (ext != {}) == (model != "spencer")
+
+
+def test_written_toml_is_accepted_by_the_cli(tmp_path, synth):
+    from typer.testing import CliRunner
+
+    from semiactive.cli.main import app
+
+    rec, _ = synth
+    path = identify(rec, FitSettings(seed=0, maxiter=2, popsize=3)).write_toml(tmp_path / "f.toml")
+    out = CliRunner().invoke(app, ["damper", "--damper", str(path), "--duration", "0.2", "--json"])
+    assert out.exit_code == 0, out.output
+    out = CliRunner().invoke(
+        app, ["simulate", "--damper", str(path), "--duration", "0.2", "--json"]
+    )
+    assert out.exit_code == 0, out.output
+
+
+def test_settings_errors():
+    with pytest.raises(ConfigError, match="model"):
+        FitSettings(model="bogus")
+    for kw in ({"budget": 0}, {"maxiter": 0}, {"popsize": 1}, {"loss": "l2"}, {"jobs": 0},
+               {"loss_scale": -1.0}, {"seed": -1}):  # fmt: skip
+        with pytest.raises(ConfigError):
+            FitSettings(**kw)

@@ -1,0 +1,133 @@
+"""Study runner: resumable, atomic, reruns only what is missing; tables from saved runs."""
+
+import numpy as np
+import pytest
+
+from semiactive.studies import runner
+from semiactive.studies.paper import (
+    PAPER_TABLE7,
+    PAPER_TABLE8,
+    ROADS,
+    RunSpec,
+    StudySettings,
+    controllers,
+    paper_study,
+)
+from semiactive.studies.runner import is_complete, run_path, run_study
+from semiactive.studies.tables import load_runs, paired_tests, table7, table8
+
+
+def tiny_runs():
+    c = controllers()
+    out = []
+    for ck in ("passive", "fuzzy-pid", "skyhook"):
+        out.append(RunSpec("paper-sim", "sine-4cm", ROADS["sine-4cm"][0], ck, c[ck], 1, 2.0, 1.0))
+        for seed in (1, 2, 3):
+            out.append(
+                RunSpec(
+                    "paper-sim", "random-9cm", ROADS["random-9cm"][0], ck, c[ck], seed, 2.0, 1.0
+                )
+            )
+    out.append(RunSpec("paper-sim", "sine-4cm", ROADS["sine-4cm"][0], "fuzzy-de-pid",
+                       "fuzzy-de-pid:budget=1", 1, 2.0, 1.0))  # fmt: skip
+    return out
+
+
+def test_paper_values_are_the_papers():
+    # REFERENCE section 3, Table 7 and Table 8 as printed in the paper.
+    assert PAPER_TABLE7["sine-4cm"] == {
+        "fuzzy-de-pid": 0.2539,
+        "fuzzy-pid": 0.3223,
+        "passive": 0.3244,
+    }
+    assert PAPER_TABLE7["sine-8cm"] == {
+        "fuzzy-de-pid": 0.0805,
+        "fuzzy-pid": 0.08419,
+        "passive": 0.5218,
+    }
+    assert PAPER_TABLE7["sine-12cm"] == {
+        "fuzzy-de-pid": 1.0591,
+        "fuzzy-pid": 1.0669,
+        "passive": 5.1274,
+    }
+    assert PAPER_TABLE7["random-9cm"] == {
+        "fuzzy-de-pid": 0.1082,
+        "fuzzy-pid": 0.1131,
+        "passive": 0.1191,
+    }
+    assert [v["vs_fuzzy_pid"] for v in PAPER_TABLE8.values()] == [21, 4, 1, 4]
+    assert [v["vs_passive"] for v in PAPER_TABLE8.values()] == [22, 85, 79, 9]
+
+
+def test_study_definition():
+    full, quick = paper_study(), paper_study(StudySettings.quick())
+    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 8 controllers
+    assert len(full) == 2 * (3 + 2 * 10) * 8
+    assert len(quick) == 2 * (3 + 2 * 3) * 8
+    assert len({r.run_id for r in full}) == len(full)
+    assert {r.controller_key for r in full} >= {"passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook",
+                                                "groundhook", "hybrid", "mr-0V", "mr-vmax"}  # fmt: skip
+
+
+def test_resume_and_tables(tmp_path, monkeypatch):
+    runs = tiny_runs()
+    info = run_study(tmp_path, runs=runs, jobs=1, progress=False)
+    assert info["simulated"] == len(runs)
+    assert all(is_complete(run_path(tmp_path, r), r) for r in runs)
+    # Nothing to do the second time.
+    assert run_study(tmp_path, runs=runs, jobs=1, progress=False)["simulated"] == 0
+    # A missing run is the only one rerun.
+    run_path(tmp_path, runs[0]).unlink()
+    assert run_study(tmp_path, runs=runs, jobs=1, progress=False)["simulated"] == 1
+    df = load_runs(tmp_path)
+    assert len(df) == len(runs)
+    t7 = table7(df)
+    assert list(t7.columns) == ["road", "controller", "ours_rms_body_acc", "ours_ci95_low",
+                                "ours_ci95_high", "n", "paper_rms_body_acc"]  # fmt: skip
+    row = t7[(t7.road == "sine-4cm") & (t7.controller == "passive")].iloc[0]
+    assert row.paper_rms_body_acc == 0.3244 and row.ours_rms_body_acc > 1.0
+    rnd = t7[(t7.road == "random-9cm") & (t7.controller == "passive")].iloc[0]
+    assert rnd.n == 3 and rnd.ours_ci95_low < rnd.ours_rms_body_acc < rnd.ours_ci95_high
+    t8 = table8(df)
+    assert "paper_vs_passive_pct" in t8  # only rows whose three controllers ran
+    pt = paired_tests(df)
+    assert pt.empty  # no fuzzy-de-pid on the random road here: nothing to pair
+
+
+def test_interrupted_run_leaves_no_partial_file_and_resumes(tmp_path, monkeypatch):
+    runs = tiny_runs()[:3]
+    import semiactive.io.results as res
+
+    real = res._write_h5
+    calls = {"n": 0}
+
+    def crash_on_second(tmp, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            real(tmp, *a, **k)  # the data reach the temporary file...
+            raise KeyboardInterrupt  # ...then Ctrl-C before the rename
+        return real(tmp, *a, **k)
+
+    monkeypatch.setattr(res, "_write_h5", crash_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(tmp_path, runs=runs, jobs=1, progress=False)
+    files = sorted(p.name for p in (tmp_path / "runs").iterdir())
+    assert files == [f"{runs[0].run_id}.h5"]  # complete file only, no temporary left
+    monkeypatch.setattr(res, "_write_h5", real)
+    assert run_study(tmp_path, runs=runs, jobs=1, progress=False)["simulated"] == 2
+
+
+def test_parallel_workers_give_the_same_results(tmp_path):
+    runs = tiny_runs()[:4]
+    run_study(tmp_path / "a", runs=runs, jobs=1, progress=False)
+    run_study(tmp_path / "b", runs=runs, jobs=2, progress=False)
+    from semiactive.io.results import read_table
+
+    for r in runs:
+        a = read_table(run_path(tmp_path / "a", r)).columns["body_acc"]
+        b = read_table(run_path(tmp_path / "b", r)).columns["body_acc"]
+        np.testing.assert_array_equal(a, b)
+
+
+def test_runner_module_constants():
+    assert runner.RUNS == "runs"
