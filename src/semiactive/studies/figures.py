@@ -24,6 +24,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
+from matplotlib.ticker import NullFormatter
 
 from semiactive.io.atomic import atomic_path
 from semiactive.io.results import ResultTable, read_table
@@ -36,6 +37,7 @@ __all__ = [
     "CAPTIONS",
     "CONTROLLER_COLORS",
     "CONTROLLER_LABELS",
+    "CONTROLLER_LINESTYLES",
     "DPI",
     "FIGURES_DIR",
     "FIGURE_NAMES",
@@ -60,6 +62,12 @@ CONTROLLER_COLORS: dict[str, str] = {
     "hybrid": "#9467bd",
     "mr-0V": "#8c564b",
     "mr-vmax": "#e377c2",
+}
+
+#: Line styles that differ from solid: Fuzzy-PID is dashed and drawn on top, so that it stays
+#: visible where it overlays Fuzzy-DE-PID.
+CONTROLLER_LINESTYLES: dict[str, tuple[str | tuple, int]] = {
+    "fuzzy-pid": ((0, (5, 2)), 3),
 }
 
 #: Display names of the controller keys.
@@ -260,7 +268,10 @@ def _psd(table: ResultTable, column: str) -> tuple[np.ndarray, np.ndarray]:
     x = _signal(table, column)
     if x.size < MIN_SAMPLES:
         raise _Missing(f"settled record shorter than {MIN_SAMPLES} samples")
-    return psd(x, _fs(table))
+    # A periodic (sine) response gains nothing from averaging segments: one Hann segment
+    # over the whole settled record gives the finest resolution.
+    periodic = table.metadata.get("config", {}).get("road", {}).get("type") == "sine"
+    return psd(x, _fs(table), nperseg=int(x.size) if periodic else None)
 
 
 def _amplitude_spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -287,14 +298,20 @@ def _style(ax: Axes) -> None:
     ax.grid(True, which="major", alpha=0.3)
 
 
-def _line(ax: Axes, x: np.ndarray, y: np.ndarray, ctrl: str, **kw: float) -> None:
-    ax.plot(x, y, color=controller_color(ctrl), label=controller_label(ctrl), lw=1.0, **kw)
+def _line_kw(ctrl: str) -> dict:
+    ls, z = CONTROLLER_LINESTYLES.get(ctrl, ("-", 2))
+    return {"color": controller_color(ctrl), "label": controller_label(ctrl), "lw": 1.0,
+            "ls": ls, "zorder": z}  # fmt: skip
+
+
+def _line(ax: Axes, x: np.ndarray, y: np.ndarray, ctrl: str) -> None:
+    ax.plot(x, y, **_line_kw(ctrl))
 
 
 def _loglog(ax: Axes, f: np.ndarray, p: np.ndarray, ctrl: str) -> None:
     keep = (f > 0) & (f <= _F_MAX) & (p > 0)
-    ax.loglog(f[keep], p[keep], color=controller_color(ctrl), label=controller_label(ctrl),
-              lw=1.0)  # fmt: skip
+    ax.loglog(f[keep], p[keep], **_line_kw(ctrl))
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _need(tables: dict[str, ResultTable | None], what: str) -> dict[str, ResultTable]:
@@ -354,8 +371,7 @@ def _fig19(st: _Study) -> Figure:
         for ctrl, tab in tabs.items():
             f, amp = _amplitude_spectrum(_signal(tab, "susp_travel") * _MM, _fs(tab))
             keep = (f <= 20.0) & (amp > 0)
-            ax.semilogy(f[keep], amp[keep], color=controller_color(ctrl),
-                        label=controller_label(ctrl), lw=1.0)  # fmt: skip
+            ax.semilogy(f[keep], amp[keep], **_line_kw(ctrl))
         ax.set_xlim(0.0, 20.0)
         ax.set_ylabel("amplitude [mm]")
         ax.set_title(_road_title(road), fontsize="medium")
@@ -433,6 +449,7 @@ def _body_acc_psd(st: _Study) -> Figure:
             if tabs:
                 _loglog(ax, *_mean_psd(tabs, "body_acc"), ctrl)
         ax.axvspan(4.0, 8.0, color="0.85", zorder=0, label="4-8 Hz (ISO 2631)")
+        ax.set_xlim(0.3, _F_MAX)
         ax.set_title(road, fontsize="medium")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("PSD [(m/s²)²/Hz]")
