@@ -101,7 +101,8 @@ def simulate_batch(
     v_max = np.array([p.v_max for p, _, _ in setups])
     z_limit = np.array([p.z_limit for p, _, _ in setups])
     kind = np.array([c.kind for _, c, _ in setups], dtype=np.int64)
-    out = np.zeros((n, n_ctrl, K.N_OUT))
+    # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: results are views.
+    out = np.zeros((n, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
     log_out = np.zeros((n, n_ctrl, max(logs)))
     lat = np.zeros((n, n_ctrl), dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)

@@ -118,9 +118,10 @@ CAPTIONS: dict[str, str] = {
         "(seed 1, settled part) (cf. the paper's Figure 21)."
     ),
     "body_acc_psd.png": (
-        "Welch PSDs of the body acceleration per road (paper-sim, settled part, averaged "
-        "over the seeds of random roads); shaded: the 4-8 Hz band where ISO 2631-1 "
-        "weights vertical vibration most."
+        "PSDs of the body acceleration per road (paper-sim, settled part; Welch averages "
+        "over segments and seeds on random roads, one Hann segment over the record on the "
+        "periodic sine roads); shaded: the 4-8 Hz band where ISO 2631-1 weights vertical "
+        "vibration most."
     ),
     "rms_bar.png": (
         "RMS body acceleration per road and controller (paper-sim): mean over seeds with "
@@ -203,9 +204,9 @@ def _ordered(keys: Iterable[str], order: Iterable[str]) -> list[str]:
 class _Study:
     """Index of a study's saved runs, with a small cache of read result tables."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, df: pd.DataFrame | None = None) -> None:
         self.runs_dir = out / "runs"
-        self.df = load_runs(out)
+        self.df = load_runs(out) if df is None else df
         # Per-instance cache: figures reuse a few runs, the study may hold hundreds.
         self.read: Callable[[str], ResultTable] = functools.lru_cache(maxsize=16)(self._read)
 
@@ -617,7 +618,9 @@ _DRAWERS: dict[str, Callable[[_Study], Figure]] = {
 }
 
 
-def make_figures(out: str | Path, *, skipped: dict[str, str] | None = None) -> dict[str, Path]:
+def make_figures(
+    out: str | Path, *, skipped: dict[str, str] | None = None, runs: pd.DataFrame | None = None
+) -> dict[str, Path]:
     """Draw every figure of the study from its saved runs into ``<out>/figures/``.
 
     Parameters
@@ -626,6 +629,9 @@ def make_figures(out: str | Path, *, skipped: dict[str, str] | None = None) -> d
         Study folder holding ``runs/*.h5``.
     skipped : dict, optional
         Filled with ``figure name -> reason`` for each figure whose runs are missing.
+    runs : pandas.DataFrame, optional
+        The study's :func:`~semiactive.studies.tables.load_runs` table, if already loaded
+        (saves reading every run's metadata again).
 
     Returns
     -------
@@ -639,7 +645,7 @@ def make_figures(out: str | Path, *, skipped: dict[str, str] | None = None) -> d
         If ``out/runs`` holds no run result.
     """
     out = Path(out)
-    st = _Study(out)
+    st = _Study(out, runs)
     fig_dir = out / FIGURES_DIR
     fig_dir.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
