@@ -15,13 +15,19 @@ unsaturated samples still carry 80 % of the squared error of any fit; a 2-fold
 cross-validation inside ransim_u (fit 0-10 s or 10-20 s, score the other half) favoured the
 robust loss with c = 0.13 std(F) over plain least squares.  ``loss="mse"`` is available.
 
-Stopping: after ``maxiter`` generations, on DE's own convergence test (``tol``) or when
-the wall-clock ``budget`` is spent.  Fits that stop on maxiter or tol are reproducible for
-a seed; a budget stop depends on the machine and is reported as such.
+Stopping: DE ends after ``maxiter`` generations, on its own convergence test (``tol``) or
+when 85 % of the wall-clock ``budget`` is spent; an L-BFGS-B polish (forward differences
+evaluated as one batch) then refines the optimum within the rest of the budget.  Fits that
+stop on maxiter or tol are reproducible for a seed; a budget stop depends on the machine
+and is reported as such (``stopped_by``).
+
+Bad candidates: a relaxation rate above :data:`~semiactive.identification.models.LAMBDA_MAX`
+or a diverging simulation scores a huge finite loss, so DE ranks it last.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -31,7 +37,7 @@ from typing import Any
 
 import numba
 import numpy as np
-from scipy.optimize import differential_evolution
+from scipy.optimize import differential_evolution, minimize
 
 from semiactive.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import DamperRecord
@@ -94,6 +100,8 @@ class FitSettings:
         Threads of the batch kernel (default: all numba threads).
     t_start, t_end : float or None
         Fit window [s] (default: the whole record).
+    polish_iter : int
+        Most L-BFGS-B iterations of the local polish after DE (0: no polish) [-].
     """
 
     model: str = "spencer"
@@ -109,6 +117,7 @@ class FitSettings:
     jobs: int | None = None
     t_start: float | None = None
     t_end: float | None = None
+    polish_iter: int = 60
 
     def __post_init__(self) -> None:
         get_model(self.model)
@@ -137,6 +146,10 @@ class FitSettings:
             isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1
         ):
             raise ConfigError("jobs", self.jobs, "an integer >= 1")
+        if isinstance(self.polish_iter, bool) or not (
+            isinstance(self.polish_iter, int) and self.polish_iter >= 0
+        ):
+            raise ConfigError("polish_iter", self.polish_iter, "an integer >= 0")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ConfigError("seed", self.seed, "an integer >= 0")
 
@@ -422,7 +435,7 @@ class FitResult:
     extension : dict
         ``{"model": ..., "m_e": ...}`` for extended models, else ``{}``.
     loss_nrmse : float
-        Best DE loss as an equivalent NRMSE [-].
+        Final loss as an equivalent NRMSE, sqrt(loss/N)/std(F) [-].
     nrmse : float
         NRMSE on the fit record's valid samples by an independent simulation of the
         identified parameters (:mod:`semiactive.identification.validate`) [-].
@@ -436,6 +449,12 @@ class FitResult:
         The settings used.
     record : dict
         Summary of the fit record (:meth:`DamperRecord.summary`).
+    n_voltage_clipped : int
+        Command samples clipped into [0, v_max] [-].
+    de_loss_nrmse : float
+        Loss-equivalent NRMSE at the end of DE, before the polish [-].
+    polish_iterations : int
+        L-BFGS-B iterations of the polish [-].
     history : list of tuple
         (generation, best loss NRMSE, elapsed [s]) per generation.
     """
@@ -452,6 +471,8 @@ class FitResult:
     settings: FitSettings
     record: dict[str, Any]
     n_voltage_clipped: int
+    de_loss_nrmse: float = math.nan
+    polish_iterations: int = 0
     history: list[tuple[int, float, float]] = field(default_factory=list)
 
     def parameters(self) -> dict[str, float]:
@@ -476,6 +497,8 @@ class FitResult:
             "n_voltage_clipped": self.n_voltage_clipped,
             "nrmse_fit_record": self.nrmse,
             "loss_nrmse": self.loss_nrmse,
+            "de_loss_nrmse": self.de_loss_nrmse,
+            "polish_iterations": self.polish_iterations,
             "generations": self.generations,
             "evaluations": self.evaluations,
             "wall_time_s": self.wall_time,
@@ -516,6 +539,63 @@ class FitResult:
         return atomic_write_text(path, self.to_toml())
 
 
+POLISH_SHARE = 0.15
+"""Share of the wall-clock budget kept for the polish [-]."""
+
+
+@contextlib.contextmanager
+def _threads(jobs: int | None):
+    before = numba.get_num_threads()
+    if jobs is not None:
+        numba.set_num_threads(min(jobs, numba.config.NUMBA_NUM_THREADS))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
+
+
+def _polish(
+    objective: Callable[[np.ndarray], np.ndarray],
+    x: np.ndarray,
+    fx: float,
+    bounds: list[tuple[float, float]],
+    maxiter: int,
+    deadline: float,
+) -> tuple[np.ndarray, float, int]:
+    """L-BFGS-B from the DE optimum with forward differences evaluated as one batch.
+
+    DE locates the basin; the polish settles the last digits it leaves open.  The loss is
+    normalised by its DE value so the tolerances are relative.  Returns (x, f, iterations);
+    the DE point is kept unless the polish improves on it.
+    """
+    lo, hi = np.array(bounds).T
+    steps = 1e-6 * (hi - lo)
+    dim = x.size
+    norm = fx if fx > 0 else 1.0
+
+    def fun_grad(th: np.ndarray) -> tuple[float, np.ndarray]:
+        sign = np.where(th + steps > hi, -1.0, 1.0)
+        pts = np.tile(th, (dim + 1, 1))
+        pts[1:] += np.diag(sign * steps)
+        vals = objective(pts.T) / norm
+        return float(vals[0]), (vals[1:] - vals[0]) / (sign * steps)
+
+    def stop(_: Any) -> None:
+        if time.perf_counter() >= deadline:
+            raise StopIteration
+
+    if time.perf_counter() >= deadline:
+        return x, fx, 0
+    res = minimize(
+        fun_grad, x, jac=True, method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
+        callback=stop, options={"maxiter": maxiter, "ftol": 1e-12, "gtol": 1e-10},
+    )  # fmt: skip
+    f_new = float(objective(res.x[:, None])[0])
+    if f_new < fx:
+        return res.x, f_new, int(res.nit)
+    return x, fx, int(res.nit)
+
+
 def identify(
     record: DamperRecord,
     settings: FitSettings | None = None,
@@ -547,10 +627,8 @@ def identify(
     spec: ModelSpec = get_model(s.model)
     start = SpencerDamper.resolve(base)
     problem = FitProblem(record, start.v_max, s.loss, s.loss_scale, s.t_start, s.t_end)
-    threads_before = numba.get_num_threads()
-    if s.jobs is not None:
-        numba.set_num_threads(min(s.jobs, numba.config.NUMBA_NUM_THREADS))
     t0 = time.perf_counter()
+    de_deadline = s.budget * (1.0 - POLISH_SHARE if s.polish_iter > 0 else 1.0)
     counter = {"evals": 0}
     history: list[tuple[int, float, float]] = []
     stopped = {"by": "maxiter"}
@@ -568,12 +646,12 @@ def identify(
             progress(
                 FitProgress(len(history), s.maxiter, best, elapsed, s.budget, counter["evals"])
             )
-        if elapsed >= s.budget:
+        if elapsed >= de_deadline:
             stopped["by"] = "budget"
             return True
         return False
 
-    try:
+    with _threads(s.jobs):
         res = differential_evolution(
             objective,
             spec.bounds(),
@@ -590,13 +668,18 @@ def identify(
             updating="deferred",
             callback=callback,
         )
-    finally:
-        numba.set_num_threads(threads_before)
     if stopped["by"] != "budget" and res.nit < s.maxiter:
         stopped["by"] = "converged"
     if not res.fun < _BAD:
         raise SemiactiveError("identification failed: no candidate simulated without diverging")
-    damper, extension = spec.damper(res.x, start.v_max, f"identified-{spec.name}")
+    best_x, best_f = res.x, float(res.fun)
+    polish_iters = 0
+    if s.polish_iter > 0:
+        with _threads(s.jobs):
+            best_x, best_f, polish_iters = _polish(
+                objective, best_x, best_f, spec.bounds(), s.polish_iter, t0 + s.budget
+            )
+    damper, extension = spec.damper(best_x, start.v_max, f"identified-{spec.name}")
     # Round to what the TOML shows, so the reported NRMSE is that of the written file.
     damper = damper.replace(**{k: float(f"{getattr(damper, k):.10g}") for k in PARAM_NAMES})
     extension = {k: v if k == "model" else float(f"{v:.10g}") for k, v in extension.items()}
@@ -605,7 +688,9 @@ def identify(
         damper=damper,
         model=spec.name,
         extension=extension,
-        loss_nrmse=float(problem.nrmse_equivalent(res.fun)),
+        loss_nrmse=float(problem.nrmse_equivalent(best_f)),
+        de_loss_nrmse=float(problem.nrmse_equivalent(res.fun)),
+        polish_iterations=polish_iters,
         nrmse=check.metrics["nrmse"],
         generations=int(res.nit),
         evaluations=counter["evals"],

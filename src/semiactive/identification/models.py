@@ -234,7 +234,8 @@ class ModelSpec:
         ext: dict[str, Any] = {}
         if self.extended:
             ext = {"model": self.name}
-            ext.update({k: float(E[0, j]) for j, k in enumerate(_EXT_NAMES)})
+            fitted = {p.name for p in self.free}
+            ext.update({k: float(E[0, j]) for j, k in enumerate(_EXT_NAMES) if k in fitted})
         return d, ext
 
 

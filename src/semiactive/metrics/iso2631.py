@@ -332,7 +332,8 @@ def vdv(aw: ArrayLike, fs: float) -> float:
     """
     arr = _signal_1d("aw", aw)
     fs = check_positive("fs", fs, "Hz")
-    return float((np.sum(arr**4) / fs) ** 0.25)
+    a2 = arr * arr  # arr**4 goes through pow(), several times slower
+    return float((np.sum(a2 * a2) / fs) ** 0.25)
 
 
 def running_rms(aw: ArrayLike, fs: float, window: float = 1.0) -> NDArray[np.float64]:

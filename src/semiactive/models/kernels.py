@@ -96,7 +96,7 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     return yd, zd, ud, c1 * yd, jzz, dzd_dw * c1 * inv, c1 * alpha * inv
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def vehicle_rhs(s, zr, v, vp, dp, out):
     """Quarter-car state derivative; writes ``out``.
 
@@ -181,37 +181,39 @@ def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: 
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _w_solve(k, gh, wz_den, cz, fz, inv_ms, inv_mu, wu):
+def _w_solve(k, gh, inv_den, cz, fz, inv_ms, inv_mu, wu):
     """Solve (I - gh*J) k = r in place for the block J of (z, vs, vu) and the u lag.
 
-    J holds d z'/d z (clipped <= 0, in ``wz_den`` = 1 - gh*jzz), d z'/d vs = -d z'/d vu = cz
-    and d vs'/d z = -fz/ms, d vu'/d z = fz/mu: the pre-yield mode of the damper (its stiff
-    Bouc-Wen element against the wheel mass) becomes L-stable, so coarse steps (the online
-    DE's internal model) stay stable.  Other states: W = I.
+    J holds d z'/d z (clipped <= 0), d z'/d vs = -d z'/d vu = cz and d vs'/d z = -fz/ms,
+    d vu'/d z = fz/mu: the pre-yield mode of the damper (its stiff Bouc-Wen element against
+    the wheel mass) becomes L-stable, so coarse steps (the online DE's internal model) stay
+    stable.  ``inv_den`` = 1/(1 - gh*jzz + gh^2*cz*fz*(1/ms + 1/mu)), the Schur complement
+    of the block; ``wu`` = 1/(1 + gh*eta).  Other states: W = I.
     """
-    den = wz_den + gh * gh * cz * fz * (inv_ms + inv_mu)
-    kz = (k[Z] + gh * cz * (k[VS] - k[VU])) / den
+    kz = (k[Z] + gh * cz * (k[VS] - k[VU])) * inv_den
     k[Z] = kz
     k[VS] -= gh * fz * inv_ms * kz
     k[VU] += gh * fz * inv_mu * kz
     k[U] *= wu
 
 
-@numba.njit(cache=True, fastmath=FASTMATH)
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp):
     g = _GAMMA_ROS2
     if jzz > 0.0:
         jzz = 0.0
     gh = g * h
-    wz_den = 1.0 - gh * jzz
+    inv_ms = vp[INV_MS]
+    inv_mu = vp[INV_MU]
+    inv_den = 1.0 / (1.0 - gh * jzz + gh * gh * cz * fz * (inv_ms + inv_mu))
     wu = 1.0 / (1.0 + gh * dp[ETA]) if vp[MR] != 0.0 else 1.0
-    _w_solve(k1, gh, wz_den, cz, fz, vp[INV_MS], vp[INV_MU], wu)
+    _w_solve(k1, gh, inv_den, cz, fz, inv_ms, inv_mu, wu)
     for i in range(N_STATE):
         tmp[i] = s[i] + h * k1[i]
     vehicle_rhs(tmp, zr1, v, vp, dp, k2)
     for i in range(N_STATE):
         k2[i] -= 2.0 * k1[i]
-    _w_solve(k2, gh, wz_den, cz, fz, vp[INV_MS], vp[INV_MU], wu)
+    _w_solve(k2, gh, inv_den, cz, fz, inv_ms, inv_mu, wu)
     for i in range(N_STATE):
         s[i] += h * (1.5 * k1[i] + 0.5 * k2[i])
 

@@ -24,11 +24,8 @@ CONTRACT_COLUMNS: tuple[str, ...] = (
 def latency_stats(latency_s: np.ndarray, period: float) -> tuple[dict[str, float], int]:
     """Controller step latency percentiles [us] and the number of deadline misses."""
     us = np.asarray(latency_s, dtype=float) * 1e6
-    stats = {
-        "p50": float(np.percentile(us, 50)),
-        "p99": float(np.percentile(us, 99)),
-        "max": float(us.max()),
-    }
+    p50, p99 = np.percentile(us, [50, 99])
+    stats = {"p50": float(p50), "p99": float(p99), "max": float(us.max())}
     return stats, int(np.count_nonzero(latency_s > period))
 
 

@@ -315,6 +315,14 @@ def _loglog(ax: Axes, f: np.ndarray, p: np.ndarray, ctrl: str) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
+def _floor(ax: Axes, decades: float = 8.0) -> None:
+    """Limit a log y axis to ``decades`` below its largest value (hides round-off floors)."""
+    tops = [np.nanmax(ln.get_ydata()) for ln in ax.get_lines() if len(ln.get_ydata())]
+    if tops:
+        top = float(max(tops))
+        ax.set_ylim(top * 10.0**-decades, top * 3.0)
+
+
 def _need(tables: dict[str, ResultTable | None], what: str) -> dict[str, ResultTable]:
     have = {k: v for k, v in tables.items() if v is not None}
     if not have:
@@ -373,6 +381,7 @@ def _fig19(st: _Study) -> Figure:
             f, amp = _amplitude_spectrum(_signal(tab, "susp_travel") * _MM, _fs(tab))
             keep = (f <= 20.0) & (amp > 0)
             ax.semilogy(f[keep], amp[keep], **_line_kw(ctrl))
+        _floor(ax, 6.0)
         ax.set_xlim(0.0, 20.0)
         ax.set_ylabel("amplitude [mm]")
         ax.set_title(_road_title(road), fontsize="medium")
@@ -417,6 +426,8 @@ def _fig21(st: _Study) -> Figure:
         _loglog(ax_x, f, p * _MM**2, ctrl)
         f, p = _psd(tab, "body_acc")
         _loglog(ax_a, f, p, ctrl)
+    _floor(ax_x)
+    _floor(ax_a)
     ax_x.set_ylabel("PSD of suspension travel [mm²/Hz]")
     ax_a.set_ylabel("PSD of body acceleration [(m/s²)²/Hz]")
     for ax in (ax_x, ax_a):
@@ -449,6 +460,7 @@ def _body_acc_psd(st: _Study) -> Figure:
             tabs = st.tables(_SIM, road, ctrl)
             if tabs:
                 _loglog(ax, *_mean_psd(tabs, "body_acc"), ctrl)
+        _floor(ax)
         ax.axvspan(4.0, 8.0, color="0.85", zorder=0, label="4-8 Hz (ISO 2631)")
         ax.set_xlim(0.3, _F_MAX)
         ax.set_title(road, fontsize="medium")
@@ -529,14 +541,13 @@ def _de_improved(st: _Study) -> Figure:
     fig = _figure(3.6, max(6.0, 1.2 * len(roads) + 2.0))
     ax = fig.subplots()
     vals = [100.0 * g[r] for r in roads]
-    bars = ax.bar(roads, vals, color=controller_color("fuzzy-de-pid"), width=0.6,
-                  label=controller_label("fuzzy-de-pid"))  # fmt: skip
+    bars = ax.bar(roads, vals, color=controller_color("fuzzy-de-pid"), width=0.6)
     ax.bar_label(bars, fmt="%.1f %%", fontsize="small")
     ax.set_ylim(0.0, 110.0)
+    ax.set_title(f"{controller_label('fuzzy-de-pid')}, {_SIM}", fontsize="medium")
     ax.set_xlabel("road")
     ax.set_ylabel("steps with DE improvement [%]")
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize="small", loc="lower right")
     return fig
 
 

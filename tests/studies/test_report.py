@@ -1,0 +1,162 @@
+"""Figures and report of a study, built from a tiny synthetic study of short runs."""
+
+from __future__ import annotations
+
+import re
+import shlex
+import shutil
+from pathlib import Path
+
+import pytest
+
+from semiactive.errors import SemiactiveError
+from semiactive.simulation.config import SimulationConfig
+from semiactive.studies.figures import (
+    CONTROLLER_COLORS,
+    FIGURE_NAMES,
+    controller_color,
+    make_figures,
+)
+from semiactive.studies.paper import ROADS, RunSpec, controllers
+from semiactive.studies.report import build_report, simulate_command
+from semiactive.studies.runner import run_study
+
+PNG = b"\x89PNG\r\n\x1a\n"
+# Short DE (small population, two generations) keeps the fixture fast.
+DE_SPEC = "fuzzy-de-pid:pop=8,max_gen=2"
+
+
+def _specs() -> list[RunSpec]:
+    ctrls = {"passive": "passive", "fuzzy-pid": controllers()["fuzzy-pid"],
+             "fuzzy-de-pid": DE_SPEC, "skyhook": "skyhook"}  # fmt: skip
+    runs = []
+    for road, seeds in (("sine-4cm", (1,)), ("random-9cm", (1, 2))):
+        for key, spec in ctrls.items():
+            for seed in seeds:
+                runs.append(RunSpec("paper-sim", road, ROADS[road][0], key, spec, seed, 2.0, 1.0))
+    runs.append(RunSpec("paper-rig", "sine-4cm", ROADS["sine-4cm"][0], "passive", "passive", 1,
+                        2.0, 1.0))  # fmt: skip
+    return runs
+
+
+@pytest.fixture(scope="session")
+def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("study")
+    run_study(out, runs=_specs(), jobs=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def built(study: Path) -> tuple[Path, Path]:
+    return build_report(study)
+
+
+def _forbid_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    def boom(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the report must not simulate")
+
+    import semiactive.simulation as sim
+    import semiactive.simulation.closed_loop as cl
+
+    monkeypatch.setattr(cl, "run", boom)
+    monkeypatch.setattr(cl, "simulate", boom)
+    monkeypatch.setattr(sim, "run", boom)
+    monkeypatch.setattr(sim, "simulate", boom)
+
+
+def test_report_and_every_figure_written(study: Path, built: tuple[Path, Path]) -> None:
+    md, page = built
+    assert md == study / "report.md" and page == study / "report.html"
+    assert md.stat().st_size > 0 and page.stat().st_size > 0
+    for name in FIGURE_NAMES:
+        data = (study / "figures" / name).read_bytes()
+        assert data.startswith(PNG) and len(data) > 2000, name
+    for csv in ("table7.csv", "table8.csv", "all_controllers.csv", "paired_tests.csv"):
+        assert (study / csv).is_file()
+
+
+def test_html_is_self_contained(study: Path, built: tuple[Path, Path]) -> None:
+    text = built[1].read_text(encoding="utf-8")
+    assert text.count('src="data:image/png;base64,') == len(FIGURE_NAMES)
+    assert not re.search(r"https?://", text)
+    assert "<link" not in text and "<script" not in text
+    assert re.search(r"<img[^>]+src=\"(?!data:)", text) is None
+
+
+def test_markdown_has_paper_values_beside_ours(study: Path, built: tuple[Path, Path]) -> None:
+    md = built[0].read_text(encoding="utf-8")
+    row = next(ln for ln in md.splitlines() if ln.startswith("| sine-4cm | Passive |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    ours, paper, ratio = float(cells[2]), float(cells[5]), float(cells[6])
+    assert paper == 0.3244
+    assert ratio == pytest.approx(ours / paper, abs=0.06)
+    assert "0.2539" in md and "0.3223" in md
+    for section in ("## Setup", "## Tables", "## Figures", "## What differs from the paper",
+                    "## How to rerun each number"):  # fmt: skip
+        assert section in md
+    # Parameters come from the runs' resolved configuration.
+    assert "| paper-sim | 290 | 60 | 16200 | 191000 | 2500 |" in md
+    assert "| alpha_b | 69500 | N/(m V) |" in md
+    assert "ROS2" in md and "semiactive reproduce" in md
+    # The verdict is written from the numbers, with the paired test's p-value.
+    assert re.search(r"`random-9cm`: Fuzzy-DE-PID (lowers|raises) .* t-test p = ", md)
+    for name in FIGURE_NAMES:
+        assert f"(figures/{name})" in md
+
+
+def test_rebuild_does_not_simulate(
+    study: Path, built: tuple[Path, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _forbid_simulation(monkeypatch)
+    md, _ = build_report(study)
+    assert "0.3244" in md.read_text(encoding="utf-8")
+
+
+def test_missing_runs_degrade_gracefully(
+    study: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "partial"
+    (out / "runs").mkdir(parents=True)
+    for f in (study / "runs").glob("*.h5"):
+        if "__fuzzy-de-pid__" not in f.name and "paper-rig" not in f.name:
+            shutil.copy2(f, out / "runs" / f.name)
+    shutil.copy2(study / "study.json", out / "study.json")
+    (out / "figures").mkdir()
+    (out / "figures" / "de_gains.png").write_bytes(b"stale")
+    _forbid_simulation(monkeypatch)
+    md, page = build_report(out)
+    text = md.read_text(encoding="utf-8")
+    for name in ("de_gains.png", "de_improved.png", "de_generations.png", "rms_bar_rig.png"):
+        assert f"(`{name}`) not drawn" in text
+        assert not (out / "figures" / name).exists()
+    assert (out / "figures" / "fig18_susp_travel_time.png").read_bytes().startswith(PNG)
+    assert "Missing runs (" in text
+    assert "cannot be answered" in text
+    assert page.read_text(encoding="utf-8").count("data:image/png;base64,") == len(FIGURE_NAMES) - 4
+
+
+def test_empty_folder_is_a_user_error(tmp_path: Path) -> None:
+    with pytest.raises(SemiactiveError, match="no run results"):
+        build_report(tmp_path)
+    with pytest.raises(FileNotFoundError):
+        make_figures(tmp_path)
+
+
+def test_simulate_command_rebuilds_the_run_config() -> None:
+    spec = _specs()[3]
+    args = shlex.split(simulate_command(spec, out="x.h5"))
+    assert args[:2] == ["semiactive", "simulate"] and args[-2:] == ["--out", "x.h5"]
+    opts = dict(zip(args[2:-2:2], args[3:-2:2], strict=True))
+    cfg = SimulationConfig.build(
+        vehicle=opts["--vehicle"], damper=opts["--damper"], controller=opts["--controller"],
+        road=opts["--road"], duration=float(opts["--duration"]),
+        settle=float(opts["--settle"]), seed=int(opts["--seed"]),
+    )  # fmt: skip
+    assert cfg.model_dump() == spec.config().model_dump()
+
+
+def test_controller_colours_are_fixed_and_distinct() -> None:
+    assert len(set(CONTROLLER_COLORS.values())) == len(CONTROLLER_COLORS)
+    assert set(controllers()) <= set(CONTROLLER_COLORS)
+    assert controller_color("fuzzy-de-pid") == CONTROLLER_COLORS["fuzzy-de-pid"]
+    assert controller_color("my-law") == controller_color("my-law")
