@@ -22,6 +22,7 @@ from semiactive.identification.models import (
     get_model,
     load_model,
     simulate_extended,
+    simulate_extended_kernel,
 )
 from semiactive.identification.validate import validate
 from semiactive.models.damper import PARAM_NAMES, SpencerDamper
@@ -102,7 +103,12 @@ def test_extended_model_noop_equals_core_and_matches_radau():
     f_ref = np.array([rates(tt, sol.y[:, i])[1] for i, tt in enumerate(t)])
     f_ref += d.k1 * (x - d.x0) + m_e * acc
     f_ext = simulate_extended(d, {"m_e": m_e, "v_c": v_c, "q": q}, t, x, xd, v)
-    assert nrmse(f_ext, f_ref) < 0.003
+    assert nrmse(f_ext, f_ref) < 0.01  # default step, 20 Hz content
+    # Second order: a 16 times finer step converges onto the reference.
+    st, f_fine = np.array([x[0], 0.0, 0.0]), np.empty(t.size)
+    simulate_extended_kernel(x, xd, acc, v, 64, (t[1] - t[0]) / 64, d.packed(),
+                             np.array([m_e, v_c, q]), st, f_fine)  # fmt: skip
+    assert nrmse(f_fine, f_ref) < 1e-4
 
 
 def test_identify_recovers_known_parameters():
@@ -164,7 +170,7 @@ def test_written_toml_is_accepted_by_the_cli(tmp_path, synth):
     out = CliRunner().invoke(app, ["damper", "--damper", str(path), "--duration", "0.2", "--json"])
     assert out.exit_code == 0, out.output
     out = CliRunner().invoke(
-        app, ["simulate", "--damper", str(path), "--duration", "0.2", "--json"]
+        app, ["simulate", "--damper", str(path), "--duration", "1.0", "--json"]
     )
     assert out.exit_code == 0, out.output
 

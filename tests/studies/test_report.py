@@ -46,11 +46,6 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-@pytest.fixture(scope="session")
-def built(study: Path) -> tuple[Path, Path]:
-    return build_report(study)
-
-
 def _forbid_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
     def boom(*args: object, **kwargs: object) -> None:
         raise AssertionError("the report must not simulate")
@@ -58,10 +53,17 @@ def _forbid_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
     import semiactive.simulation as sim
     import semiactive.simulation.closed_loop as cl
 
-    monkeypatch.setattr(cl, "run", boom)
-    monkeypatch.setattr(cl, "simulate", boom)
-    monkeypatch.setattr(sim, "run", boom)
-    monkeypatch.setattr(sim, "simulate", boom)
+    for mod in (cl, sim):
+        monkeypatch.setattr(mod, "run", boom)
+        monkeypatch.setattr(mod, "simulate", boom)
+
+
+@pytest.fixture(scope="session")
+def built(study: Path) -> tuple[Path, Path]:
+    # Built with the simulator disabled: rebuilding from the saved runs never simulates.
+    with pytest.MonkeyPatch.context() as mp:
+        _forbid_simulation(mp)
+        return build_report(study)
 
 
 def test_report_and_every_figure_written(study: Path, built: tuple[Path, Path]) -> None:
@@ -104,12 +106,13 @@ def test_markdown_has_paper_values_beside_ours(study: Path, built: tuple[Path, P
         assert f"(figures/{name})" in md
 
 
-def test_rebuild_does_not_simulate(
-    study: Path, built: tuple[Path, Path], monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_rebuild_does_not_simulate(monkeypatch: pytest.MonkeyPatch) -> None:
+    # `built` ran build_report with these patches; check that they do disable simulation.
     _forbid_simulation(monkeypatch)
-    md, _ = build_report(study)
-    assert "0.3244" in md.read_text(encoding="utf-8")
+    from semiactive.simulation import closed_loop
+
+    with pytest.raises(AssertionError, match="must not simulate"):
+        closed_loop.run(_specs()[0].config())
 
 
 def test_missing_runs_degrade_gracefully(

@@ -468,8 +468,12 @@ def _body_acc_psd(st: _Study) -> Figure:
         ax.set_ylabel("PSD [(m/s²)²/Hz]")
         _style(ax)
     for ax in axes[len(roads) :]:
-        ax.set_visible(False)
-    axes[0].legend(loc="lower left", fontsize="x-small")
+        ax.set_axis_off()
+    handles, labels = axes[0].get_legend_handles_labels()
+    if len(roads) < axes.size:  # a free panel: the legend goes there, off the curves
+        axes[len(roads)].legend(handles, labels, loc="center", fontsize="medium")
+    else:
+        axes[0].legend(handles, labels, loc="lower left", fontsize="x-small")
     return fig
 
 

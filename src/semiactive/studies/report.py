@@ -403,8 +403,11 @@ def _setup(doc: _Doc, d: _Data) -> None:
         rows.append([veh, *(_g(v[k], 6) for k in _VEHICLE_UNITS), _g((v["ms"] + v["mu"]) * _G, 5),
                      _f(fb, 2), _f(fw, 1), _g(cfg.get("stroke"), 3),
                      _g(cfg.get("parallel_damping"), 4)])  # fmt: skip
-        dm = cfg.get("damper", {})
-        dampers.setdefault(dm.get("name", "?"), (dm, []))[1].append(veh)
+        # The passive runs have no MR damper: take its parameters from any other run.
+        dm = next((c["config"]["damper"] for c in (d.sample(vehicle=veh, controller_key=k)
+                   for k in d.ctrls()) if c and c.get("config", {}).get("damper")), None)  # fmt: skip
+        if dm:
+            dampers.setdefault(dm.get("name", "?"), (dm, []))[1].append(veh)
         it = cfg.get("integration", {})
         integ.append([veh, str(it.get("method", "–")), _g(it.get("dt"), 4),
                       str(it.get("steps_per_control", "–")), _g(cfg.get("control_rate"), 6),
@@ -417,6 +420,8 @@ def _setup(doc: _Doc, d: _Data) -> None:
           "sqrt(ks kt/(ks+kt)/ms)/2π and sqrt((ks+kt)/mu)/2π.  `passive` is the vehicle's viscous "
           "damper cs alone; every other controller drives the MR damper, which replaces cs.")  # fmt: skip
     doc.h(3, "MR damper (modified Bouc-Wen, Spencer 1997)")
+    if not dampers:
+        doc.p("*(no run with the MR damper in this folder)*")
     for name, (dm, vehs) in dampers.items():
         doc.p(f"Preset `{name}`, used by {', '.join(vehs)}:")
         doc.table(["parameter", "value", "unit"],
@@ -464,6 +469,42 @@ def _setup(doc: _Doc, d: _Data) -> None:
                "control rate [Hz]", "output"], integ)  # fmt: skip
 
 
+def _table7(df: pd.DataFrame, vehicle: str) -> pd.DataFrame:
+    # tables.table7 needs at least one run of the vehicle.
+    return T.table7(df, vehicle) if (df.vehicle == vehicle).any() else pd.DataFrame()
+
+
+def _table8(df: pd.DataFrame, vehicle: str) -> pd.DataFrame:
+    return T.table8(df, vehicle) if (df.vehicle == vehicle).any() else pd.DataFrame()
+
+
+def _write_tables(out: Path, df: pd.DataFrame) -> list[str]:
+    """Write the CSV tables; return notes on tables that could not be built."""
+    try:
+        T.write_tables(out)
+        return []
+    except (AttributeError, KeyError, ValueError):
+        pass
+    # write_tables builds all tables in one go and a partial study (a vehicle without runs)
+    # can break one of them: write every table that can be built.
+    builders = {
+        "table7.csv": lambda: _table7(df, "paper-sim"),
+        "table8.csv": lambda: _table8(df, "paper-sim"),
+        "table7_rig.csv": lambda: _table7(df, "paper-rig"),
+        "table8_rig.csv": lambda: _table8(df, "paper-rig"),
+        "all_controllers.csv": lambda: T.all_controllers(df),
+        "paired_tests.csv": lambda: T.paired_tests(df),
+        "runs.csv": lambda: df,
+    }
+    notes = []
+    for name, build in builders.items():
+        try:
+            atomic_write_text(out / name, build().to_csv(index=False))
+        except (AttributeError, KeyError, ValueError) as exc:
+            notes.append(f"`{name}` not written ({type(exc).__name__}: {exc})")
+    return notes
+
+
 def _table7_rows(t7: pd.DataFrame, with_ratio: bool = True) -> list[list[str]]:
     rows = []
     for r in t7.itertuples():
@@ -487,24 +528,26 @@ _T8_HEAD = ["road", "ours vs Fuzzy-PID [%]", "paper vs Fuzzy-PID [%]", "ours vs 
             "paper vs passive [%]"]  # fmt: skip
 
 
-def _tables(doc: _Doc, d: _Data) -> None:
+def _tables(doc: _Doc, d: _Data, notes: Sequence[str] = ()) -> None:
     df = d.df
     doc.h(2, "Tables")
     doc.p("CSV versions of every table are in the study folder (`table7.csv`, `table8.csv`, "
           "`table7_rig.csv`, `table8_rig.csv`, `all_controllers.csv`, `paired_tests.csv`, "
           "`runs.csv`).")  # fmt: skip
+    if notes:
+        doc.ul(notes)
     doc.h(3, "Table 7: RMS body acceleration, ours beside the paper's")
-    doc.table([*_T7_HEAD, "ours / paper"], _table7_rows(T.table7(df, "paper-sim")))
+    doc.table([*_T7_HEAD, "ours / paper"], _table7_rows(_table7(df, "paper-sim")))
     doc.h(3, "Table 8: improvement of Fuzzy-DE-PID, ours beside the paper's")
     doc.p("Improvement = (baseline − Fuzzy-DE-PID) / baseline × 100 on the mean RMS body "
           "acceleration; positive means Fuzzy-DE-PID is better.")  # fmt: skip
-    doc.table(_T8_HEAD, _table8_rows(T.table8(df, "paper-sim")))
+    doc.table(_T8_HEAD, _table8_rows(_table8(df, "paper-sim")))
     doc.h(3, "Test-rig vehicle (paper-rig)")
     doc.p("The paper gives no simulated values for its rig; the paper column repeats its "
           "simulation Table 7 for orientation only.")  # fmt: skip
     doc.table([*_T7_HEAD[:-1], "paper, simulation [m/s²]"],
-              _table7_rows(T.table7(df, "paper-rig"), with_ratio=False))  # fmt: skip
-    doc.table(_T8_HEAD, _table8_rows(T.table8(df, "paper-rig")))
+              _table7_rows(_table7(df, "paper-rig"), with_ratio=False))  # fmt: skip
+    doc.table(_T8_HEAD, _table8_rows(_table8(df, "paper-rig")))
     doc.h(3, "All controllers")
     doc.p("Means over seeds.  Comfort: ISO 2631-1 Annex C label of the Wk-weighted RMS "
           "(most frequent over seeds).  Travel limit exceeded: fraction of runs whose peak "
@@ -570,7 +613,7 @@ def _linear_passive(v: dict[str, float], amplitude: float, freq: float) -> tuple
 def _differences(doc: _Doc, d: _Data) -> None:
     df = d.df
     doc.h(2, "What differs from the paper and why")
-    t7 = T.table7(df, "paper-sim")
+    t7 = _table7(df, "paper-sim")
     ours = {(r.road, r.controller): r.ours_rms_body_acc for r in t7.itertuples()}
     doc.h(3, "The paper's numbers cannot all be physical")
     v = (d.sample(vehicle="paper-sim") or {}).get("config", {}).get("vehicle")
@@ -744,13 +787,13 @@ def build_report(out: str | Path) -> tuple[Path, Path]:
     """
     out = Path(out)
     d = _load(out)
-    T.write_tables(out)
+    table_notes = _write_tables(out, d.df)
     skipped: dict[str, str] = {}
     figs = make_figures(out, skipped=skipped, runs=d.df)
     doc = _Doc()
     _header(doc, d)
     _setup(doc, d)
-    _tables(doc, d)
+    _tables(doc, d, table_notes)
     _figures(doc, d, figs, skipped)
     _differences(doc, d)
     _rerun(doc, d)

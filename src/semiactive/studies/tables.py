@@ -57,14 +57,25 @@ def _ci(values: np.ndarray) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+SUMMARY_COLUMNS = ("vehicle", "road", "controller", "n", "ci95_low", "ci95_high")
+
+
 def summary(df: pd.DataFrame, metric: str = "rms_body_acc") -> pd.DataFrame:
     """Mean and 95 % CI of ``metric`` per vehicle, road and controller."""
+    if df.empty:
+        return pd.DataFrame(columns=[*SUMMARY_COLUMNS[:4], metric, *SUMMARY_COLUMNS[4:]])
     rows = []
     for (veh, road, ctrl), g in df.groupby(["vehicle", "road_key", "controller_key"], sort=False):
         mean, lo, hi = _ci(g[metric].to_numpy())
         rows.append({"vehicle": veh, "road": road, "controller": ctrl, "n": len(g),
                      f"{metric}": mean, "ci95_low": lo, "ci95_high": hi})  # fmt: skip
     return pd.DataFrame(rows)
+
+
+TABLE7_COLUMNS = ("road", "controller", "ours_rms_body_acc", "ours_ci95_low", "ours_ci95_high",
+                  "n", "paper_rms_body_acc")  # fmt: skip
+TABLE8_COLUMNS = ("road", "ours_vs_fuzzy_pid_pct", "paper_vs_fuzzy_pid_pct", "ours_vs_passive_pct",
+                  "paper_vs_passive_pct")  # fmt: skip
 
 
 def table7(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
@@ -80,7 +91,7 @@ def table7(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
             rows.append({"road": road, "controller": ctrl, "ours_rms_body_acc": r.rms_body_acc,
                          "ours_ci95_low": r.ci95_low, "ours_ci95_high": r.ci95_high, "n": r.n,
                          "paper_rms_body_acc": paper[ctrl]})  # fmt: skip
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=TABLE7_COLUMNS)
 
 
 def _improvement(base: float, ctrl: float) -> float:
@@ -100,7 +111,7 @@ def table8(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
                      "paper_vs_fuzzy_pid_pct": paper["vs_fuzzy_pid"],
                      "ours_vs_passive_pct": _improvement(ps, de),
                      "paper_vs_passive_pct": paper["vs_passive"]})  # fmt: skip
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=TABLE8_COLUMNS)
 
 
 def all_controllers(df: pd.DataFrame) -> pd.DataFrame:
