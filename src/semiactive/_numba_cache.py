@@ -2,8 +2,8 @@
 
 numba invalidates a cached function only when *its own* file changes, not when a compiled
 function it calls (in another module) does; a stale cache then runs old code silently.
-Keying the cache folder by a hash of every source file of the package makes any edit start a
-fresh cache.  ``NUMBA_CACHE_DIR``, when set, is used as the parent folder.  Must run before
+Keying the cache folder by a hash of every source file of the package that uses numba makes
+any edit of compiled code start a fresh cache.  ``NUMBA_CACHE_DIR``, when set, is used as the parent folder.  Must run before
 any ``@numba.njit`` of the package is decorated (it is imported first by ``semiactive``).
 """
 
@@ -15,12 +15,19 @@ from pathlib import Path
 
 
 def source_hash() -> str:
-    """SHA-256 (first 16 hex digits) over the package's ``.py`` files, paths included."""
+    """SHA-256 (first 16 hex digits) over the package's ``.py`` files that use numba.
+
+    Files without compiled code (CLI, reports, ...) do not affect compiled code, so editing
+    them keeps the cache.
+    """
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for p in sorted(root.rglob("*.py")):
+        text = p.read_bytes()
+        if b"numba" not in text or p.name == "_numba_cache.py":
+            continue
         h.update(str(p.relative_to(root)).encode())
-        h.update(p.read_bytes())
+        h.update(text)
     return h.hexdigest()[:16]
 
 

@@ -63,16 +63,20 @@ def test_substeps_follow_the_simulation_step_rule():
         assert n == max(1, int(np.ceil(ts / max_default_step(None, d) - 1e-9)))
 
 
-def test_scale_invariance_justifies_fixing_A():
-    # z -> s z with alpha/s, A*s, gamma/s, beta/s leaves the force unchanged (n = 2).
+@pytest.mark.parametrize("n", [2.0, 1.4])
+def test_scale_invariance_justifies_fixing_A(n):
+    # z -> s z with alpha/s, A*s, gamma and beta * s^(1-n) leaves the force unchanged.
     t, x, xd, v = synthetic_motion(1.0, 1000.0, seed=4)
+    d1 = TRUE_DAMPER.replace(n=n, gamma=TRUE_DAMPER.gamma * 0.01 ** (2 - n),
+                             beta=TRUE_DAMPER.beta * 0.01 ** (2 - n))  # fmt: skip
     s = 2.7
-    d2 = TRUE_DAMPER.replace(
-        alpha_a=TRUE_DAMPER.alpha_a / s, alpha_b=TRUE_DAMPER.alpha_b / s, A=TRUE_DAMPER.A * s,
-        gamma=TRUE_DAMPER.gamma / s, beta=TRUE_DAMPER.beta / s,
+    d2 = d1.replace(
+        alpha_a=d1.alpha_a / s, alpha_b=d1.alpha_b / s, A=d1.A * s,
+        gamma=d1.gamma * s ** (1 - n), beta=d1.beta * s ** (1 - n),
     )  # fmt: skip
-    f1 = simulate_damper(TRUE_DAMPER, t, x, xd, v)
+    f1 = simulate_damper(d1, t, x, xd, v)
     f2 = simulate_damper(d2, t, x, xd, v)
+    assert np.std(f1) > 100.0
     assert nrmse(f2, f1) < 1e-6
 
 
@@ -112,14 +116,17 @@ def test_extended_model_noop_equals_core_and_matches_radau():
 
 
 def test_identify_recovers_known_parameters():
-    # 3 s of synthetic data from TRUE_DAMPER with 1 % force noise; start from Spencer 1997.
-    rec, f_true = synthetic_record(duration=3.0, fs=1000.0, seed=0, noise=0.01)
-    res = identify(rec, FitSettings(seed=1, maxiter=200, popsize=8, loss="mse", budget=600))
+    # 2 s of synthetic data from TRUE_DAMPER with 1 % force noise; the search starts from
+    # Spencer 1997 (in the initial population), far from the truth.
+    rec, f_true = synthetic_record(duration=2.0, fs=1000.0, seed=0, noise=0.01)
+    s = FitSettings(seed=1, maxiter=100, popsize=6, loss="mse", budget=600, polish_iter=60)
+    res = identify(rec, s)
     f_fit = simulate_damper(res.damper, rec.t, rec.displacement, rec.velocity, rec.voltage)
     assert nrmse(f_fit, f_true) < 0.01  # the force within 1 %
-    assert res.nrmse < 0.02  # against the noisy record: noise (1 %) plus fit error
-    # The dominant parameters within a few percent.
-    for k in ("c0a", "c1a", "alpha_a", "alpha_b", "eta"):
+    assert res.nrmse < 0.0125  # against the noisy record: about the 1 % noise
+    # The parameters that shape the loops within a few percent (k0, c1b and k1 move the
+    # force by less than the noise here and are not identifiable from this record).
+    for k in ("c0a", "c1a", "alpha_a", "alpha_b", "gamma", "eta"):
         assert getattr(res.damper, k) == pytest.approx(getattr(TRUE_DAMPER, k), rel=0.05), k
     assert res.damper.preload == pytest.approx(TRUE_DAMPER.preload, abs=5.0)
 

@@ -68,8 +68,9 @@ def _app():
 def _write_plain(path, rec):
     import pandas as pd
 
-    pd.DataFrame({"t": rec.t, "displacement": rec.displacement, "velocity": rec.velocity,
-                  "voltage": rec.voltage, "force": rec.force}).to_csv(path, index=False)  # fmt: skip
+    cols = {"t": rec.t, "displacement": rec.displacement, "velocity": rec.velocity}
+    cols.update(voltage=rec.voltage, force=rec.force)
+    pd.DataFrame(cols).to_csv(path, index=False)
     return path
 
 

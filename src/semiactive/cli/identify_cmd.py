@@ -45,7 +45,8 @@ def identify_command(
     data: Annotated[
         Path,
         Opt(
-            help="Measured record: Dyke CSV (D cm, V cm/s, Y V, F N) or plain CSV t [s], displacement [m], voltage [V], force [N], optional velocity [m/s]."
+            help="Measured record: Dyke CSV (D [cm], V [cm/s], Y [V], F [N]) or plain CSV "
+            "t [s], displacement [m], voltage [V], force [N], optional velocity [m/s]."
         ),
     ],
     out: Annotated[Path, Opt(help="Damper TOML to write (SI; accepted by --damper), atomically.")],

@@ -11,9 +11,10 @@ candidates (``numba.prange``; ``jobs`` threads).
 Loss: a scaled soft-L1 (pseudo-Huber) ``2 c^2 (sqrt(1 + (r/c)^2) - 1)`` of the force residual
 r, which equals r^2 for |r| << c and grows only linearly beyond.  The fit record ransim_u ends
 with a 0.4 s fault (the actuator jerks to 0.95 m/s while the force channel saturates) whose
-unsaturated samples still carry 80 % of the squared error of any fit; a 2-fold
-cross-validation inside ransim_u (fit 0-10 s or 10-20 s, score the other half) favoured the
-robust loss with c = 0.13 std(F) over plain least squares.  ``loss="mse"`` is available.
+unsaturated samples still carry about 80 % of the squared error of a least-squares fit.
+Checked inside ransim_u only: fitted on 10-20 s (with the fault) and scored on 0-10 s, the
+Spencer model reached NRMSE 0.136 with this loss (c = 0.13 std(F), about 100 N) against
+0.141 with least squares.  ``loss="mse"`` is available.
 
 Stopping: DE ends after ``maxiter`` generations, on its own convergence test (``tol``) or
 when 85 % of the wall-clock ``budget`` is spent; an L-BFGS-B polish (forward differences
@@ -77,7 +78,8 @@ class FitSettings:
     Parameters
     ----------
     model : str
-        ``spencer`` or ``spencer-inertia`` (see :mod:`semiactive.identification.models`).
+        ``spencer``, ``spencer-inertia`` or ``spencer-ext``
+        (see :mod:`semiactive.identification.models`).
     seed : int
         Seed of differential evolution.
     budget : float

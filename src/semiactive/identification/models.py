@@ -11,7 +11,7 @@
     * k1 and x0 enter only as k1*x - k1*x0 and the measured displacement has an arbitrary
       zero, so the preload F0 = -k1*x0 [N] is fitted instead of x0 (x0 = -F0/k1).
 
-    n is fixed at 2 (Spencer 1997; the measured loops give no reason to change it).
+    n is fixed at 2 (Spencer 1997).
 
 ``spencer-inertia``
     Spencer plus a fluid-inertia (inertance) force m_e*x'' in parallel, the extension of
@@ -28,13 +28,20 @@
     record shows the thinning directly: at 2.25 V the median force rises by 2360 N s/m
     between 0.05 and 0.15 m/s but by only 1040 N s/m between 0.15 and 0.3 m/s.
 
-The core damper model has neither term: the written TOML keeps them in an ``[extension]``
+The extended models also fit the exponent n in [1, 4] (A stays fixed: for any n the scaling
+z -> s*z, alpha -> alpha/s, A -> s*A, gamma and beta -> s^(1-n)*gamma, s^(1-n)*beta leaves
+the force unchanged).  Fitted on ransim_u, the free exponent settles near 1.06 with a lower
+loss than n = 2; n is a core parameter, so this part needs no extension.
+
+The core damper model has neither extra term: the written TOML keeps them in an ``[extension]``
 table that :meth:`SpencerDamper.from_toml` ignores (other commands then use the Spencer
 part alone); :func:`simulate_extended` is the forward model of the extended models.
 
 Bounds are physical: every coefficient positive (log-uniform search), within 1e-3 to 100
 times Spencer's 1997 values (SI, REFERENCE section 2) where a term may vanish (c0b, c1b, k0,
-beta) and 0.05 to 20 times otherwise; the driver rate eta within 0.1 to 10 times 190 1/s.
+gamma, beta) and 0.05 to 20 times otherwise (c0a, c1a, alpha_a, alpha_b); the driver rate
+eta within 0.1 to 10 times 190 1/s; k1 in [10, 1e4] N/m; the preload in [-1000, 1000] N;
+m_e in [0, 20] kg; v_c in [0.01, 10] m/s; q in [0, 1].
 Candidates whose relaxation rate A*alpha(v_max)/(c0 + c1) exceeds :data:`LAMBDA_MAX` are
 refused: they would need a step below 12.5 us and describe no damper of this family.
 """
@@ -135,6 +142,7 @@ _EXT_NAMES = ("m_e", "v_c", "q")
 _EXT_DEFAULT = {"m_e": 0.0, "v_c": 1.0, "q": 0.0}
 _EXT_UNITS = {"m_e": "kg", "v_c": "m/s", "q": "-"}
 _INERTIA = FreeParameter("m_e", 0.0, 20.0, False, "kg")
+_EXPONENT = FreeParameter("n", 1.0, 4.0, False, "-")
 _THINNING = (
     FreeParameter("v_c", 0.01, 10.0, True, "m/s"),
     FreeParameter("q", 0.0, 1.0, False, "-"),
@@ -248,15 +256,15 @@ MODELS: dict[str, ModelSpec] = {
     ),
     "spencer-inertia": ModelSpec(
         "spencer-inertia",
-        (*_SPENCER_FREE, _INERTIA),
-        {"A": _NOMINAL.A, "n": 2.0},
-        "Spencer plus fluid inertia m_e*x'' (Yang et al. 2002)",
+        (*_SPENCER_FREE, _INERTIA, _EXPONENT),
+        {"A": _NOMINAL.A},
+        "Spencer plus fluid inertia m_e*x'' (Yang et al. 2002), exponent n fitted",
     ),
     "spencer-ext": ModelSpec(
         "spencer-ext",
-        (*_SPENCER_FREE, _INERTIA, *_THINNING),
-        {"A": _NOMINAL.A, "n": 2.0},
-        "Spencer plus fluid inertia and shear thinning c0*(1 + |x'|/v_c)^-q (Yang et al. 2002)",
+        (*_SPENCER_FREE, _INERTIA, *_THINNING, _EXPONENT),
+        {"A": _NOMINAL.A},
+        "Spencer plus fluid inertia, shear thinning c0*(1 + |x'|/v_c)^-q and fitted n",
     ),
 }
 """Models offered by ``semiactive identify --model``."""

@@ -3,7 +3,8 @@
 The model is driven with the measured displacement, velocity and voltage by the core
 forward model :func:`semiactive.simulation.damper_bench.simulate_damper` (initial state
 y = x(0), z = 0, u = 0; default step rule), or for the extended models by
-:func:`semiactive.identification.models.simulate_extended` (same conventions).  Metrics use the valid (unsaturated) samples only:
+:func:`semiactive.identification.models.simulate_extended` (same conventions).  Metrics
+use the valid (unsaturated) samples only:
 
 * ``nrmse``: RMS force error divided by the standard deviation of the measured force [-];
 * ``rmse_N``: RMS force error [N];

@@ -406,6 +406,22 @@ def _read_h5(path: Path) -> ResultTable:
     return _table(path, columns, units, meta)
 
 
+def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The metadata of a result file without reading its columns (fast for ``.h5``)."""
+    p = Path(path)
+    if p.suffix.lower() in (".h5", ".hdf5") and p.is_file():
+        import h5py
+
+        try:
+            with h5py.File(p, "r") as f:
+                if "columns" not in f or "column_order" not in f.attrs:
+                    raise ResultFileError(f"{p}: not a semiactive result file (no /columns group)")
+                return dict(_loads(f.attrs.get("metadata", "{}"), "attribute 'metadata'", p))
+        except OSError as exc:
+            raise ResultFileError(f"{p}: not a readable HDF5 file (truncated or corrupt?): {exc}") from None
+    return read_table(p).metadata
+
+
 def _read_parquet(path: Path) -> ResultTable:
     import pyarrow as pa
     import pyarrow.parquet as pq

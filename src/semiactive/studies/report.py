@@ -44,6 +44,7 @@ from semiactive.studies.paper import (
     RunSpec,
     controllers,
 )
+from semiactive.studies.tuning import TUNING_ROAD, TUNING_SEEDS
 
 __all__ = ["build_report", "simulate_command"]
 
@@ -442,8 +443,10 @@ def _setup(doc: _Doc, d: _Data) -> None:
         ranges = ", ".join(f"{g} in [{lo:g}, {hi:g}]" for g, (lo, hi) in used_ranges.items())
         doc.p(f"Fuzzy gain ranges used by the runs, by both fuzzy controllers: {ranges} "
               "(N/m, N/(m s), N s/m).  The study's ranges (`TUNED_RANGES`) come from one tuning "
-              "by `semiactive.studies.tuning` on an ISO 8608 class B road at 15 m/s, a road that "
-              "is in none of the tables.")  # fmt: skip
+              f"by `semiactive.studies.tuning` (`semiactive tune`) on `{TUNING_ROAD}` with "
+              f"seeds {', '.join(map(str, TUNING_SEEDS))}, a road that is in none of the "
+              "tables, minimising the normalised compromise of RMS body acceleration, RMS "
+              "suspension travel and RMS dynamic tyre load against the passive car.")  # fmt: skip
         current = {g: [float(x) for x in r] for g, r in TUNED_RANGES.items()}
         if {g: [float(x) for x in r] for g, r in used_ranges.items()} != current:
             now = ", ".join(f"{g} in [{lo:g}, {hi:g}]" for g, (lo, hi) in TUNED_RANGES.items())
@@ -481,7 +484,7 @@ def _table8(df: pd.DataFrame, vehicle: str) -> pd.DataFrame:
 def _write_tables(out: Path, df: pd.DataFrame) -> list[str]:
     """Write the CSV tables; return notes on tables that could not be built."""
     try:
-        T.write_tables(out)
+        T.write_tables(out, df)
         return []
     except (AttributeError, KeyError, ValueError):
         pass
@@ -668,8 +671,8 @@ def _differences(doc: _Doc, d: _Data) -> None:
         "0.5-10 Hz with amplitude = 3 × RMS (see the `RandomRoad` docstring), so random-road "
         "numbers compare two different roads.",
         "The membership-function ranges of the fuzzy system are ours.",
-        "The gain ranges were tuned once on ISO 8608 class B at 15 m/s "
-        "(`semiactive.studies.tuning`), never on the roads of the tables.",
+        f"The gain ranges were tuned once on `{TUNING_ROAD}` (`semiactive.studies.tuning`), "
+        "never on the roads of the tables.",
         "No model parameters of the rig's Lord RD-8041-1 damper are published; the rig runs "
         "use the paper's damper (Table 4) on the Table 5 vehicle.",
     ])  # fmt: skip

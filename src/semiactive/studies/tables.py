@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from semiactive.io.results import read_table
+from semiactive.io.results import read_metadata
 from semiactive.studies.paper import PAPER_TABLE7, PAPER_TABLE8, RunSpec
 
 METRIC_COLUMNS = ("rms_body_acc", "rms_body_acc_wk", "vdv_wk", "rms_susp_travel",
@@ -27,7 +27,7 @@ def load_runs(out: str | Path) -> pd.DataFrame:
     """One row per saved run: the run spec and its scalar metrics."""
     rows = []
     for p in sorted((Path(out) / "runs").glob("*.h5")):
-        meta = read_table(p).metadata
+        meta = read_metadata(p)
         spec = meta.get("study_run")
         if spec is None:
             continue
@@ -165,10 +165,10 @@ def paired_tests(df: pd.DataFrame, metric: str = "rms_body_acc") -> pd.DataFrame
     return pd.DataFrame(rows)
 
 
-def write_tables(out: str | Path) -> dict[str, Path]:
-    """Build every table from ``out/runs`` and write them as CSV into ``out``."""
+def write_tables(out: str | Path, df: pd.DataFrame | None = None) -> dict[str, Path]:
+    """Build every table from ``out/runs`` (or the loaded ``df``) and write them as CSV."""
     out = Path(out)
-    df = load_runs(out)
+    df = load_runs(out) if df is None else df
     from semiactive.io.atomic import atomic_write_text
 
     tables = {
