@@ -101,7 +101,34 @@ def test_model_mismatch_and_preview_run():
     assert r.config["controller"]["model_damper"]["name"] == "spencer1997"
 
 
+def test_acceleration_objective():
+    """objective=acc: the rollout integrates |body acceleration| (checked against simulate)."""
+    from semiactive.control.base import ControlContext
+    from semiactive.control.fuzzy_de_pid import D_DE0, D_PID, D_S0, D_T0, D_ZR
+    from semiactive.models import QuarterCar, SpencerDamper
+
+    gains = np.array([15000.0, 1500.0, 2500.0])
+    r_plant = simulate(controller=PID(kp=gains[0], ki=gains[1], kd=gains[2]), damper="paper",
+                       road=StepRoad(0.01), duration=1.0, dt=1e-3)  # fmt: skip
+    iaa_plant = np.sum(np.abs(r_plant["body_acc"][:50])) * 1e-3
+    ctrl = FuzzyDEPID(objective="acc")
+    ctrl.setup(
+        ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
+    )
+    fp, ip, st = ctrl.packed_arrays()
+    data = st[int(ip[-1]) :]
+    data[D_S0 : D_S0 + 7] = 0.0
+    data[D_ZR], data[D_T0], data[D_DE0] = 0.01, 0.0, 0.0
+    data[D_PID : D_PID + 4] = [0.0, 0.0, 0.0, 1.0]
+    assert rollout_iae(gains, data) == pytest.approx(iaa_plant, rel=1e-9)
+    r = simulate(controller="fuzzy-de-pid:objective=acc,budget=1", damper="paper", road=ROAD,
+                 duration=1.0)  # fmt: skip
+    assert r.config["controller"]["objective"] == "acc"
+
+
 def test_options_are_validated():
+    with pytest.raises(ConfigError, match=r"controller\.objective"):
+        FuzzyDEPID(objective="speed")
     with pytest.raises(ConfigError, match=r"controller\.pop"):
         FuzzyDEPID(pop=2)
     with pytest.raises(ConfigError, match=r"controller\.F"):

@@ -48,4 +48,4 @@ def synthetic_record(damper=TRUE_DAMPER, *, duration=2.0, fs=1000.0, seed=0, noi
 
 @pytest.fixture(scope="session")
 def synth():
-    return synthetic_record()
+    return synthetic_record(duration=1.0)

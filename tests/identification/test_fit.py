@@ -133,28 +133,34 @@ def test_identify_recovers_known_parameters():
 
 def test_identify_is_deterministic_for_a_seed(synth):
     rec, _ = synth
-    s = FitSettings(seed=7, maxiter=4, popsize=3)
+    s = FitSettings(seed=7, maxiter=4, popsize=3, polish_iter=3)
     a, b = identify(rec, s), identify(rec, s)
     assert a.parameters() == b.parameters()
     assert a.stopped_by == "maxiter" and a.generations == 4
-    c = identify(rec, FitSettings(seed=8, maxiter=4, popsize=3))
+    c = identify(rec, FitSettings(seed=8, maxiter=4, popsize=3, polish_iter=3))
     assert c.parameters() != a.parameters()
 
 
 def test_budget_stops_the_search(synth):
     rec, _ = synth
-    res = identify(rec, FitSettings(seed=0, maxiter=10_000, popsize=3, budget=0.5))
+    res = identify(rec, FitSettings(seed=0, maxiter=10_000, popsize=3, budget=0.5, polish_iter=0))
     assert res.stopped_by == "budget" and res.generations < 10_000
 
 
 @pytest.mark.parametrize("model", ["spencer", "spencer-ext"])
 def test_toml_round_trip(tmp_path, synth, model):
     rec, _ = synth
-    res = identify(rec, FitSettings(model=model, seed=0, maxiter=3, popsize=3))
+    res = identify(rec, FitSettings(model=model, seed=0, maxiter=3, popsize=3, polish_iter=0))
     path = res.write_toml(tmp_path / "fit.toml")
-    d = SpencerDamper.from_toml(path)
+    d, ext = load_model(str(path))
     for k in PARAM_NAMES:
         assert getattr(d, k) == getattr(res.damper, k)
+    assert ext == res.extension and (ext != {}) == (model != "spencer")
+    if model == "spencer":
+        assert SpencerDamper.from_toml(path) == d
+    else:  # the core refuses a model it cannot simulate, with a one-line error
+        with pytest.raises(ConfigError, match="damper.model"):
+            SpencerDamper.from_toml(path)
     data = tomllib.loads(path.read_text())
     meta = data["metadata"]
     assert meta["data_sha256"] == rec.sha256 and meta["data_file"] == rec.source
@@ -163,8 +169,6 @@ def test_toml_round_trip(tmp_path, synth, model):
     assert "numpy" in meta["versions"] and meta["wall_time_s"] > 0
     # The reported NRMSE is that of an independent simulation of the written file.
     assert validate(str(path), rec).metrics["nrmse"] == pytest.approx(res.nrmse, rel=1e-12)
-    _, ext = load_model(str(path))
-    assert (ext != {}) == (model != "spencer")
 
 
 def test_written_toml_is_accepted_by_the_cli(tmp_path, synth):
@@ -173,13 +177,19 @@ def test_written_toml_is_accepted_by_the_cli(tmp_path, synth):
     from semiactive.cli.main import app
 
     rec, _ = synth
-    path = identify(rec, FitSettings(seed=0, maxiter=2, popsize=3)).write_toml(tmp_path / "f.toml")
+    s = FitSettings(seed=0, maxiter=2, popsize=3, polish_iter=0)
+    path = identify(rec, s).write_toml(tmp_path / "f.toml")
     out = CliRunner().invoke(app, ["damper", "--damper", str(path), "--duration", "0.2", "--json"])
     assert out.exit_code == 0, out.output
     out = CliRunner().invoke(
         app, ["simulate", "--damper", str(path), "--duration", "1.0", "--json"]
     )
     assert out.exit_code == 0, out.output
+    # An extended model is refused by the core commands (one line, status 2), not truncated.
+    s = FitSettings(model="spencer-inertia", seed=0, maxiter=2, popsize=3, polish_iter=0)
+    ext = identify(rec, s).write_toml(tmp_path / "e.toml")
+    out = CliRunner().invoke(app, ["damper", "--damper", str(ext), "--duration", "0.2"])
+    assert out.exit_code == 2 and "damper.model" in out.output
 
 
 def test_settings_errors():

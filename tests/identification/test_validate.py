@@ -80,7 +80,7 @@ def test_cli_identify_then_validate(tmp_path):
     out = tmp_path / "fit.toml"
     runner = CliRunner()
     r = runner.invoke(_app(), ["identify", "--data", str(data), "--out", str(out), "--maxiter",
-                               "2", "--popsize", "3", "--json"])  # fmt: skip
+                               "2", "--popsize", "3", "--polish-iter", "2", "--json"])  # fmt: skip
     assert r.exit_code == 0, r.output
     summary = json.loads(r.stdout)
     assert summary["n_samples"] == rec.n_samples and out.is_file()

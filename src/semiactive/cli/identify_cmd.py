@@ -68,6 +68,9 @@ def identify_command(
     ] = 0.13,
     t_start: Annotated[float | None, Opt(help="Start of the fit window [s].")] = None,
     t_end: Annotated[float | None, Opt(help="End of the fit window [s].")] = None,
+    polish_iter: Annotated[
+        int, Opt(help="Most L-BFGS-B iterations polishing the DE optimum (0: none) [-].")
+    ] = 60,
     json_: Annotated[bool, Opt("--json", help="Print the result as one JSON object.")] = False,
 ) -> None:
     """Identify the MR damper model from measured motion, voltage and force."""
@@ -78,7 +81,7 @@ def identify_command(
         raise ConfigError("out", str(out), "a file ending in .toml")
     settings = FitSettings(
         model=model, seed=seed, budget=budget, maxiter=maxiter, popsize=popsize, jobs=jobs,
-        loss=loss, loss_scale=loss_scale, t_start=t_start, t_end=t_end,
+        loss=loss, loss_scale=loss_scale, t_start=t_start, t_end=t_end, polish_iter=polish_iter,
     )  # fmt: skip
     record = load_record(data)
     if not json_:

@@ -98,7 +98,8 @@ D_TF, D_ILIM, D_FGAIN, D_VMAX, D_DIRECT = range(D_DT + 4, D_DT + 9)
 D_PREV = D_DT + 9  # preview flag
 D_RDT = D_DT + 10  # preview road grid step [s]
 D_RLEN = D_DT + 11  # preview road length
-SCR = D_DT + 12  # scratch: s, k1, k2, tmp (7 each), pid state (4)
+D_OBJ = D_DT + 12  # objective: 0 IAE of body displacement (paper), 1 of body acceleration
+SCR = D_DT + 13  # scratch: s, k1, k2, tmp (7 each), pid state (4)
 D_ROAD = SCR + 4 * N_STATE + N_PID_STATE  # preview road samples start here
 N_DATA_FIXED = D_ROAD
 
@@ -118,10 +119,12 @@ def _road_at(data, t):
 
 @numba.njit(cache=True)
 def rollout_iae(x, data):
-    """IAE of the body displacement over the horizon with gains x = (kp, ki, kd) [m s].
+    """IAE over the horizon with gains x = (kp, ki, kd).
 
-    Rolls out the internal model from the state in ``data`` (see the D_* layout) under the
-    PID + force-to-voltage law with the candidate gains held.
+    The objective is the integral of |body displacement| [m s] (the paper's) or, with
+    ``objective=acc``, of |body acceleration| [m/s].  Rolls out the internal model from the
+    state in ``data`` (see the D_* layout) under the PID + force-to-voltage law with the
+    candidate gains held.
     """
     s = data[SCR : SCR + N_STATE]
     k1 = data[SCR + N_STATE : SCR + 2 * N_STATE]
@@ -140,6 +143,7 @@ def rollout_iae(x, data):
     msub = int(data[D_MSUB])
     t0 = data[D_T0]
     kp, ki, kd = x[0], x[1], x[2]
+    on_acc = data[D_OBJ] != 0.0
     iae = 0.0
     for n in range(nh):
         t = t0 + n * dt
@@ -155,6 +159,8 @@ def rollout_iae(x, data):
         fd = pid_apply(kp, ki, kd, e, de, pst, s[VS] - s[VU], data[D_ILIM], dt)
         v = force_to_voltage(fd, force, data[D_VMAX], data[D_FGAIN], data[D_DIRECT])
         k1[U] = -dp[ETA_] * (s[U] - v)
+        if on_acc:
+            iae += abs(k1[VS]) * dt  # body acceleration at the start of the interval
         if msub == 1 and n_split(h, jzz, k1[Z], vp[DZ_LIM]) == 1:
             _ros2_vehicle_from_k1(s, jzz, cz, fz, _road_at(data, t + h), v, h, vp, dp, k1, k2, tmp)
         else:
@@ -162,7 +168,8 @@ def rollout_iae(x, data):
                 za = _road_at(data, t + k * h)
                 zb = _road_at(data, t + (k + 1) * h)
                 ros2_step(s, za, zb, v, h, vp, dp, k1, k2, tmp)
-        iae += abs(s[ZS]) * dt
+        if not on_acc:
+            iae += abs(s[ZS]) * dt
     if not np.isfinite(iae):
         return np.inf
     return iae
@@ -325,6 +332,9 @@ class FuzzyDEPID(FuzzyPID):
         Give the internal model the true future road (simulation only).
     model_vehicle, model_damper : preset name, TOML path or object, optional
         Internal-model parameters (default: the plant's).
+    objective : {"iae", "acc"}
+        What DE minimises over the horizon: the IAE of the body displacement (the paper's)
+        or the integral of |body acceleration| (a comfort-aligned extension).
     **fuzzy_kwargs
         Options of :class:`~semiactive.control.fuzzy_pid.FuzzyPID`.
     """
@@ -338,8 +348,16 @@ class FuzzyDEPID(FuzzyPID):
     def __init__(self, *, pop: int = 30, F: float = 0.1, CR: float = 0.9, max_gen: int = 5,
                  every: int = 1, horizon: float = 0.05, model_dt: float = 1e-3,
                  budget: float | None = None, spread: float = 0.1, preview: bool = False,
-                 model_vehicle: Any = None, model_damper: Any = None, **fuzzy_kwargs: Any) -> None:  # fmt: skip
+                 model_vehicle: Any = None, model_damper: Any = None, objective: str = "iae",
+                 **fuzzy_kwargs: Any) -> None:  # fmt: skip
         super().__init__(**fuzzy_kwargs)
+        if objective not in ("iae", "acc"):
+            raise ConfigError(
+                "controller.objective",
+                objective,
+                "iae (body displacement, the paper's) or acc (body acceleration)",
+            )
+        self.objective = objective
         if int(pop) != pop or pop < 4:
             raise ConfigError("controller.pop", pop, "an integer >= 4")
         if int(max_gen) != max_gen or max_gen < 1:
@@ -407,6 +425,7 @@ class FuzzyDEPID(FuzzyPID):
         data[D_TF], data[D_ILIM], data[D_FGAIN], data[D_VMAX], data[D_DIRECT] = (
             fp_fz[P_TF], fp_fz[P_ILIM], fp_fz[P_FGAIN], fp_fz[P_VMAX], fp_fz[P_DIRECT])  # fmt: skip
         data[D_PREV] = 1.0 if self.preview else 0.0
+        data[D_OBJ] = 1.0 if self.objective == "acc" else 0.0
         data[D_RDT] = ctx.road_dt
         data[D_RLEN] = road.size
         data[D_ROAD : D_ROAD + road.size] = road
@@ -424,6 +443,7 @@ class FuzzyDEPID(FuzzyPID):
         d.update(type=self.name, pop=self.pop, F=self.F, CR=self.CR, max_gen=self.max_gen,
                  every=self.every, horizon=self.horizon, model_dt=self.model_dt,
                  budget=self.budget, spread=self.spread, preview=self.preview,
+                 objective=self.objective,
                  model_vehicle=self.model_vehicle.to_dict() if self.model_vehicle else "plant",
                  model_damper=self.model_damper.to_dict() if self.model_damper else "plant")  # fmt: skip
         return d

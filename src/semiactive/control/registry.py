@@ -14,7 +14,8 @@ fuzzy-pid          kp_min, kp_max, ki_min, ki_max, kd_min, kd_max (gain ranges),
                    i_limit, mode, f_gain, fis=PATH (JSON fuzzy system)
 fuzzy-de-pid       the fuzzy-pid options and pop, f, cr, max_gen, every, horizon [s],
                    model_dt [s], budget [s], spread [-], preview=true|false,
-                   model_vehicle, model_damper (presets or TOML files)
+                   model_vehicle, model_damper (presets or TOML files),
+                   objective=iae|acc
 =================  =====================================================================
 """
 
@@ -71,7 +72,7 @@ def _pid(spec: Spec, fis: Any) -> Controller:
 FUZZY_KEYS = {"kp_min", "kp_max", "ki_min", "ki_max", "kd_min", "kd_max", "tf", "i_limit", "mode",
               "f_gain", "fis"}  # fmt: skip
 DE_KEYS = {"pop", "f", "cr", "max_gen", "every", "horizon", "model_dt", "budget", "spread",
-           "preview", "model_vehicle", "model_damper"}  # fmt: skip
+           "preview", "model_vehicle", "model_damper", "objective"}  # fmt: skip
 
 
 def _fuzzy_kwargs(spec: Spec, fis: Any) -> dict[str, Any]:
@@ -107,7 +108,8 @@ def _fuzzy_de_pid(spec: Spec, fis: Any) -> Controller:
         horizon=spec.float("horizon", 0.05), model_dt=spec.float("model_dt", 1e-3),
         budget=_opt_float(spec, "budget"), spread=spec.float("spread", 0.1),
         preview=spec.bool("preview", False), model_vehicle=spec.options.get("model_vehicle"),
-        model_damper=spec.options.get("model_damper"), **_fuzzy_kwargs(spec, fis),
+        model_damper=spec.options.get("model_damper"), objective=spec.str("objective", "iae"),
+        **_fuzzy_kwargs(spec, fis),
     )  # fmt: skip
 
 

@@ -512,8 +512,9 @@ class FitResult:
         return meta
 
     def to_toml(self) -> str:
-        """TOML text: core keys at top level (read by ``SpencerDamper.from_toml``),
-        ``[extension]`` for extended models, ``[metadata]`` with the provenance."""
+        """TOML text: core keys at top level (read by ``SpencerDamper.from_toml`` for the
+        ``spencer`` model), ``model`` and ``[extension]`` for extended models (see
+        :func:`semiactive.identification.models.load_model`), ``[metadata]``."""
         import tomli_w
 
         head = [
@@ -523,11 +524,14 @@ class FitResult:
             f"# NRMSE on the fit record: {self.nrmse:.4f} (independent simulation).",
         ]
         if self.extension:
-            head.append(
-                "# [extension]: fluid inertia m_e [kg] and shear thinning v_c [m/s], q [-]; "
-                "the core damper model ignores it."
-            )
+            head += [
+                "# [extension]: fluid inertia m_e [kg], shear thinning v_c [m/s], q [-].  The",
+                "# core damper model has no such terms; the 'model' key makes it refuse this",
+                "# file (semiactive validate reads it).",
+            ]
         body: dict[str, Any] = {"name": f"identified-{self.model}"}
+        if self.extension:
+            body["model"] = self.model  # makes the core refuse what it cannot simulate
         body.update({k: float(getattr(self.damper, k)) for k in PARAM_NAMES})
         if self.extension:
             body["extension"] = dict(self.extension)

@@ -33,9 +33,12 @@ z -> s*z, alpha -> alpha/s, A -> s*A, gamma and beta -> s^(1-n)*gamma, s^(1-n)*b
 the force unchanged).  Fitted on ransim_u, the free exponent settles near 1.06 with a lower
 loss than n = 2; n is a core parameter, so this part needs no extension.
 
-The core damper model has neither extra term: the written TOML keeps them in an ``[extension]``
-table that :meth:`SpencerDamper.from_toml` ignores (other commands then use the Spencer
-part alone); :func:`simulate_extended` is the forward model of the extended models.
+The core damper model has neither extra term.  The TOML of an extended model keeps them in
+an ``[extension]`` table and carries a top-level ``model`` key, which
+:meth:`SpencerDamper.from_toml` refuses: a core command fails with a one-line error rather
+than silently simulating the Spencer part alone (for ``spencer-ext`` that part means
+nothing: its c0 is only physical with the thinning).  :func:`load_model` reads all models,
+:func:`simulate_extended` is the forward model of the extended ones.
 
 Bounds are physical: every coefficient positive (log-uniform search), within 1e-3 to 100
 times Spencer's 1997 values (SI, REFERENCE section 2) where a term may vanish (c0b, c1b, k0,
@@ -308,7 +311,11 @@ def acceleration(velocity: np.ndarray, dt: float) -> np.ndarray:
 
 
 def load_model(spec: str | SpencerDamper) -> tuple[SpencerDamper, dict[str, Any]]:
-    """A damper for validation: preset, core TOML, or identified TOML with an extension.
+    """A damper for validation: preset, core TOML, or identified TOML of any model.
+
+    Extended models are written with a top-level ``model`` key and an ``[extension]``
+    table: the ``model`` key makes :meth:`SpencerDamper.from_toml` (and so every core
+    command) refuse the file instead of silently dropping the extra terms.
 
     Parameters
     ----------
@@ -323,11 +330,18 @@ def load_model(spec: str | SpencerDamper) -> tuple[SpencerDamper, dict[str, Any]
         ``{"model": ..., "m_e": ..., "v_c": ..., "q": ...}`` from an ``[extension]`` table,
         or ``{}``.
     """
-    damper = SpencerDamper.resolve(spec)
     if isinstance(spec, SpencerDamper) or not str(spec).lower().endswith(".toml"):
-        return damper, {}
-    ext = _read_toml(Path(spec), "damper").get("extension", {})
-    return damper, check_extension(ext)
+        return SpencerDamper.resolve(spec), {}
+    data = _read_toml(Path(spec), "damper")
+    ext = data.get("extension", {})
+    if "model" not in data and not ext:
+        return SpencerDamper.from_toml(spec), {}
+    model = data.get("model", ext.get("model") if isinstance(ext, dict) else None)
+    if not isinstance(ext, dict) or not ext:
+        raise ConfigError("extension", str(spec), f"an [extension] table for model {model}")
+    table = {k: v for k, v in data.items() if not isinstance(v, dict) and k != "model"}
+    ext = check_extension({**ext, "model": model})
+    return SpencerDamper.from_dict(table, source=str(spec)), ext
 
 
 def check_extension(ext: dict[str, Any]) -> dict[str, Any]:

@@ -418,7 +418,9 @@ def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
                     raise ResultFileError(f"{p}: not a semiactive result file (no /columns group)")
                 return dict(_loads(f.attrs.get("metadata", "{}"), "attribute 'metadata'", p))
         except OSError as exc:
-            raise ResultFileError(f"{p}: not a readable HDF5 file (truncated or corrupt?): {exc}") from None
+            raise ResultFileError(
+                f"{p}: not a readable HDF5 file (truncated or corrupt?): {exc}"
+            ) from None
     return read_table(p).metadata
 
 
