@@ -187,7 +187,7 @@ def test_written_toml_is_accepted_by_the_cli(tmp_path, synth):
     assert out.exit_code == 0, out.output
     # An extended model is refused by the core commands (one line, status 2), not truncated.
     s = FitSettings(model="spencer-inertia", seed=0, maxiter=2, popsize=3, polish_iter=0)
-    ext = identify(rec, s).write_toml(tmp_path / "e.toml")
+    ext = identify(rec.segment(0.0, 0.3), s).write_toml(tmp_path / "e.toml")
     out = CliRunner().invoke(app, ["damper", "--damper", str(ext), "--duration", "0.2"])
     assert out.exit_code == 2 and "damper.model" in out.output
 

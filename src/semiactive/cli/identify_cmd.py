@@ -51,7 +51,10 @@ def identify_command(
     ],
     out: Annotated[Path, Opt(help="Damper TOML to write (SI; accepted by --damper), atomically.")],
     model: Annotated[
-        str, Opt(help="Model: spencer, or spencer-inertia (adds fluid inertia m_e*x'' [kg]).")
+        str,
+        Opt(
+            help="Model: spencer, spencer-inertia (adds fluid inertia m_e*x'' [kg]) or spencer-ext (inertia and a shear-thinning c0; validate only)."
+        ),
     ] = "spencer",
     seed: Annotated[int, Opt(help="Seed of differential evolution.")] = 0,
     budget: Annotated[float, Opt(help="Wall-clock limit of the search [s].")] = 240.0,

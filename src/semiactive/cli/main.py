@@ -317,6 +317,15 @@ def tune_cmd(
     print_metrics(tune_fuzzy_pid(), json_)
 
 
+def _register_identification() -> None:
+    from semiactive.cli.identify_cmd import identify_command, validate_command
+
+    app.command("identify")(handle_errors(identify_command))
+    app.command("validate")(handle_errors(validate_command))
+
+
+_register_identification()
+
 fuzzy_app = typer.Typer(
     help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
 )
