@@ -10,6 +10,7 @@ worker (for example one batch per Dask task).
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -83,10 +84,13 @@ def simulate_batch(
     # One step for the batch: the smallest any run needs.
     h, n_sub = min(steps, key=lambda x: x[0])
     t_grid = np.arange(n_ctrl * n_sub + 1) * h
-    roads, fps, ips, sts, logs = [], [], [], [], []
-    for (plant, ctrl, road), c in zip(setups, configs, strict=True):
-        zr = road.elevation(t_grid, seed=c.seed)
-        roads.append(zr)
+    n_threads = max(1, int(jobs) if jobs is not None else numba.config.NUMBA_NUM_THREADS)
+    # Road synthesis (FFTs, which release the GIL) dominates short runs: spread it on threads.
+    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+        roads = list(pool.map(lambda sc: sc[0][2].elevation(t_grid, seed=sc[1].seed),
+                              zip(setups, configs, strict=True)))  # fmt: skip
+    fps, ips, sts, logs = [], [], [], []
+    for (plant, ctrl, _road), c, zr in zip(setups, configs, roads, strict=True):
         ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed, zr, h))
         ctrl.reset(c.seed)
         fp, ip, st = ctrl.packed_arrays()
@@ -117,19 +121,21 @@ def simulate_batch(
         wall = time.perf_counter() - wall0
     finally:
         numba.set_num_threads(old)
-    results = []
     tick = tick_seconds()
-    for i, ((plant, ctrl, road), c) in enumerate(zip(setups, configs, strict=True)):
+    for i in range(n):
         if status[i] != K.STATUS_OK:
             raise SimulationDiverged(
                 (status[i] + 1) * period, dict(zip(STATE_NAMES, s[i].tolist(), strict=True)),
                 hint=f"run {i} of the batch",
             )  # fmt: skip
-        results.append(
-            SimulationResult.from_run(
-                config=c, plant=plant, controller=ctrl, road=road, out=out[i],
-                log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
-                n_sub=n_sub, stride=1, wall_time=wall / n,
-            )
+
+    def assemble(i: int) -> SimulationResult:
+        (plant, ctrl, road), c = setups[i], configs[i]
+        return SimulationResult.from_run(
+            config=c, plant=plant, controller=ctrl, road=road, out=out[i],
+            log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
+            n_sub=n_sub, stride=1, wall_time=wall / n,
         )  # fmt: skip
-    return results
+
+    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+        return list(pool.map(assemble, range(n)))
