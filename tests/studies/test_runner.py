@@ -61,9 +61,9 @@ def test_paper_values_are_the_papers():
 
 def test_study_definition():
     full, quick = paper_study(), paper_study(StudySettings.quick())
-    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 8 controllers
-    assert len(full) == 2 * (3 + 2 * 10) * 8
-    assert len(quick) == 2 * (3 + 2 * 3) * 8
+    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 9 controllers
+    assert len(full) == 2 * (3 + 2 * 10) * 9
+    assert len(quick) == 2 * (3 + 2 * 3) * 9
     assert len({r.run_id for r in full}) == len(full)
     assert {r.controller_key for r in full} >= {"passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook",
                                                 "groundhook", "hybrid", "mr-0V", "mr-vmax"}  # fmt: skip

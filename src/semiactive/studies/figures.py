@@ -62,6 +62,7 @@ CONTROLLER_COLORS: dict[str, str] = {
     "hybrid": "#9467bd",
     "mr-0V": "#8c564b",
     "mr-vmax": "#e377c2",
+    "fuzzy-de-pid-acc": "#17becf",
 }
 
 #: Line styles that differ from solid: Fuzzy-PID is dashed and drawn on top, so that it stays
@@ -80,6 +81,7 @@ CONTROLLER_LABELS: dict[str, str] = {
     "hybrid": "Hybrid",
     "mr-0V": "MR 0 V",
     "mr-vmax": "MR v_max",
+    "fuzzy-de-pid-acc": "Fuzzy-DE-PID (acc. objective)",
 }
 
 #: Figure file names in report order.

@@ -1,7 +1,8 @@
 """The paper's simulation study as data: which runs, with which settings.
 
-Controllers: the paper's three (passive, Fuzzy-PID, Fuzzy-DE-PID) and the classical
-baselines (skyhook, groundhook, hybrid, MR damper at 0 V and at v_max).  Roads: 2 Hz sines
+Controllers: the paper's three (passive, Fuzzy-PID, Fuzzy-DE-PID), the classical
+baselines (skyhook, groundhook, hybrid, MR damper at 0 V and at v_max) and, beyond the paper,
+Fuzzy-DE-PID with DE minimising the body acceleration instead of the body displacement.  Roads: 2 Hz sines
 of 4, 8 and 12 cm (the paper's Table 7 rows), the paper's random road (9 cm; its definition is
 ours, see :class:`semiactive.roads.RandomRoad`) and ISO 8608 class C at 20 m/s.  Random roads
 run over several seeds.  Vehicles: ``paper-sim`` (Table 3) and ``paper-rig`` (Table 5), both
@@ -44,6 +45,9 @@ def controllers(ranges: dict[str, tuple[float, float]] | None = None) -> dict[st
         "hybrid": "hybrid:alpha=0.5",
         "mr-0V": "constant:voltage=0",
         "mr-vmax": "constant:voltage=2.25",
+        # Beyond the paper: the same online DE minimising |body acceleration| instead of
+        # |body displacement| over the horizon.
+        "fuzzy-de-pid-acc": f"fuzzy-de-pid:{r},objective=acc",
     }
 
 

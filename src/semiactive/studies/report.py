@@ -739,6 +739,37 @@ def _de_verdict(doc: _Doc, d: _Data) -> None:
               f"(largest per-run p99) against the {1e3 / rate:g} ms control period; "
               f"{100 * frac:.2f} % of its steps missed the deadline.  These are wall-clock "
               "figures of the machine that ran the study.")  # fmt: skip
+    _acc_objective(doc, d)
+
+
+def _acc_objective(doc: _Doc, d: _Data) -> None:
+    """Beyond the paper: the online DE minimising |body acceleration| over the horizon."""
+    sim = d.df[d.df.vehicle == "paper-sim"]
+    key = "fuzzy-de-pid-acc"
+    if sim.empty or key not in set(sim.controller_key):
+        return
+    doc.h(3, "Beyond the paper: online DE on the body acceleration")
+    doc.p("The paper's DE minimises the IAE of the body displacement over the horizon, while "
+          "the paper (and ISO 2631) judge comfort by the body acceleration.  With "
+          "`objective=acc` the same online DE minimises the integral of |body acceleration| "
+          "over the same horizon instead:")  # fmt: skip
+    items = []
+    for road in _order(sim.road_key.unique(), ROADS):
+        g = sim[sim.road_key == road].pivot_table(index="seed", columns="controller_key",
+                                                  values="rms_body_acc")  # fmt: skip
+        if key not in g or "fuzzy-pid" not in g:
+            continue
+        diff = (g["fuzzy-pid"] - g[key]).dropna().to_numpy()
+        fz, ac = float(g["fuzzy-pid"].mean()), float(g[key].mean())
+        text = (f"`{road}`: {abs((fz - ac) / fz * 100):.2f} % "
+                f"{'lower' if ac < fz else 'higher'} RMS body acceleration than Fuzzy-PID "
+                f"({ac:.4g} vs {fz:.4g} m/s²)")  # fmt: skip
+        if diff.size > 1:
+            from scipy import stats
+
+            text += f", paired t-test p = {_p(float(stats.ttest_1samp(diff, 0.0).pvalue))} over {diff.size} seeds"
+        items.append(text + ".")
+    doc.ul(items)
 
 
 def _rerun(doc: _Doc, d: _Data) -> None:

@@ -96,7 +96,7 @@ def run_study(
     atomic_write_text(out / STUDY_FILE, json.dumps(study, indent=1))
     todo = [s for s in specs if not is_complete(run_path(out, s), s)]
     # Longest first (online DE) for load balance.
-    todo.sort(key=lambda s: (s.controller_key != "fuzzy-de-pid", -s.duration))
+    todo.sort(key=lambda s: (not s.controller_key.startswith("fuzzy-de-pid"), -s.duration))
     t0 = time.perf_counter()
     if todo:
         _warm_up()
