@@ -166,7 +166,7 @@ def bench_internal_model(n_starts: int = 200, horizon: float = 0.05) -> dict[str
     from semiactive.models.kernels import N_STATE, ros2_step
     from semiactive.roads import parse_road
     from semiactive.simulation import simulate
-    from semiactive.simulation.closed_loop import Plant, resolve
+    from semiactive.simulation.closed_loop import STATE_NAMES, Plant, resolve
     from semiactive.simulation.config import SimulationConfig
 
     cfg = SimulationConfig.build(vehicle="paper-sim", damper="paper", controller="fuzzy-pid",
@@ -177,15 +177,7 @@ def bench_internal_model(n_starts: int = 200, horizon: float = 0.05) -> dict[str
     road = parse_road(cfg.road)
     nh = int(round(horizon * cfg.control_rate))
     dt = 1.0 / cfg.control_rate
-    cols = [
-        "body_disp",
-        "wheel_disp",
-        "body_vel",
-        "wheel_vel",
-        "damper_y",
-        "damper_z",
-        "voltage_eff",
-    ]
+    cols = STATE_NAMES  # result columns holding the plant state, in state order
     rng = np.random.default_rng(0)
     starts = rng.integers(2000, r.t.size - nh - 1, n_starts)
     scale = float(np.sqrt(np.mean(r["body_disp"][2000:] ** 2)))
