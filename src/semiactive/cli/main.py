@@ -105,7 +105,13 @@ def simulate(
     ] = "paper",
     controller: Annotated[
         str,
-        Opt(help="Controller spec NAME[:key=value,...], e.g. passive, constant:voltage=1.0 [V]."),
+        Opt(
+            help="Controller spec NAME[:key=value,...]: passive, constant:voltage=V [V], "
+            "skyhook, groundhook, hybrid:alpha=A [-] (mode=onoff|continuous), "
+            "pid:kp=..,ki=..,kd=.. [N/m, N/(m s), N s/m], fuzzy-pid, fuzzy-de-pid "
+            "(pop, f, cr, max_gen, every, horizon [s], budget [s], preview, objective=iae|acc, "
+            "model_damper, ...); see semiactive.control.registry."
+        ),
     ] = "passive",
     road: Annotated[
         str,
