@@ -1,0 +1,15 @@
+"""Result files: atomic writes and the ``.h5`` / ``.csv`` / ``.parquet`` result tables."""
+
+from semiactive.io.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from semiactive.io.results import ResultTable, read_metadata, read_table, versions, write_table
+
+__all__ = [
+    "ResultTable",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "read_metadata",
+    "read_table",
+    "versions",
+    "write_table",
+]
