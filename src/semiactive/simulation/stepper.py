@@ -1,0 +1,121 @@
+"""A step-by-step quarter car (Gymnasium-style): ``reset(seed)`` then ``step(voltage)``.
+
+The same compiled plant as :func:`semiactive.simulation.run`, advanced one control period
+per call from Python.  It is the Python path of the closed loop and the shape a hardware-in-
+the-loop runtime or a learning agent needs: the caller owns the controller.
+
+Example::
+
+    from semiactive.simulation.stepper import QuarterCarSim
+
+    sim = QuarterCarSim(road="iso8608:class=C,speed=20", duration=10.0)
+    m = sim.reset(seed=1)
+    while not sim.done:
+        m = sim.step(2.25 if m.body_vel * m.susp_vel > 0 else 0.0)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from semiactive.control.measurements import N_MEAS, Measurement
+from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.models.kernels import N_STATE
+from semiactive.simulation import kernels as K
+from semiactive.simulation.config import SimulationConfig
+from semiactive.simulation.integrators import choose_step
+
+
+class QuarterCarSim:
+    """Quarter car advanced one control period per :meth:`step`.
+
+    Parameters
+    ----------
+    config : SimulationConfig, optional
+        Run description (its controller is ignored: the caller provides the voltages).
+    **kwargs
+        Fields of :class:`SimulationConfig` when ``config`` is not given.
+    """
+
+    def __init__(self, config: SimulationConfig | None = None, **kwargs: Any) -> None:
+        from semiactive.simulation.closed_loop import resolve
+
+        self.config = config if config is not None else SimulationConfig.build(**kwargs)
+        plant, _, road = resolve(
+            self.config.model_copy(update={"controller": "constant:voltage=0"})
+        )
+        self.plant = plant
+        self.road = road
+        self.period = 1.0 / self.config.control_rate
+        self.n_ctrl = int(round(self.config.duration * self.config.control_rate))
+        self.h, self.n_sub = choose_step(self.period, plant.vehicle, plant.damper, self.config.dt)
+        self._vp, self._dp = plant.vp, plant.dp
+        self._work = [np.zeros(N_STATE) for _ in range(4)]
+        self._meas = np.zeros(N_MEAS)
+        self.state = np.zeros(N_STATE)
+        self.k = 0
+        self.zr = np.zeros(0)
+        self.force = 0.0
+
+    @property
+    def done(self) -> bool:
+        """True once ``duration`` has been simulated."""
+        return self.k >= self.n_ctrl
+
+    @property
+    def v_max(self) -> float:
+        """Voltage saturation [V]."""
+        return self.plant.v_max
+
+    def _observe(self) -> Measurement:
+        j = self.k * self.n_sub
+        self.force = K.measure(self.state, self.k * self.period, self.zr[j], self.period,
+                               self._vp, self._dp, self._work[3], self._meas)  # fmt: skip
+        return Measurement.from_array(self._meas)
+
+    def reset(self, seed: int | None = None) -> Measurement:
+        """Start at static equilibrium with the road of ``seed``; returns the first measurement."""
+        s = self.config.seed if seed is None else int(seed)
+        t = np.arange(self.n_ctrl * self.n_sub + 1) * self.h
+        self.zr = np.ascontiguousarray(self.road.elevation(t, seed=s), dtype=np.float64)
+        self.state[:] = 0.0
+        self.k = 0
+        return self._observe()
+
+    @property
+    def measurement_array(self) -> np.ndarray:
+        """The packed measurement vector of the current step (a view)."""
+        return self._meas
+
+    def step(self, voltage: float) -> Measurement:
+        """Hold ``voltage`` [V] (saturated to [0, v_max]; NaN -> 0 V) for one control period.
+
+        Raises
+        ------
+        SimulationDiverged
+            The state became non-finite or left physical bounds.
+        """
+        from semiactive.simulation.closed_loop import DISP_LIMIT, STATE_NAMES
+
+        if self.zr.size == 0:
+            raise ConfigError("QuarterCarSim", "not reset", "call reset() before step()")
+        if self.done:
+            raise ConfigError(
+                "QuarterCarSim.step", self.k, f"< {self.n_ctrl} steps (duration reached)"
+            )
+        v = float(voltage)
+        v = 0.0 if not np.isfinite(v) else min(max(v, 0.0), self.v_max)
+        self.last_voltage = v
+        k1, k2, tmp, _ = self._work
+        ok = K.advance(self.state, self.zr, self.k * self.n_sub, self.n_sub, self.h, v, self._vp,
+                       self._dp, k1, k2, tmp)  # fmt: skip
+        if not ok or K.state_out_of_bounds(self.state, DISP_LIMIT, self.plant.z_limit):
+            raise SimulationDiverged(
+                (self.k + 1) * self.period, dict(zip(STATE_NAMES, self.state.tolist(), strict=True))
+            )
+        self.k += 1
+        if self.done:
+            return Measurement.from_array(self._meas)
+        return self._observe()
