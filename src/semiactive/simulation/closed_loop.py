@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext, Controller
-from semiactive.control.measurements import Measurement
 from semiactive.control.registry import parse_controller
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.damper import SpencerDamper
@@ -21,6 +20,7 @@ from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.result import SimulationResult
+from semiactive.simulation.stepper import QuarterCarSim, saturate
 
 DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
 STATE_NAMES = (
@@ -130,7 +130,9 @@ def run(config: SimulationConfig) -> SimulationResult:
         )  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
-        status, lat_s = _python_loop(s, plant, zr, n_ctrl, n_sub, h, controller, out, log_out)
+        sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub)
+        s = sim.state
+        status, lat_s = _python_loop(sim, zr, controller, out, log_out)
     wall = time.perf_counter() - wall0
     if status != K.STATUS_OK:
         raise SimulationDiverged(
@@ -153,33 +155,22 @@ def run(config: SimulationConfig) -> SimulationResult:
     )
 
 
-def _python_loop(s, plant, zr, n_ctrl, n_sub, h, controller, out, log_out):
-    """The Python path: same compiled plant, the controller called from the interpreter."""
-    vp, dp, v_max = plant.vp, plant.dp, plant.v_max
-    k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(4))
-    meas = np.zeros(len(Measurement.__dataclass_fields__))
-    lat = np.zeros(n_ctrl)
-    tc = h * n_sub
+def _python_loop(sim, zr, controller, out, log_out):
+    """The Python path: the stepper's compiled plant, the controller called from Python."""
+    lat = np.zeros(sim.n_ctrl)
     n_log = log_out.shape[1]
-    for i in range(n_ctrl):
-        j = i * n_sub
-        force = K.measure(s, i * tc, zr[j], tc, vp, dp, der, meas)
-        m = Measurement.from_array(meas)
+    m = sim.reset(road_samples=zr)
+    for i in range(sim.n_ctrl):
         t0 = time.perf_counter()
         v = controller.step(m)
         lat[i] = time.perf_counter() - t0
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ConfigError("controller.step()", v, "a voltage (float) [V]") from None
-        if not np.isfinite(v):
-            v = 0.0
-        v = min(max(v, 0.0), v_max)
-        K.record(out[i], s, meas, force, v)
+        v = saturate(v, sim.v_max)
+        K.record(out[i], sim.state, sim.measurement_array, sim.force, v)
         if n_log:
             log_out[i, :] = controller.log()
-        ok = K.advance(s, zr, j, n_sub, h, v, vp, dp, k1, k2, tmp)
-        if not ok or K.state_out_of_bounds(s, DISP_LIMIT, plant.z_limit):
+        try:
+            m = sim.step(v)
+        except SimulationDiverged:
             return i, lat
     return K.STATUS_OK, lat
 

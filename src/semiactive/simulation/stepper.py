@@ -28,6 +28,23 @@ from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 
 
+def saturate(voltage: Any, v_max: float) -> float:
+    """Voltage held by the loop: clipped to [0, v_max] [V], NaN/inf -> 0 V (the safe state).
+
+    The compiled loop applies the same rule (:func:`semiactive.simulation.kernels.closed_loop`).
+
+    Raises
+    ------
+    ConfigError
+        If ``voltage`` is not a number.
+    """
+    try:
+        v = float(voltage)
+    except (TypeError, ValueError):
+        raise ConfigError("controller.step()", voltage, "a voltage (float) [V]") from None
+    return 0.0 if not np.isfinite(v) else min(max(v, 0.0), v_max)
+
+
 class QuarterCarSim:
     """Quarter car advanced one control period per :meth:`step`.
 
@@ -42,15 +59,28 @@ class QuarterCarSim:
     def __init__(self, config: SimulationConfig | None = None, **kwargs: Any) -> None:
         from semiactive.simulation.closed_loop import resolve
 
-        self.config = config if config is not None else SimulationConfig.build(**kwargs)
-        plant, _, road = resolve(
-            self.config.model_copy(update={"controller": "constant:voltage=0"})
-        )
+        cfg = config if config is not None else SimulationConfig.build(**kwargs)
+        # The caller provides the voltages: resolve with an MR controller so the damper stays.
+        plant, _, road = resolve(cfg.model_copy(update={"controller": "constant:voltage=0"}))
+        period = 1.0 / cfg.control_rate
+        h, n_sub = choose_step(period, plant.vehicle, plant.damper, cfg.dt)
+        self._init(cfg, plant, road, h, n_sub)
+
+    @classmethod
+    def from_plant(cls, config: SimulationConfig, plant: Any, road: Any, h: float,
+                   n_sub: int) -> QuarterCarSim:  # fmt: skip
+        """Build from models already resolved by :func:`semiactive.simulation.run`."""
+        sim = cls.__new__(cls)
+        sim._init(config, plant, road, h, n_sub)
+        return sim
+
+    def _init(self, config: SimulationConfig, plant: Any, road: Any, h: float, n_sub: int) -> None:
+        self.config = config
         self.plant = plant
         self.road = road
-        self.period = 1.0 / self.config.control_rate
-        self.n_ctrl = int(round(self.config.duration * self.config.control_rate))
-        self.h, self.n_sub = choose_step(self.period, plant.vehicle, plant.damper, self.config.dt)
+        self.period = 1.0 / config.control_rate
+        self.n_ctrl = int(round(config.duration * config.control_rate))
+        self.h, self.n_sub = h, n_sub
         self._vp, self._dp = plant.vp, plant.dp
         self._work = [np.zeros(N_STATE) for _ in range(4)]
         self._meas = np.zeros(N_MEAS)
@@ -58,6 +88,7 @@ class QuarterCarSim:
         self.k = 0
         self.zr = np.zeros(0)
         self.force = 0.0
+        self.last_voltage = 0.0
 
     @property
     def done(self) -> bool:
@@ -75,11 +106,17 @@ class QuarterCarSim:
                                self._vp, self._dp, self._work[3], self._meas)  # fmt: skip
         return Measurement.from_array(self._meas)
 
-    def reset(self, seed: int | None = None) -> Measurement:
-        """Start at static equilibrium with the road of ``seed``; returns the first measurement."""
-        s = self.config.seed if seed is None else int(seed)
-        t = np.arange(self.n_ctrl * self.n_sub + 1) * self.h
-        self.zr = np.ascontiguousarray(self.road.elevation(t, seed=s), dtype=np.float64)
+    def reset(self, seed: int | None = None, road_samples: np.ndarray | None = None) -> Measurement:
+        """Start at static equilibrium with the road of ``seed``; returns the first measurement.
+
+        ``road_samples`` (the road on the integration grid [m]) skips the road synthesis
+        when the caller has it already.
+        """
+        if road_samples is None:
+            s = self.config.seed if seed is None else int(seed)
+            t = np.arange(self.n_ctrl * self.n_sub + 1) * self.h
+            road_samples = self.road.elevation(t, seed=s)
+        self.zr = np.ascontiguousarray(road_samples, dtype=np.float64)
         self.state[:] = 0.0
         self.k = 0
         return self._observe()
@@ -105,8 +142,7 @@ class QuarterCarSim:
             raise ConfigError(
                 "QuarterCarSim.step", self.k, f"< {self.n_ctrl} steps (duration reached)"
             )
-        v = float(voltage)
-        v = 0.0 if not np.isfinite(v) else min(max(v, 0.0), self.v_max)
+        v = saturate(voltage, self.v_max)
         self.last_voltage = v
         k1, k2, tmp, _ = self._work
         ok = K.advance(self.state, self.zr, self.k * self.n_sub, self.n_sub, self.h, v, self._vp,
