@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from semiactive.errors import ConfigError, check_positive
-from semiactive.models.vehicle import _read_toml
+from semiactive.models.vehicle import _read_toml, check_keys
 
 PARAM_NAMES: tuple[str, ...] = (
     "c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0",
@@ -173,15 +173,7 @@ class SpencerDamper:
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "custom") -> SpencerDamper:
         """Build from a mapping with the keys of :data:`PARAM_NAMES` (SI; v_max optional)."""
-        allowed = set(PARAM_NAMES)
-        unknown = sorted(set(data) - allowed - {"name"})
-        if unknown:
-            raise ConfigError(
-                f"damper.{unknown[0]}", data[unknown[0]], "known keys: " + ", ".join(PARAM_NAMES)
-            )
-        missing = [k for k in PARAM_NAMES if k not in data and k != "v_max"]
-        if missing:
-            raise ConfigError(f"damper.{missing[0]}", None, "required key (SI units)")
+        check_keys("damper", data, PARAM_NAMES, required=PARAM_NAMES[:-1])  # v_max optional
         kwargs = {k: data[k] for k in PARAM_NAMES if k in data}
         return cls(**kwargs, name=str(data.get("name", source)))
 

@@ -108,17 +108,8 @@ class QuarterCar:
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "custom") -> QuarterCar:
         """Build from a mapping with exactly the keys ``ms, mu, ks, kt, cs`` (SI)."""
-        allowed = {f.name for f in fields(cls)} - {"name"}
-        unknown = sorted(set(data) - allowed - {"name"})
-        if unknown:
-            raise ConfigError(
-                f"vehicle.{unknown[0]}",
-                data[unknown[0]],
-                "known keys: " + ", ".join(sorted(allowed)),
-            )
-        missing = sorted(allowed - set(data))
-        if missing:
-            raise ConfigError(f"vehicle.{missing[0]}", None, "required key (SI units)")
+        allowed = tuple(f.name for f in fields(cls) if f.name != "name")
+        check_keys("vehicle", data, allowed, required=allowed)
         return cls(**{k: data[k] for k in allowed}, name=str(data.get("name", source)))
 
     @classmethod
@@ -139,6 +130,26 @@ class QuarterCar:
     def to_dict(self) -> dict[str, Any]:
         """Parameters as a JSON-serialisable dict (SI)."""
         return asdict(self)
+
+
+def check_keys(
+    section: str, data: dict[str, Any], allowed: tuple[str, ...], required: tuple[str, ...]
+) -> None:
+    """Refuse unknown keys (``name`` aside) and missing required ones of a parameter table.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``section.key``, e.g. ``vehicle.foo``.
+    """
+    unknown = sorted(set(data) - set(allowed) - {"name"})
+    if unknown:
+        raise ConfigError(
+            f"{section}.{unknown[0]}", data[unknown[0]], "known keys: " + ", ".join(allowed)
+        )
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise ConfigError(f"{section}.{missing[0]}", None, "required key (SI units)")
 
 
 def _read_toml(path: str | Path, field: str) -> dict[str, Any]:
