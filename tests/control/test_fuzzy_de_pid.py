@@ -36,17 +36,16 @@ def test_rollout_equals_an_independent_simulation_of_the_pid():
     iae_plant = np.sum(np.abs(r_plant["body_disp"][1:51])) * 1e-3
     # Build the controller's data block for the same situation (rest, road held at 1 cm).
     from semiactive.control.base import ControlContext
-    from semiactive.control.fuzzy_de_pid import D_DE0, D_PID, D_S0, D_T0, D_ZR
     from semiactive.models import QuarterCar, SpencerDamper
 
     ctrl.setup(
         ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
     )
     fp, ip, st = ctrl.packed_arrays()
-    data = st[int(ip[-1]) :]
-    data[D_S0 : D_S0 + 7] = 0.0
-    data[D_ZR], data[D_T0], data[D_DE0] = 0.01, 0.0, 0.0
-    data[D_PID : D_PID + 4] = [0.0, 0.0, 0.0, 1.0]  # initialised filter at e = 0
+    data = ctrl.rollout_data(st)
+    # rest, road held at 1 cm, initialised derivative filter at e = 0
+    ctrl.set_rollout_start(data, s0=np.zeros(7), road=0.01, t0=0.0, de0=0.0,
+                           pid_state=[0.0, 0.0, 0.0, 1.0])  # fmt: skip
     iae_model = rollout_iae(gains, data)
     assert iae_model == pytest.approx(iae_plant, rel=1e-9)
 
@@ -104,7 +103,6 @@ def test_model_mismatch_and_preview_run():
 def test_acceleration_objective():
     """objective=acc: the rollout integrates |body acceleration| (checked against simulate)."""
     from semiactive.control.base import ControlContext
-    from semiactive.control.fuzzy_de_pid import D_DE0, D_PID, D_S0, D_T0, D_ZR
     from semiactive.models import QuarterCar, SpencerDamper
 
     gains = np.array([15000.0, 1500.0, 2500.0])
@@ -116,10 +114,9 @@ def test_acceleration_objective():
         ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
     )
     fp, ip, st = ctrl.packed_arrays()
-    data = st[int(ip[-1]) :]
-    data[D_S0 : D_S0 + 7] = 0.0
-    data[D_ZR], data[D_T0], data[D_DE0] = 0.01, 0.0, 0.0
-    data[D_PID : D_PID + 4] = [0.0, 0.0, 0.0, 1.0]
+    data = ctrl.rollout_data(st)
+    ctrl.set_rollout_start(data, s0=np.zeros(7), road=0.01, t0=0.0, de0=0.0,
+                           pid_state=[0.0, 0.0, 0.0, 1.0])  # fmt: skip
     assert rollout_iae(gains, data) == pytest.approx(iaa_plant, rel=1e-9)
     r = simulate(controller="fuzzy-de-pid:objective=acc,budget=1", damper="paper", road=ROAD,
                  duration=1.0)  # fmt: skip

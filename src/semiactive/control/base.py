@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.control.dispatch import controller_step
 from semiactive.control.measurements import Measurement
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
@@ -60,6 +61,9 @@ class ControlContext:
         The road on the integration grid [m] (simulation only; None on a rig).
     road_dt : float
         Grid step of ``road_preview`` [s].
+    parallel_damping : float
+        Viscous damping in parallel with the MR damper [N s/m] (part of the plant a
+        model-based controller describes).
     """
 
     vehicle: QuarterCar
@@ -69,6 +73,7 @@ class ControlContext:
     seed: int = 0
     road_preview: np.ndarray | None = None
     road_dt: float = 0.0
+    parallel_damping: float = 0.0
 
 
 class Controller(ABC):
@@ -112,9 +117,10 @@ class PythonController(Controller):
 
 
 class CompiledController(Controller):
-    """A controller with a compiled step function (kind id in the dispatcher).
+    """A controller with a compiled step function (its ``kind`` in the kinds table).
 
-    Subclasses implement :meth:`pack`, returning the float parameters, int parameters and
+    ``kind`` is ``int(Kind.NAME)`` of :class:`semiactive.control.kinds.Kind`.  Subclasses
+    implement :meth:`pack`, returning the float parameters, int parameters and
     initial state arrays that their ``@njit`` step function receives.  :meth:`step` runs
     the same compiled function from Python, so both paths give identical voltages.
     """
@@ -157,8 +163,6 @@ class CompiledController(Controller):
         return tuple(a.copy() for a in self._packed)  # type: ignore[return-value]
 
     def step(self, m: Measurement) -> float:
-        from semiactive.control.dispatch import controller_step
-
         if self._packed is None:
             self.reset()
         assert self._packed is not None

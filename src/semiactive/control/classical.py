@@ -4,18 +4,35 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 
+from semiactive._layout import layout, pack
 from semiactive.control.base import CompiledController, ControlContext
-from semiactive.control.dispatch import KIND_CONSTANT, KIND_PASSIVE
+from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError
+
+ConstantFp = layout("ConstantFp", voltage=1)
+"""Float parameters of :class:`Constant`: the voltage [V]."""
+
+
+@numba.njit(cache=True)
+def passive_step(fp, ip, state, meas, log):
+    """Passive car: no MR damper, the command is 0 V."""
+    return 0.0
+
+
+@numba.njit(cache=True)
+def constant_step(fp, ip, state, meas, log):
+    """Constant command voltage [V]."""
+    return fp[ConstantFp.voltage]
 
 
 class Passive(CompiledController):
     """The passive car: viscous damper ``cs`` of the vehicle, no MR damper."""
 
     name = "passive"
-    kind = KIND_PASSIVE
+    kind = int(Kind.PASSIVE)
     uses_mr_damper = False
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -32,7 +49,7 @@ class Constant(CompiledController):
     """
 
     name = "constant"
-    kind = KIND_CONSTANT
+    kind = int(Kind.CONSTANT)
 
     def __init__(self, voltage: float = 0.0) -> None:
         super().__init__()
@@ -44,7 +61,7 @@ class Constant(CompiledController):
         super().setup(ctx)
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return np.array([self.voltage]), np.zeros(1, np.int64), np.zeros(1)
+        return pack(ConstantFp, voltage=self.voltage), np.zeros(1, np.int64), np.zeros(1)
 
     def config(self) -> dict[str, Any]:
         return {"type": self.name, "voltage": self.voltage}

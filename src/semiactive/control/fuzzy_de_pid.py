@@ -4,28 +4,50 @@ At every control step (or every ``every`` steps):
 
 1. a damper-state observer advances the controller's internal damper model with the measured
    suspension travel and the previous command (y and z of Spencer's model are not
-   measurable);
+   measurable); where the sensor set measures the damper force (the measurement vector's
+   ``damper_force`` slot is finite; NaN means "not measured") the observer then corrects z
+   so that the model's force moves a fraction ``obs_gain`` of the way to the measured one
+   (the force is linear in z at fixed y, so ``obs_gain=1`` matches it exactly, smaller
+   values average sensor noise; 0 runs the observer open loop).  A measured effective
+   voltage (``voltage_eff``, the command feedback) replaces the modelled one likewise;
 2. the fuzzy system schedules gains g_f = (kp, ki, kd) from (e, de) as in Fuzzy-PID;
 3. DE/rand/1/bin (population 30, F = 0.1, CR = 0.9 by default, the paper's Table 1) starts
    from g_f plus random perturbations and minimises the IAE of the body displacement over a
    prediction horizon, obtained by rolling out the controller's *internal model* (quarter
-   car + Spencer damper + this PID law with the candidate gains held) from the current
-   state estimate;
-4. DE stops at the first generation holding a candidate whose IAE is below that of g_f and
-   applies it; after ``max_gen`` generations or the per-step time ``budget`` it falls back
-   to g_f (the fuzzy gains are always computed first, so a late DE never leaves the loop
-   without a safe output).  Compiled code cannot be pre-empted: the budget is checked before
-   every objective evaluation, so a step overruns it by at most one rollout.
+   car + Spencer damper + parallel damping + this PID law with the candidate gains held)
+   from the current state estimate;
+4. each step ends with one of four outcomes, logged as ``de_status`` and counted in the
+   run's ``de`` metrics:
 
-Internal model: its vehicle and damper parameters are separate from the plant's
-(``model_vehicle``, ``model_damper``; default the plant's), so model mismatch can be studied.
+   * ``improved`` -- a generation held a candidate whose objective is below that of g_f:
+     it is applied (the paper's early stop);
+   * ``max_gen`` -- no improvement within ``max_gen`` generations: g_f is applied;
+   * ``flat`` -- the population's objective values are all equal (the ``tol = 0`` exit of
+     :func:`~semiactive.control.de.de_minimize`): the clipped-optimal law is bang-bang, so
+     near g_f many gains give the very same voltage sequence and DE cannot improve; g_f is
+     applied;
+   * ``timed_out`` -- only with the opt-in ``budget``: the wall-clock budget ran out;
+     g_f (or the best candidate so far, if it improves) is applied.
+
+Reproducibility: by default the search stops on generation and evaluation counts only and
+never reads a clock, so voltages follow from the configuration and the seed, bit for bit,
+whatever the machine's load.  ``budget=SECONDS`` adds a wall-clock limit for rigs, where a
+late voltage is worse than a weaker one; the results then depend on the machine.  Compiled
+code cannot be pre-empted: the budget is checked before every objective evaluation, so a
+step overruns it by at most one rollout.  ``semiactive bench`` (``de_need``) measures how
+long the search needs without a budget.
+
+Internal model: its vehicle, damper and parallel damping are separate from the plant's
+(``model_vehicle``, ``model_damper``, ``model_parallel_damping``; default the plant's), so
+model mismatch can be studied.
 The road over the horizon is held at its last measured value by default;
 ``preview=True`` gives the true future road (simulation only).  The rollout integrates with
 ROS2 at ``model_dt`` (default 1 ms, one step per 1 kHz control period: four times coarser
 than the plant's accuracy rule, which is what makes 30 rollouts fit in a fraction of a
 millisecond; the W matrix of the integrator keeps the stiff hysteresis and the damper's
 pre-yield mode L-stable at that step, and the kernel still sub-steps where z moves fast.
-Its prediction error against the plant over the horizon is reported by ``semiactive bench``).
+Its prediction error over the horizon, from the controller's own estimate, with and without
+the force correction, is reported by ``semiactive bench`` (``de_prediction``)).
 
 Default horizon: 50 ms (50 control steps).  A gain change acts on the body through the
 damper force, whose effect on displacement grows like t^2, and the clipped-optimal law is
@@ -34,6 +56,12 @@ with 20 ms the objective was flat around the fuzzy gains in about half of the st
 improved 47 % of steps on the 4 cm, 2 Hz sine), with 50 ms in 96 %.  50 ms stays short
 against the body period (~0.9 s) and keeps the held-road assumption tolerable (a 2 Hz road
 turns by 36 degrees of phase); ``preview=true`` removes that assumption in simulation.
+
+Packed vectors (named layouts, :mod:`semiactive._layout`): ``fp`` is :data:`DeFp` (the
+fuzzy block, then the DE options) followed by the flattened fuzzy system; ``ip`` is
+:data:`DeIp` followed by the fuzzy system's ints; ``state`` is :data:`DeState`, the DE work
+arrays, then the rollout data block :data:`RolloutData` (and the preview road after it).
+Every field is read from the front.
 """
 
 from __future__ import annotations
@@ -43,27 +71,26 @@ from typing import Any
 import numba
 import numpy as np
 
+from semiactive._layout import layout, pack, unpack
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
-from semiactive.control.de import de_minimize
-from semiactive.control.fuzzy_pid import FuzzyPID, fuzzy_gains
+from semiactive.control.de import STOP_MAX_GEN, STOP_MAX_TIME, STOP_TARGET, STOP_TOL, de_minimize
+from semiactive.control.fuzzy_pid import FuzzyFp, FuzzyIp, FuzzyPID, fuzzy_gains
+from semiactive.control.kinds import Kind
 from semiactive.control.pid import (
-    N_PID_STATE,
-    P_DIRECT,
-    P_DT,
-    P_FGAIN,
-    P_ILIM,
-    P_TF,
-    P_VMAX,
+    PidFp,
+    PidState,
     filtered_derivative,
     force_to_voltage,
     pid_apply,
+    pid_voltage,
 )
 from semiactive.control.rng import rng_seed
 from semiactive.errors import ConfigError, check_positive, check_range
-from semiactive.models.damper import SpencerDamper
+from semiactive.models.damper import PARAM_NAMES, SpencerDamper
 from semiactive.models.kernels import (
     DZ_LIM,
+    K1,
     N_STATE,
     N_VP,
     VS,
@@ -76,45 +103,70 @@ from semiactive.models.kernels import (
     n_split,
     pack_vehicle,
     ros2_step,
+    spencer_rates,
     vehicle_rhs,
 )
 from semiactive.models.kernels import ETA as ETA_
 from semiactive.models.vehicle import QuarterCar
 from semiactive.simulation.clock import tick_seconds, ticks
 
-# ---- rollout data block (float64), a slice of the controller state -----------------------
-D_S0 = 0  # 7: initial state estimate
-D_ZR = 7  # held road [m]
-D_T0 = 8  # current time [s] (preview index)
-D_DE0 = 9  # current filtered de [m/s]
-D_PID = 10  # 4: PID state at the start
-D_VP = 14  # N_VP: model vehicle (pack_vehicle)
-D_DP = D_VP + N_VP  # 15: model damper
-D_DT = D_DP + 15  # control period [s]
-D_H = D_DT + 1  # model step [s]
-D_NH = D_DT + 2  # horizon [control steps]
-D_MSUB = D_DT + 3  # model steps per control step
-D_TF, D_ILIM, D_FGAIN, D_VMAX, D_DIRECT = range(D_DT + 4, D_DT + 9)
-D_PREV = D_DT + 9  # preview flag
-D_RDT = D_DT + 10  # preview road grid step [s]
-D_RLEN = D_DT + 11  # preview road length
-D_OBJ = D_DT + 12  # objective: 0 IAE of body displacement (paper), 1 of body acceleration
-SCR = D_DT + 13  # scratch: s, k1, k2, tmp (7 each), pid state (4)
-D_ROAD = SCR + 4 * N_STATE + N_PID_STATE  # preview road samples start here
-N_DATA_FIXED = D_ROAD
+N_DP = len(PARAM_NAMES)
+
+RolloutData = layout(
+    "RolloutData",
+    s0=N_STATE, zr=1, t0=1, de0=1, pid=PidState.size, vp=N_VP, dp=N_DP, dt=1, h=1, nh=1,
+    msub=1, tf=1, i_limit=1, f_gain=1, v_max=1, direct=1, preview=1, road_dt=1, road_len=1,
+    objective=1, scr_s=N_STATE, scr_k1=N_STATE, scr_k2=N_STATE, scr_tmp=N_STATE,
+    scr_pid=PidState.size,
+)  # fmt: skip
+"""The rollout's data block (the ``data`` of the DE objective): start state [SI], held road
+[m], time [s], filtered de [m/s], PID state, model vehicle and damper, control period and
+model step [s], horizon [control steps], model steps per control step, the PID law's
+parameters, preview flag, road grid step [s] and length, objective (0: IAE of the body
+displacement, 1: of the body acceleration), then scratch.  The preview road follows it."""
+
+DeState = layout(
+    "DeState",
+    pid=PidState.size, est=3, x_prev=1, xd_prev=1, v_prev=1, init=1, delta=3, count=1,
+    rng=4, out_x=3, lo=3, hi=3, gf=3,
+)  # fmt: skip
+"""Controller state: PID state, damper observer (y [m], z [m], u [V]), previous travel [m],
+travel rate [m/s] and command [V], initialised flag, last DE correction of the gains, step
+count, xoshiro256** state (4 uint64 words), DE result, gain bounds, fuzzy gains.  The DE
+work arrays (``pop`` objective values, then ``pop*3`` population) follow at
+``DeIp.work``, the rollout data block at ``DeIp.data``."""
+
+DeFp = layout(
+    "DeFp", fuzzy=FuzzyFp.size, F=1, CR=1, spread=1, budget=1, tick=1, obs_gain=1, z_max=1,
+    c_par=1,
+)  # fmt: skip
+"""Float parameters: the fuzzy block, DE scale factor and crossover rate [-], initial
+spread [-], wall-clock budget [s] (0: none), tick length [s], observer gain [-], z bound of
+the model damper [m], model parallel damping [N s/m].  The fuzzy system follows."""
+
+DeIp = layout("DeIp", fuzzy=FuzzyIp.size, pop=1, max_gen=1, every=1, work=1, data=1)
+"""Int parameters: the fuzzy block, population, generation cap, DE period [steps], offsets
+of the DE work arrays and of the rollout data block in the state.  The fuzzy ints follow."""
+
+assert FuzzyFp.pid == 0 and DeFp.fuzzy == 0 and DeIp.fuzzy == 0  # fields read from the front
+
+# Outcome codes of ``de_status`` (-1: DE did not run this step, see ``every``).
+OUTCOMES = {"improved": STOP_TARGET, "max_gen": STOP_MAX_GEN, "flat": STOP_TOL,
+            "timed_out": STOP_MAX_TIME}  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")
 def _road_at(data, t):
-    if data[D_PREV] == 0.0:
-        return data[D_ZR]
-    n = int(data[D_RLEN])
-    pos = t / data[D_RDT]
+    if data[RolloutData.preview] == 0.0:
+        return data[RolloutData.zr]
+    n = int(data[RolloutData.road_len])
+    pos = t / data[RolloutData.road_dt]
     i = int(pos)
+    r0 = RolloutData.size
     if i >= n - 1:
-        return data[D_ROAD + n - 1]
+        return data[r0 + n - 1]
     a = pos - i
-    return (1.0 - a) * data[D_ROAD + i] + a * data[D_ROAD + i + 1]
+    return (1.0 - a) * data[r0 + i] + a * data[r0 + i + 1]
 
 
 @numba.njit(cache=True)
@@ -123,27 +175,28 @@ def rollout_iae(x, data):
 
     The objective is the integral of |body displacement| [m s] (the paper's) or, with
     ``objective=acc``, of |body acceleration| [m/s].  Rolls out the internal model from the
-    state in ``data`` (see the D_* layout) under the PID + force-to-voltage law with the
-    candidate gains held.
+    state in ``data`` (layout :data:`RolloutData`) under the PID + force-to-voltage law with
+    the candidate gains held.
     """
-    s = data[SCR : SCR + N_STATE]
-    k1 = data[SCR + N_STATE : SCR + 2 * N_STATE]
-    k2 = data[SCR + 2 * N_STATE : SCR + 3 * N_STATE]
-    tmp = data[SCR + 3 * N_STATE : SCR + 4 * N_STATE]
-    pst = data[SCR + 4 * N_STATE : SCR + 4 * N_STATE + N_PID_STATE]
+    D = RolloutData
+    s = data[D.scr_s : D.scr_s + N_STATE]
+    k1 = data[D.scr_k1 : D.scr_k1 + N_STATE]
+    k2 = data[D.scr_k2 : D.scr_k2 + N_STATE]
+    tmp = data[D.scr_tmp : D.scr_tmp + N_STATE]
+    pst = data[D.scr_pid : D.scr_pid + PidState.size]
     for i in range(N_STATE):
-        s[i] = data[D_S0 + i]
-    for i in range(N_PID_STATE):
-        pst[i] = data[D_PID + i]
-    vp = data[D_VP : D_VP + N_VP]
-    dp = data[D_DP : D_DP + 15]
-    dt = data[D_DT]
-    h = data[D_H]
-    nh = int(data[D_NH])
-    msub = int(data[D_MSUB])
-    t0 = data[D_T0]
+        s[i] = data[D.s0 + i]
+    for i in range(PidState.size):
+        pst[i] = data[D.pid + i]
+    vp = data[D.vp : D.vp + N_VP]
+    dp = data[D.dp : D.dp + N_DP]
+    dt = data[D.dt]
+    h = data[D.h]
+    nh = int(data[D.nh])
+    msub = int(data[D.msub])
+    t0 = data[D.t0]
     kp, ki, kd = x[0], x[1], x[2]
-    on_acc = data[D_OBJ] != 0.0
+    on_acc = data[D.objective] != 0.0
     iae = 0.0
     for n in range(nh):
         t = t0 + n * dt
@@ -153,11 +206,11 @@ def rollout_iae(x, data):
         force, jzz, cz, fz = vehicle_rhs(s, zr, 0.0, vp, dp, k1)
         e = -s[ZS]
         if n == 0:
-            de = data[D_DE0]
+            de = data[D.de0]
         else:
-            de = filtered_derivative(e, pst, data[D_TF], dt)
-        fd = pid_apply(kp, ki, kd, e, de, pst, s[VS] - s[VU], data[D_ILIM], dt)
-        v = force_to_voltage(fd, force, data[D_VMAX], data[D_FGAIN], data[D_DIRECT])
+            de = filtered_derivative(e, pst, data[D.tf], dt)
+        fd = pid_apply(kp, ki, kd, e, de, pst, s[VS] - s[VU], data[D.i_limit], dt)
+        v = force_to_voltage(fd, force, data[D.v_max], data[D.f_gain], data[D.direct])
         k1[U] = -dp[ETA_] * (s[U] - v)
         if on_acc:
             iae += abs(k1[VS]) * dt  # body acceleration at the start of the interval
@@ -175,125 +228,147 @@ def rollout_iae(x, data):
     return iae
 
 
-# ---- controller state layout ------------------------------------------------------------
-C_PID = 0  # 4
-C_EST = 4  # 3: damper observer y, z, u
-C_XPREV, C_XDPREV, C_VPREV, C_INIT = 7, 8, 9, 10
-C_DELTA = 11  # 3: last DE correction of the gains
-C_COUNT = 14
-C_RNG = 15  # 4 (uint64 view)
-C_OUTX = 19  # 3
-C_LO = 22  # 3
-C_HI = 25  # 3
-C_GF = 28  # 3 fuzzy gains of this step
-C_WORK = 31  # work_fit (pop) then work_pop (pop*3) then the data block
+@numba.njit(cache=True)
+def observer_force(est, x, xd, dp, c_par):
+    """Damper force the observer's model predicts, c_par*x' + c1*y' + k1*x [N], and dF/dz.
 
-# ---- float block of the DE options (at fp offset stored in ip) ---------------------------
-E_F, E_CR, E_SPREAD, E_BUDGET, E_TICK, E_HOBS = range(6)
-N_E = 6
-# ip tail (last N_IT entries): [e_off, pop, max_gen, every, work_off, data_off]
-N_IT = 6
-
-LOG_NAMES = ("kp", "ki", "kd", "de_improved", "de_generations", "de_evaluations", "de_fallback")
+    Same convention as the measured ``damper_force`` (dynamic force, preload balanced,
+    parallel damping included).
+    """
+    _, _, _, c1yd, _, _, dfdz = spencer_rates(x, xd, est[0], est[1], est[2], est[2], dp)
+    return c_par * xd + c1yd + dp[K1] * x, dfdz
 
 
 @numba.njit(cache=True)
-def fuzzy_de_pid_step(fp, ip, state, meas, log):
-    """Fuzzy-DE-PID step (see module docstring); returns voltage [V]."""
-    t_start = ticks()
-    n_ip = ip.shape[0]
-    e_off = ip[n_ip - 6]
-    pop = ip[n_ip - 5]
-    max_gen = ip[n_ip - 4]
-    every = ip[n_ip - 3]
-    w_off = ip[n_ip - 2]
-    d_off = ip[n_ip - 1]
-    dt = fp[P_DT]
-    data = state[d_off:]
-    dp = data[D_DP : D_DP + 15]
+def observer_update(est, state, meas, fp, data, dt):
+    """Advance the damper observer ``est`` = (y, z, u) to this step; correct with measurements.
+
+    Prediction: the internal damper model driven by the measured travel (linear between
+    control steps) under the previous command.  Correction (where measured): u from the
+    effective-voltage feedback, then z from the damper force (see the module docstring).
+    """
+    dp = data[RolloutData.dp : RolloutData.dp + N_DP]
     x = meas[M.TRAVEL]
     xd = meas[M.TRAVEL_VEL]
-    est = state[C_EST : C_EST + 3]
-    # 1. damper observer (internal model driven by the measured travel)
-    if state[C_INIT] == 0.0:
-        state[C_INIT] = 1.0
+    if state[DeState.init] == 0.0:
+        state[DeState.init] = 1.0
         est[0] = x  # static equilibrium: y = x (deviation coordinates)
         est[1] = 0.0
-        est[2] = meas[M.U_EFF] if np.isfinite(meas[M.U_EFF]) else 0.0
+        est[2] = 0.0
     else:
-        nsub = int(data[D_MSUB])
+        nsub = int(data[RolloutData.msub])
         h = dt / nsub
-        x0 = state[C_XPREV]
-        v0 = state[C_XDPREV]
+        x0 = state[DeState.x_prev]
+        v0 = state[DeState.xd_prev]
         for k in range(nsub):
             a = k / nsub
             b = (k + 1) / nsub
             damper_ros2_step(est, x0 + a * (x - x0), v0 + a * (xd - v0), x0 + b * (x - x0),
-                             v0 + b * (xd - v0), state[C_VPREV], h, dp)  # fmt: skip
+                             v0 + b * (xd - v0), state[DeState.v_prev], h, dp)  # fmt: skip
+    if np.isfinite(meas[M.U_EFF]):
+        est[2] = meas[M.U_EFF]
+    gain = fp[DeFp.obs_gain]
+    f_meas = meas[M.FORCE]
+    if gain > 0.0 and np.isfinite(f_meas):
+        f_pred, dfdz = observer_force(est, x, xd, dp, fp[DeFp.c_par])
+        if dfdz > 0.0:
+            zm = fp[DeFp.z_max]
+            z = est[1] + gain * (f_meas - f_pred) / dfdz
+            est[1] = min(max(z, -zm), zm)
+
+
+@numba.njit(cache=True)
+def fuzzy_de_pid_step(fp, ip, state, meas, log):
+    """Fuzzy-DE-PID step (see module docstring); returns voltage [V].
+
+    Logs kp, ki, kd, de_improved, de_generations, de_evaluations, de_fallback, de_status.
+    """
+    budget = fp[DeFp.budget]
+    timed = budget > 0.0
+    t_start = ticks() if timed else 0  # the default never reads a clock
+    pop = ip[DeIp.pop]
+    max_gen = ip[DeIp.max_gen]
+    every = ip[DeIp.every]
+    w_off = ip[DeIp.work]
+    d_off = ip[DeIp.data]
+    dt = fp[PidFp.dt]
+    data = state[d_off:]
+    est = state[DeState.est : DeState.est + 3]
+    # 1. damper observer (internal model driven by the measured travel)
+    observer_update(est, state, meas, fp, data, dt)
     # 2. fuzzy gains
-    pid = state[C_PID : C_PID + N_PID_STATE]
+    pid = state[DeState.pid : DeState.pid + PidState.size]
     e = -meas[M.ZS]
-    de = filtered_derivative(e, pid, fp[P_TF], dt)
-    gf = state[C_GF : C_GF + 3]
-    fis_out = np.empty(3)
+    de = filtered_derivative(e, pid, fp[PidFp.tf], dt)
+    gf = state[DeState.gf : DeState.gf + 3]
+    fis_out = np.empty(ip[FuzzyIp.n_out])
     fuzzy_gains(fp, ip, e, de, fis_out, gf)
-    lo = state[C_LO : C_LO + 3]
-    hi = state[C_HI : C_HI + 3]
+    lo = state[DeState.lo : DeState.lo + 3]
+    hi = state[DeState.hi : DeState.hi + 3]
+    delta = state[DeState.delta : DeState.delta + 3]
     gains = np.empty(3)
     improved = 0.0
     n_gen = 0
     n_eval = 0
     fallback = 0.0
-    count = int(state[C_COUNT])
-    state[C_COUNT] = count + 1
+    status = -1
+    count = int(state[DeState.count])
+    state[DeState.count] = count + 1
     if count % every == 0:
-        for i in range(4):
-            data[D_S0 + i] = meas[M.ZS + i]
-        data[D_S0 + 4] = est[0]
-        data[D_S0 + 5] = est[1]
-        data[D_S0 + 6] = est[2]
+        D = RolloutData
+        data[D.s0 + ZS] = meas[M.ZS]
+        data[D.s0 + 1] = meas[M.ZU]
+        data[D.s0 + VS] = meas[M.VS]
+        data[D.s0 + VU] = meas[M.VU]
+        data[D.s0 + 4] = est[0]
+        data[D.s0 + 5] = est[1]
+        data[D.s0 + 6] = est[2]
         zr = meas[M.ROAD]
-        data[D_ZR] = zr if np.isfinite(zr) else 0.0
-        data[D_T0] = meas[M.T]
-        data[D_DE0] = de
-        for i in range(N_PID_STATE):
-            data[D_PID + i] = pid[i]
+        data[D.zr] = zr if np.isfinite(zr) else 0.0
+        data[D.t0] = meas[M.T]
+        data[D.de0] = de
+        for i in range(PidState.size):
+            data[D.pid + i] = pid[i]
         f_ref = rollout_iae(gf, data)
         n_eval = 1
-        spent = (ticks() - t_start) * fp[e_off + E_TICK]
-        remaining = fp[e_off + E_BUDGET] - spent
-        if remaining > 0.0:
+        remaining = 0.0  # 0: no wall-clock budget in de_minimize
+        if timed:
+            remaining = budget - (ticks() - t_start) * fp[DeFp.tick]
+        if timed and remaining <= 0.0:
+            status = STOP_MAX_TIME
+            fallback = 1.0
+        else:
             work_fit = state[w_off : w_off + pop]
             work_pop = state[w_off + pop : w_off + 4 * pop].reshape((pop, 3))
-            out_x = state[C_OUTX : C_OUTX + 3]
-            rng = state[C_RNG : C_RNG + 4].view(np.uint64)
+            out_x = state[DeState.out_x : DeState.out_x + 3]
+            rng = state[DeState.rng : DeState.rng + 4].view(np.uint64)
             n_gen, ne, imp, f_best, status = de_minimize(
-                rollout_iae, data, gf, f_ref, lo, hi, pop, fp[e_off + E_F], fp[e_off + E_CR],
-                max_gen, fp[e_off + E_SPREAD], rng, work_pop, work_fit, out_x, 0, remaining, 0.0,
+                rollout_iae, data, gf, f_ref, lo, hi, pop, fp[DeFp.F], fp[DeFp.CR], max_gen,
+                fp[DeFp.spread], rng, work_pop, work_fit, out_x, 0, remaining, 0.0,
             )  # fmt: skip
             n_eval += ne
             if imp:
                 improved = 1.0
+                status = STOP_TARGET  # a budget stop that still improved counts as improved
                 for g in range(3):
                     gains[g] = out_x[g]
-                    state[C_DELTA + g] = out_x[g] - gf[g]
+                    delta[g] = out_x[g] - gf[g]
             else:
                 fallback = 1.0
-        else:
-            fallback = 1.0
         if improved == 0.0:
             for g in range(3):
                 gains[g] = gf[g]
-                state[C_DELTA + g] = 0.0
+                delta[g] = 0.0
     else:
         for g in range(3):
-            gains[g] = min(max(gf[g] + state[C_DELTA + g], lo[g]), hi[g])
-    fd = pid_apply(gains[0], gains[1], gains[2], e, de, pid, meas[M.TRAVEL_VEL], fp[P_ILIM], dt)
-    v = force_to_voltage(fd, meas[M.FORCE], fp[P_VMAX], fp[P_FGAIN], fp[P_DIRECT])
-    v = min(max(v, 0.0), fp[P_VMAX])
-    state[C_XPREV] = x
-    state[C_XDPREV] = xd
-    state[C_VPREV] = v
+            gains[g] = min(max(gf[g] + delta[g], lo[g]), hi[g])
+    fd = pid_apply(gains[0], gains[1], gains[2], e, de, pid, meas[M.TRAVEL_VEL],
+                   fp[PidFp.i_limit], dt)  # fmt: skip
+    v = pid_voltage(fp, fd, meas)
+    v = min(max(v, 0.0), fp[PidFp.v_max])
+    state[DeState.x_prev] = meas[M.TRAVEL]
+    state[DeState.xd_prev] = meas[M.TRAVEL_VEL]
+    state[DeState.v_prev] = v
     log[0] = gains[0]
     log[1] = gains[1]
     log[2] = gains[2]
@@ -301,7 +376,12 @@ def fuzzy_de_pid_step(fp, ip, state, meas, log):
     log[4] = n_gen
     log[5] = n_eval
     log[6] = fallback
+    log[7] = status
     return v
+
+
+LOG_NAMES = ("kp", "ki", "kd", "de_improved", "de_generations", "de_evaluations", "de_fallback",
+             "de_status")  # fmt: skip
 
 
 class FuzzyDEPID(FuzzyPID):
@@ -325,13 +405,19 @@ class FuzzyDEPID(FuzzyPID):
     model_dt : float
         Integration step of the internal model [s].
     budget : float, optional
-        Time budget of one control step [s] (default 80 % of the control period).
+        Wall-clock budget of one control step [s] (opt-in, for rigs).  Default None: no
+        clock is read and results depend on configuration and seed only.
     spread : float
         Initial population perturbation, fraction of each gain range [-].
     preview : bool
         Give the internal model the true future road (simulation only).
     model_vehicle, model_damper : preset name, TOML path or object, optional
         Internal-model parameters (default: the plant's).
+    model_parallel_damping : float, optional
+        Parallel viscous damping of the internal model [N s/m] (default: the plant's).
+    obs_gain : float
+        Fraction of the damper-force residual the observer corrects per step, in [0, 1]
+        [-] (0: open-loop observer; used only where the damper force is measured).
     objective : {"iae", "acc"}
         What DE minimises over the horizon: the IAE of the body displacement (the paper's)
         or the integral of |body acceleration| (a comfort-aligned extension).
@@ -340,16 +426,18 @@ class FuzzyDEPID(FuzzyPID):
     """
 
     name = "fuzzy-de-pid"
-    kind = 7
+    kind = int(Kind.FUZZY_DE_PID)
     log_names = LOG_NAMES
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m", "de_improved": "-",
-                 "de_generations": "-", "de_evaluations": "-", "de_fallback": "-"}  # fmt: skip
+                 "de_generations": "-", "de_evaluations": "-", "de_fallback": "-",
+                 "de_status": "-"}  # fmt: skip
 
     def __init__(self, *, pop: int = 30, F: float = 0.1, CR: float = 0.9, max_gen: int = 5,
                  every: int = 1, horizon: float = 0.05, model_dt: float = 1e-3,
                  budget: float | None = None, spread: float = 0.1, preview: bool = False,
-                 model_vehicle: Any = None, model_damper: Any = None, objective: str = "iae",
-                 **fuzzy_kwargs: Any) -> None:  # fmt: skip
+                 model_vehicle: Any = None, model_damper: Any = None,
+                 model_parallel_damping: float | None = None, obs_gain: float = 0.5,
+                 objective: str = "iae", **fuzzy_kwargs: Any) -> None:  # fmt: skip
         super().__init__(**fuzzy_kwargs)
         if objective not in ("iae", "acc"):
             raise ConfigError(
@@ -374,6 +462,13 @@ class FuzzyDEPID(FuzzyPID):
         self.preview = bool(preview)
         self.model_vehicle = None if model_vehicle is None else QuarterCar.resolve(model_vehicle)
         self.model_damper = None if model_damper is None else SpencerDamper.resolve(model_damper)
+        self.model_parallel_damping = (
+            None
+            if model_parallel_damping is None
+            else check_positive("controller.model_parallel_damping", model_parallel_damping,
+                                "N s/m", allow_zero=True)
+        )  # fmt: skip
+        self.obs_gain = check_range("controller.obs_gain", obs_gain, 0.0, 1.0, "-")
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if ctx.damper is None:
@@ -382,9 +477,13 @@ class FuzzyDEPID(FuzzyPID):
             )
         if self.preview and ctx.road_preview is None:
             raise ConfigError("controller.preview", True, "false (no road preview on this system)")
-        fp_fz, ip_fz = self._fp_ip(ctx)
         veh = self.model_vehicle or ctx.vehicle
         dmp = self.model_damper or ctx.damper
+        c_par = (
+            ctx.parallel_damping
+            if self.model_parallel_damping is None
+            else self.model_parallel_damping
+        )
         nh = max(1, int(round(self.horizon / ctx.period)))
         if self.model_dt > ctx.period * (1 + 1e-9):
             raise ConfigError(
@@ -399,64 +498,83 @@ class FuzzyDEPID(FuzzyPID):
                 self.model_dt,
                 f"<= {h_stable:.3g} [s] (stability of the internal model)",
             )
-        budget = self.budget if self.budget is not None else 0.8 * ctx.period
-        e_off = fp_fz.size
-        efp = np.zeros(N_E)
-        efp[[E_F, E_CR, E_SPREAD, E_BUDGET, E_TICK, E_HOBS]] = [
-            self.F,
-            self.CR,
-            self.spread,
-            budget,
-            tick_seconds(),
-            h,
-        ]
-        fp = np.concatenate([fp_fz, efp])
-        road = ctx.road_preview if self.preview else np.zeros(0)
         pop = self.pop
-        w_off = C_WORK
-        d_off = C_WORK + 4 * pop
-        state = np.zeros(d_off + N_DATA_FIXED + road.size)
-        data = state[d_off:]
-        data[D_VP : D_VP + N_VP] = pack_vehicle(
-            veh.ms, veh.mu, veh.ks, veh.kt, 0.0, True, dmp.packed()
-        )
-        data[D_DP : D_DP + 15] = dmp.packed()
-        data[D_DT], data[D_H], data[D_NH], data[D_MSUB] = ctx.period, h, nh, msub
-        data[D_TF], data[D_ILIM], data[D_FGAIN], data[D_VMAX], data[D_DIRECT] = (
-            fp_fz[P_TF], fp_fz[P_ILIM], fp_fz[P_FGAIN], fp_fz[P_VMAX], fp_fz[P_DIRECT])  # fmt: skip
-        data[D_PREV] = 1.0 if self.preview else 0.0
-        data[D_OBJ] = 1.0 if self.objective == "acc" else 0.0
-        data[D_RDT] = ctx.road_dt
-        data[D_RLEN] = road.size
-        data[D_ROAD : D_ROAD + road.size] = road
+        w_off = DeState.size
+        d_off = w_off + 4 * pop
+        fp_de = pack(DeFp, fuzzy=np.zeros(FuzzyFp.size), F=self.F, CR=self.CR,
+                     spread=self.spread, budget=0.0 if self.budget is None else self.budget,
+                     tick=tick_seconds() if self.budget is not None else 0.0,
+                     obs_gain=self.obs_gain, z_max=dmp.z_max, c_par=c_par)  # fmt: skip
+        ip_de = pack(DeIp, np.int64, fuzzy=np.zeros(FuzzyIp.size), pop=pop,
+                     max_gen=self.max_gen, every=self.every, work=w_off, data=d_off)  # fmt: skip
+        # The DE fields follow the fuzzy block (DeFp.fuzzy/DeIp.fuzzy are that block).
+        fp, ip = self._fp_ip(ctx, fp_de[FuzzyFp.size :], ip_de[FuzzyIp.size :])
+        road = ctx.road_preview if self.preview else np.zeros(0)
+        fz = unpack(PidFp, fp)
+        data = pack(
+            RolloutData,
+            s0=np.zeros(N_STATE), zr=0.0, t0=0.0, de0=0.0, pid=np.zeros(PidState.size),
+            vp=pack_vehicle(veh.ms, veh.mu, veh.ks, veh.kt, c_par, True, dmp.packed()),
+            dp=dmp.packed(), dt=ctx.period, h=h, nh=nh, msub=msub, tf=fz["tf"],
+            i_limit=fz["i_limit"], f_gain=fz["f_gain"], v_max=fz["v_max"], direct=fz["direct"],
+            preview=1.0 if self.preview else 0.0, road_dt=ctx.road_dt, road_len=road.size,
+            objective=1.0 if self.objective == "acc" else 0.0, scr_s=np.zeros(N_STATE),
+            scr_k1=np.zeros(N_STATE), scr_k2=np.zeros(N_STATE), scr_tmp=np.zeros(N_STATE),
+            scr_pid=np.zeros(PidState.size),
+        )  # fmt: skip
+        state = np.zeros(d_off + RolloutData.size + road.size)
+        state[d_off : d_off + RolloutData.size] = data
+        state[d_off + RolloutData.size :] = road
         lo = [self.ranges[k][0] for k in ("kp", "ki", "kd")]
         hi = [self.ranges[k][1] for k in ("kp", "ki", "kd")]
-        state[C_LO : C_LO + 3] = lo
-        state[C_HI : C_HI + 3] = hi
-        rng_seed(state[C_RNG : C_RNG + 4].view(np.uint64), int(ctx.seed))
-        tail = np.array([e_off, pop, self.max_gen, self.every, w_off, d_off], dtype=np.int64)
-        assert tail.size == N_IT
-        return fp, np.concatenate([ip_fz, tail]), state
+        state[DeState.lo : DeState.lo + 3] = lo
+        state[DeState.hi : DeState.hi + 3] = hi
+        rng_seed(state[DeState.rng : DeState.rng + 4].view(np.uint64), int(ctx.seed))
+        return fp, ip, state
+
+    def rollout_data(self, state: np.ndarray) -> np.ndarray:
+        """View of the rollout data block (:data:`RolloutData`) in a packed ``state``."""
+        return state[DeState.size + 4 * self.pop :]
+
+    @staticmethod
+    def set_rollout_start(data: np.ndarray, *, s0: Any, road: float, t0: float, de0: float,
+                          pid_state: Any) -> None:  # fmt: skip
+        """Write the start of a rollout into ``data`` (state [SI], held road [m], time [s],
+        filtered de [m/s], PID state), as the step does before it runs DE."""
+        D = RolloutData
+        data[D.s0 : D.s0 + N_STATE] = s0
+        data[D.zr], data[D.t0], data[D.de0] = road, t0, de0
+        data[D.pid : D.pid + PidState.size] = pid_state
 
     def config(self) -> dict[str, Any]:
         d = super().config()
         d.update(type=self.name, pop=self.pop, F=self.F, CR=self.CR, max_gen=self.max_gen,
                  every=self.every, horizon=self.horizon, model_dt=self.model_dt,
                  budget=self.budget, spread=self.spread, preview=self.preview,
-                 objective=self.objective,
+                 objective=self.objective, obs_gain=self.obs_gain,
                  model_vehicle=self.model_vehicle.to_dict() if self.model_vehicle else "plant",
-                 model_damper=self.model_damper.to_dict() if self.model_damper else "plant")  # fmt: skip
+                 model_damper=self.model_damper.to_dict() if self.model_damper else "plant",
+                 model_parallel_damping=("plant" if self.model_parallel_damping is None
+                                         else self.model_parallel_damping))  # fmt: skip
         return d
 
     def summary(self, columns: dict[str, np.ndarray]) -> dict[str, Any]:
-        """The ``de`` figures of a run: steps, improved/fallback fractions, means per step."""
+        """The ``de`` figures of a run: steps, outcome counts and fractions, means per step.
+
+        Outcomes (module docstring): ``n_improved``, ``n_max_gen``, ``n_flat``,
+        ``n_timed_out`` (they sum to ``steps``); ``fallback_fraction`` is the share of
+        steps that applied the fuzzy gains (every outcome but ``improved``).
+        """
         ran = columns["de_evaluations"] > 0
         n = int(np.count_nonzero(ran))
         if n == 0:
             return {"de": {"steps": 0}}
+        status = columns["de_status"][ran]
+        counts = {f"n_{k}": int(np.count_nonzero(status == code)) for k, code in OUTCOMES.items()}
         return {
             "de": {
                 "steps": n,
+                **counts,
                 "improved_fraction": float(np.mean(columns["de_improved"][ran])),
                 "generations_mean": float(np.mean(columns["de_generations"][ran])),
                 "fallback_fraction": float(np.mean(columns["de_fallback"][ran])),

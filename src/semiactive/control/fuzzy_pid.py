@@ -10,6 +10,12 @@ given (``--fis FILE``); the default is :func:`semiactive.control.fuzzy.paper_fuz
 
 The fuzzy system's packed arrays are flattened into the controller's float and int parameter
 vectors (:func:`flatten_fis`) and viewed back inside compiled code (:func:`fis_eval_flat`).
+
+Packed vectors (named layouts, :mod:`semiactive._layout`): ``fp`` starts with
+:data:`FuzzyFp` (the PID block :data:`~semiactive.control.pid.PidFp` at offset 0, then the
+gain ranges), ``ip`` with :data:`FuzzyIp`, whose ``fis_f`` and ``fis_i`` fields hold the
+offsets of the flattened fuzzy system in ``fp`` and ``ip``.  Every field is read from the
+front, so a vector padded at its end (a batch) reads the same.
 """
 
 from __future__ import annotations
@@ -20,27 +26,30 @@ from typing import Any
 import numba
 import numpy as np
 
+from semiactive._layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.fuzzy import FuzzySystem, fis_eval, paper_fuzzy_pid
+from semiactive.control.kinds import Kind
 from semiactive.control.pid import (
-    N_PID_FP,
-    N_PID_STATE,
-    P_DIRECT,
-    P_DT,
-    P_FGAIN,
-    P_ILIM,
-    P_TF,
-    P_VMAX,
+    PidFp,
+    PidState,
     _mode,
     filtered_derivative,
-    force_to_voltage,
     pid_apply,
     pid_fp,
+    pid_voltage,
 )
 from semiactive.errors import ConfigError, check_positive
 
-N_FIS_HDR = 8
+FisHdr = layout("FisHdr", n_in=1, t_in=1, n_rules=1, n_out=1, t_out=1, res=1, and_mode=1, pad=1)
+"""Header of a flattened fuzzy system's int vector (sizes of its blocks)."""
+FuzzyFp = layout("FuzzyFp", pid=PidFp.size, kp_range=2, ki_range=2, kd_range=2)
+"""Float parameters of the fuzzy PIDs: the PID block, then (min, max) of each gain."""
+FuzzyIp = layout("FuzzyIp", i_kp=1, i_ki=1, i_kd=1, n_out=1, fis_f=1, fis_i=1)
+"""Int parameters: index of each gain among the fuzzy outputs, number of outputs, and the
+offsets of the flattened fuzzy system in fp (``fis_f``) and ip (``fis_i``)."""
+assert FuzzyFp.pid == 0  # PidFp fields index the fuzzy vectors directly
 
 
 def flatten_fis(system: FuzzySystem) -> tuple[np.ndarray, np.ndarray]:
@@ -55,7 +64,8 @@ def flatten_fis(system: FuzzySystem) -> tuple[np.ndarray, np.ndarray]:
     n_in, t_in = in_range.shape[0], in_kind.shape[0]
     n_rules, n_out = rule_con.shape
     t_out, res = out_mf.shape
-    hdr = np.array([n_in, t_in, n_rules, n_out, t_out, res, int(and_mode[0]), 0], dtype=np.int64)
+    hdr = pack(FisHdr, np.int64, n_in=n_in, t_in=t_in, n_rules=n_rules, n_out=n_out,
+               t_out=t_out, res=res, and_mode=int(and_mode[0]), pad=0)  # fmt: skip
     ivec = np.concatenate([hdr, in_ptr, in_kind, rule_ant.ravel(), rule_con.ravel(), out_ptr])
     fvec = np.concatenate(
         [a.ravel() for a in (in_range, in_par, out_mf, out_wa, out_wm, out_range)]
@@ -66,13 +76,13 @@ def flatten_fis(system: FuzzySystem) -> tuple[np.ndarray, np.ndarray]:
 @numba.njit(cache=True)
 def fis_eval_flat(f, f0, iv, i0, x_in, out):
     """Evaluate a flattened fuzzy system stored at ``f[f0:]`` and ``iv[i0:]``."""
-    n_in = iv[i0]
-    t_in = iv[i0 + 1]
-    n_rules = iv[i0 + 2]
-    n_out = iv[i0 + 3]
-    t_out = iv[i0 + 4]
-    res = iv[i0 + 5]
-    p = i0 + N_FIS_HDR
+    n_in = iv[i0 + FisHdr.n_in]
+    t_in = iv[i0 + FisHdr.t_in]
+    n_rules = iv[i0 + FisHdr.n_rules]
+    n_out = iv[i0 + FisHdr.n_out]
+    t_out = iv[i0 + FisHdr.t_out]
+    res = iv[i0 + FisHdr.res]
+    p = i0 + FisHdr.size
     in_ptr = iv[p : p + n_in + 1]
     p += n_in + 1
     in_kind = iv[p : p + t_in]
@@ -82,7 +92,7 @@ def fis_eval_flat(f, f0, iv, i0, x_in, out):
     rule_con = iv[p : p + n_rules * n_out].reshape((n_rules, n_out))
     p += n_rules * n_out
     out_ptr = iv[p : p + n_out + 1]
-    and_mode = iv[i0 + 6 : i0 + 7]
+    and_mode = iv[i0 + FisHdr.and_mode : i0 + FisHdr.and_mode + 1]
     q = f0
     in_range = f[q : q + 2 * n_in].reshape((n_in, 2))
     q += 2 * n_in
@@ -99,40 +109,34 @@ def fis_eval_flat(f, f0, iv, i0, x_in, out):
              out_wm, out_range, and_mode, x_in, out)  # fmt: skip
 
 
-# fp layout after the PID block: gain ranges, then the flattened fuzzy system.
-G_KP_MIN = N_PID_FP
-G_OFF = N_PID_FP + 6  # start of the fuzzy floats
-# ip layout: [i_kp, i_ki, i_kd, n_out] then the fuzzy ints at I_OFF.
-I_OFF = 4
-
-
 @numba.njit(cache=True, inline="always")
 def fuzzy_gains(fp, ip, e, de, fis_out, gains):
     """Scheduled gains (kp, ki, kd) from the fuzzy factors; writes ``gains``."""
     x_in = np.empty(2)
     x_in[0] = e
     x_in[1] = de
-    fis_eval_flat(fp, G_OFF, ip, I_OFF, x_in, fis_out)
+    fis_eval_flat(fp, ip[FuzzyIp.fis_f], ip, ip[FuzzyIp.fis_i], x_in, fis_out)
     for g in range(3):
-        lo = fp[G_KP_MIN + 2 * g]
-        hi = fp[G_KP_MIN + 2 * g + 1]
-        gains[g] = lo + fis_out[ip[g]] * (hi - lo)
+        lo = fp[FuzzyFp.kp_range + 2 * g]
+        hi = fp[FuzzyFp.kp_range + 2 * g + 1]
+        gains[g] = lo + fis_out[ip[FuzzyIp.i_kp + g]] * (hi - lo)
 
 
 @numba.njit(cache=True)
 def fuzzy_pid_step(fp, ip, state, meas, log):
     """Fuzzy-PID step; state = PID state; logs kp, ki, kd; returns voltage [V]."""
-    dt = fp[P_DT]
+    dt = fp[PidFp.dt]
     e = -meas[M.ZS]
-    de = filtered_derivative(e, state, fp[P_TF], dt)
-    fis_out = np.empty(ip[3])
+    de = filtered_derivative(e, state, fp[PidFp.tf], dt)
+    fis_out = np.empty(ip[FuzzyIp.n_out])
     gains = np.empty(3)
     fuzzy_gains(fp, ip, e, de, fis_out, gains)
-    fd = pid_apply(gains[0], gains[1], gains[2], e, de, state, meas[M.TRAVEL_VEL], fp[P_ILIM], dt)
+    fd = pid_apply(gains[0], gains[1], gains[2], e, de, state, meas[M.TRAVEL_VEL],
+                   fp[PidFp.i_limit], dt)  # fmt: skip
     log[0] = gains[0]
     log[1] = gains[1]
     log[2] = gains[2]
-    return force_to_voltage(fd, meas[M.FORCE], fp[P_VMAX], fp[P_FGAIN], fp[P_DIRECT])
+    return pid_voltage(fp, fd, meas)
 
 
 DEFAULT_RANGES = {"kp": (0.0, 40_000.0), "ki": (0.0, 4_000.0), "kd": (0.0, 6_000.0)}
@@ -176,7 +180,7 @@ class FuzzyPID(CompiledController):
     """
 
     name = "fuzzy-pid"
-    kind = 6
+    kind = int(Kind.FUZZY_PID)
     log_names = ("kp", "ki", "kd")
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
 
@@ -200,18 +204,32 @@ class FuzzyPID(CompiledController):
         self.mode = _mode(mode)
         self.f_gain = None if f_gain is None else check_positive("controller.f_gain", f_gain, "N/V")
 
-    def _fp_ip(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray]:
+    def _fp_ip(
+        self, ctx: ControlContext, fp_extra: np.ndarray | None = None,
+        ip_extra: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Packed fp and ip: the fuzzy layouts, a subclass's own blocks, the fuzzy system.
+
+        ``fp_extra``/``ip_extra`` (a subclass's layouts) follow :data:`FuzzyFp` and
+        :data:`FuzzyIp`; the flattened fuzzy system comes last and its offsets are stored.
+        """
+        fp_extra = np.zeros(0) if fp_extra is None else fp_extra
+        ip_extra = np.zeros(0, np.int64) if ip_extra is None else ip_extra
         pid = pid_fp(ctx, 0.0, 0.0, 0.0, self.tf, self.i_limit, self.mode, self.f_gain)
-        rng = np.array([v for k in ("kp", "ki", "kd") for v in self.ranges[k]])
+        head_f = pack(FuzzyFp, pid=pid, **{f"{k}_range": self.ranges[k] for k in self.ranges})
         ffis, ifis = flatten_fis(self.fis)
         names = list(self.fis.output_names)
-        head = np.array([names.index("kp"), names.index("ki"), names.index("kd"), len(names)])
-        assert head.size == I_OFF and pid.size + rng.size == G_OFF
-        return np.concatenate([pid, rng, ffis]), np.concatenate([head, ifis]).astype(np.int64)
+        head_i = pack(FuzzyIp, np.int64, i_kp=names.index("kp"), i_ki=names.index("ki"),
+                      i_kd=names.index("kd"), n_out=len(names),
+                      fis_f=FuzzyFp.size + fp_extra.size,
+                      fis_i=FuzzyIp.size + ip_extra.size)  # fmt: skip
+        fp = np.concatenate([head_f, fp_extra, ffis])
+        ip = np.concatenate([head_i, ip_extra, ifis]).astype(np.int64)
+        return fp, ip
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         fp, ip = self._fp_ip(ctx)
-        return fp, ip, np.zeros(N_PID_STATE)
+        return fp, ip, np.zeros(PidState.size)
 
     def config(self) -> dict[str, Any]:
         return {"type": self.name, "fis": self.fis_source or "builtin:paper", "ranges": self.ranges,

@@ -25,13 +25,16 @@ from typing import Any
 import numba
 import numpy as np
 
+from semiactive._layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
+from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, check_positive, check_range
 from semiactive.models.damper import SpencerDamper
 
-# fp layout of the hybrid family
-H_ALPHA, H_CSKY, H_CGND, H_FGAIN, H_VMAX, H_CONT = range(6)
+HybridFp = layout("HybridFp", alpha=1, c_sky=1, c_gnd=1, f_gain=1, v_max=1, continuous=1)
+"""Float parameters of the hybrid family: alpha [-], c_sky, c_gnd [N s/m], f_gain [N/V],
+v_max [V], continuous (1.0 for the continuous mode, 0.0 for on-off)."""
 
 
 @numba.njit(cache=True)
@@ -48,12 +51,15 @@ def hybrid_step(fp, ip, state, meas, log):
     vrel = vs - vu
     s_sky = 1.0 if vs * vrel > 0.0 else 0.0
     s_gnd = 1.0 if -vu * vrel > 0.0 else 0.0
-    alpha = fp[H_ALPHA]
-    v_max = fp[H_VMAX]
-    if fp[H_CONT] == 0.0:
+    alpha = fp[HybridFp.alpha]
+    v_max = fp[HybridFp.v_max]
+    if fp[HybridFp.continuous] == 0.0:
         return v_max * (alpha * s_sky + (1.0 - alpha) * s_gnd)
-    force = alpha * fp[H_CSKY] * abs(vs) * s_sky + (1.0 - alpha) * fp[H_CGND] * abs(vu) * s_gnd
-    return min(max(force / fp[H_FGAIN], 0.0), v_max)
+    force = (
+        alpha * fp[HybridFp.c_sky] * abs(vs) * s_sky
+        + (1.0 - alpha) * fp[HybridFp.c_gnd] * abs(vu) * s_gnd
+    )
+    return min(max(force / fp[HybridFp.f_gain], 0.0), v_max)
 
 
 def yield_force_gain(damper: SpencerDamper) -> float:
@@ -81,7 +87,7 @@ class Hybrid(CompiledController):
         Force per volt of the continuous mode [N/V]; default :func:`yield_force_gain`.
     """
 
-    kind = 2
+    kind = int(Kind.HYBRID)
 
     def __init__(self, alpha: float = 1.0, mode: str = "onoff", c_sky: float = 4000.0,
                  c_gnd: float = 4000.0, f_gain: float | None = None, name: str = "hybrid") -> None:  # fmt: skip
@@ -101,8 +107,8 @@ class Hybrid(CompiledController):
                 "controller", self.name, "a controller for the MR damper (not passive)"
             )
         f_gain = self.f_gain if self.f_gain is not None else yield_force_gain(ctx.damper)
-        fp = np.array([self.alpha, self.c_sky, self.c_gnd, f_gain, ctx.v_max,
-                       1.0 if self.mode == "continuous" else 0.0])  # fmt: skip
+        fp = pack(HybridFp, alpha=self.alpha, c_sky=self.c_sky, c_gnd=self.c_gnd, f_gain=f_gain,
+                  v_max=ctx.v_max, continuous=1.0 if self.mode == "continuous" else 0.0)  # fmt: skip
         return fp, np.zeros(1, np.int64), np.zeros(1)
 
     def config(self) -> dict[str, Any]:

@@ -10,8 +10,11 @@ literal reading of "PID output as voltage").
 * derivative: backward difference of e through a first-order low-pass with time constant
   ``tf`` [s] (a pure derivative amplifies sensor noise and wheel-hop content);
 * anti-windup: the integral only accumulates while the desired force is one the damper can
-  produce (``Fd_des*vrel >= 0``: an MR damper only dissipates) and ``|ki*I|`` is clamped to
-  ``i_limit`` [N].
+  produce (``Fd_des*vrel >= 0``: an MR damper only dissipates), and ``|ki*I|`` is clamped to
+  ``i_limit`` [N] with the gain of the step that *uses* it: the stored integral is clamped
+  with the current ki before the output is formed, and again after it accumulates.  Under
+  gain scheduling (Fuzzy-PID, Fuzzy-DE-PID) ki changes from step to step, and a clamp with
+  the ki that accumulated the integral would let |ki*I| exceed ``i_limit`` when ki rises.
 """
 
 from __future__ import annotations
@@ -21,30 +24,32 @@ from typing import Any
 import numba
 import numpy as np
 
+from semiactive._layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
+from semiactive.control.kinds import Kind
 from semiactive.control.laws import clipped_optimal, yield_force_gain
 from semiactive.errors import ConfigError, check_positive
 
-# fp layout
-P_KP, P_KI, P_KD, P_TF, P_ILIM, P_FGAIN, P_VMAX, P_DIRECT, P_DT = range(9)
-N_PID_FP = 9
-# state layout
-S_INT, S_EPREV, S_DFILT, S_INIT = range(4)
-N_PID_STATE = 4
+PidFp = layout("PidFp", kp=1, ki=1, kd=1, tf=1, i_limit=1, f_gain=1, v_max=1, direct=1, dt=1)
+"""Float parameters: gains kp [N/m], ki [N/(m s)], kd [N s/m], derivative filter tf [s],
+integral clamp i_limit [N], direct-mode gain f_gain [N/V], v_max [V], direct (1.0 for the
+direct mode), control period dt [s].  The fuzzy controllers start their vectors with it."""
+PidState = layout("PidState", integral=1, e_prev=1, d_filt=1, init=1)
+"""State: integral of e [m s], previous e [m], filtered de [m/s], initialised flag."""
 
 
 @numba.njit(cache=True, inline="always")
 def filtered_derivative(e, state, tf, dt):
     """Low-pass filtered backward difference of e; updates state; returns de [m/s]."""
-    if state[S_INIT] == 0.0:
-        state[S_INIT] = 1.0
-        state[S_EPREV] = e
-        state[S_DFILT] = 0.0
-    raw = (e - state[S_EPREV]) / dt
-    state[S_DFILT] += dt / (tf + dt) * (raw - state[S_DFILT])
-    state[S_EPREV] = e
-    return state[S_DFILT]
+    if state[PidState.init] == 0.0:
+        state[PidState.init] = 1.0
+        state[PidState.e_prev] = e
+        state[PidState.d_filt] = 0.0
+    raw = (e - state[PidState.e_prev]) / dt
+    state[PidState.d_filt] += dt / (tf + dt) * (raw - state[PidState.d_filt])
+    state[PidState.e_prev] = e
+    return state[PidState.d_filt]
 
 
 @numba.njit(cache=True, inline="always")
@@ -57,28 +62,42 @@ def force_to_voltage(fd_des, f_meas, v_max, f_gain, direct):
 
 @numba.njit(cache=True, inline="always")
 def pid_apply(kp, ki, kd, e, de, state, vrel, i_limit, dt):
-    """PID output with conditional integration; returns the desired damper force [N]."""
-    u = kp * e + ki * state[S_INT] + kd * de
+    """PID output with conditional integration; returns the desired damper force [N].
+
+    The integral is clamped to ``|ki*I| <= i_limit`` with the ``ki`` of this step before
+    it is used (see the module docstring).
+    """
+    if ki > 0.0:
+        lim = i_limit / ki
+        state[PidState.integral] = min(max(state[PidState.integral], -lim), lim)
+    u = kp * e + ki * state[PidState.integral] + kd * de
     fd_des = -u
     if fd_des * vrel >= 0.0:
-        state[S_INT] += e * dt
+        state[PidState.integral] += e * dt
         if ki > 0.0:
-            lim = i_limit / ki
-            state[S_INT] = min(max(state[S_INT], -lim), lim)
+            state[PidState.integral] = min(max(state[PidState.integral], -lim), lim)
     return fd_des
 
 
 @numba.njit(cache=True)
 def pid_step(fp, ip, state, meas, log):
     """PID controller step; returns voltage [V]. Logs kp, ki, kd."""
-    dt = fp[P_DT]
+    dt = fp[PidFp.dt]
     e = -meas[M.ZS]
-    de = filtered_derivative(e, state, fp[P_TF], dt)
-    fd = pid_apply(fp[P_KP], fp[P_KI], fp[P_KD], e, de, state, meas[M.TRAVEL_VEL], fp[P_ILIM], dt)
-    log[0] = fp[P_KP]
-    log[1] = fp[P_KI]
-    log[2] = fp[P_KD]
-    return force_to_voltage(fd, meas[M.FORCE], fp[P_VMAX], fp[P_FGAIN], fp[P_DIRECT])
+    de = filtered_derivative(e, state, fp[PidFp.tf], dt)
+    kp, ki, kd = fp[PidFp.kp], fp[PidFp.ki], fp[PidFp.kd]
+    fd = pid_apply(kp, ki, kd, e, de, state, meas[M.TRAVEL_VEL], fp[PidFp.i_limit], dt)
+    log[0] = kp
+    log[1] = ki
+    log[2] = kd
+    return pid_voltage(fp, fd, meas)
+
+
+@numba.njit(cache=True, inline="always")
+def pid_voltage(fp, fd_des, meas):
+    """Voltage for the desired force with the force-to-voltage law of a PID block ``fp``."""
+    return force_to_voltage(fd_des, meas[M.FORCE], fp[PidFp.v_max], fp[PidFp.f_gain],
+                            fp[PidFp.direct])  # fmt: skip
 
 
 def _mode(mode: str) -> str:
@@ -93,9 +112,8 @@ def pid_fp(ctx: ControlContext, kp: float, ki: float, kd: float, tf: float, i_li
     if ctx.damper is None:
         raise ConfigError("controller", "pid", "a controller for the MR damper (not passive)")
     g = f_gain if f_gain is not None else yield_force_gain(ctx.damper)
-    return np.array(
-        [kp, ki, kd, tf, i_limit, g, ctx.v_max, 1.0 if mode == "direct" else 0.0, ctx.period]
-    )
+    return pack(PidFp, kp=kp, ki=ki, kd=kd, tf=tf, i_limit=i_limit, f_gain=g, v_max=ctx.v_max,
+                direct=1.0 if mode == "direct" else 0.0, dt=ctx.period)  # fmt: skip
 
 
 class PID(CompiledController):
@@ -120,7 +138,7 @@ class PID(CompiledController):
     """
 
     name = "pid"
-    kind = 5
+    kind = int(Kind.PID)
     log_names = ("kp", "ki", "kd")
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
 
@@ -138,7 +156,7 @@ class PID(CompiledController):
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         fp = pid_fp(ctx, self.kp, self.ki, self.kd, self.tf, self.i_limit, self.mode, self.f_gain)
-        return fp, np.zeros(1, np.int64), np.zeros(N_PID_STATE)
+        return fp, np.zeros(1, np.int64), np.zeros(PidState.size)
 
     def config(self) -> dict[str, Any]:
         return {"type": self.name, "kp": self.kp, "ki": self.ki, "kd": self.kd, "tf": self.tf,

@@ -15,6 +15,7 @@ fuzzy-pid          kp_min, kp_max, ki_min, ki_max, kd_min, kd_max (gain ranges),
 fuzzy-de-pid       the fuzzy-pid options and pop, f, cr, max_gen, every, horizon [s],
                    model_dt [s], budget [s], spread [-], preview=true|false,
                    model_vehicle, model_damper (presets or TOML files),
+                   model_parallel_damping [N s/m], obs_gain [-],
                    objective=iae|acc
 =================  =====================================================================
 """
@@ -72,7 +73,8 @@ def _pid(spec: Spec, fis: Any) -> Controller:
 FUZZY_KEYS = {"kp_min", "kp_max", "ki_min", "ki_max", "kd_min", "kd_max", "tf", "i_limit", "mode",
               "f_gain", "fis"}  # fmt: skip
 DE_KEYS = {"pop", "f", "cr", "max_gen", "every", "horizon", "model_dt", "budget", "spread",
-           "preview", "model_vehicle", "model_damper", "objective"}  # fmt: skip
+           "preview", "model_vehicle", "model_damper", "model_parallel_damping", "obs_gain",
+           "objective"}  # fmt: skip
 
 
 def _fuzzy_kwargs(spec: Spec, fis: Any) -> dict[str, Any]:
@@ -108,7 +110,9 @@ def _fuzzy_de_pid(spec: Spec, fis: Any) -> Controller:
         horizon=spec.float("horizon", 0.05), model_dt=spec.float("model_dt", 1e-3),
         budget=_opt_float(spec, "budget"), spread=spec.float("spread", 0.1),
         preview=spec.bool("preview", False), model_vehicle=spec.options.get("model_vehicle"),
-        model_damper=spec.options.get("model_damper"), objective=spec.str("objective", "iae"),
+        model_damper=spec.options.get("model_damper"),
+        model_parallel_damping=_opt_float(spec, "model_parallel_damping"),
+        obs_gain=spec.float("obs_gain", 0.5), objective=spec.str("objective", "iae"),
         **_fuzzy_kwargs(spec, fis),
     )  # fmt: skip
 

@@ -5,6 +5,11 @@ dampers, roads, seeds and built-in controllers may differ.  Runs are distributed
 threads with numba's ``prange`` (``jobs`` threads), so a batch scales across local cores
 without process start-up or pickling; large studies go through the same function per
 worker (for example one batch per Dask task).
+
+The runs of one controller kind go through one compiled call: the closed loop is compiled
+per kind (:mod:`semiactive.control.dispatch`), so a mixed batch makes one call per kind.
+Within a call, each run's parameter and state vectors are padded with zeros to the longest;
+every controller reads its vectors from the front (named layouts), so padding is inert.
 """
 
 from __future__ import annotations
@@ -29,9 +34,10 @@ from semiactive.simulation.result import SimulationResult
 @numba.njit(cache=True, parallel=True)
 def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out,
                   lat, disp_limit, z_limit, status):  # fmt: skip
+    # kind is one scalar for the call (runs grouped by kind): the loop compiles per kind.
     for r in numba.prange(s.shape[0]):
         status[r] = K.closed_loop(
-            s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind[r], fp[r], ip[r],
+            s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind, fp[r], ip[r],
             cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r],
         )  # fmt: skip
 
@@ -91,7 +97,8 @@ def simulate_batch(
                               zip(setups, configs, strict=True)))  # fmt: skip
     fps, ips, sts, logs = [], [], [], []
     for (plant, ctrl, _road), c, zr in zip(setups, configs, roads, strict=True):
-        ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed, zr, h))
+        ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed, zr, h,
+                                  parallel_damping=plant.parallel_damping))  # fmt: skip
         ctrl.reset(c.seed)
         fp, ip, st = ctrl.packed_arrays()
         fps.append(fp)
@@ -99,41 +106,56 @@ def simulate_batch(
         sts.append(st)
         logs.append(len(ctrl.log_names))
     n = len(configs)
-    s = np.zeros((n, N_STATE))
-    vp = np.stack([p.vp for p, _, _ in setups])
-    dp = np.stack([p.dp for p, _, _ in setups])
-    v_max = np.array([p.v_max for p, _, _ in setups])
-    z_limit = np.array([p.z_limit for p, _, _ in setups])
-    kind = np.array([c.kind for _, c, _ in setups], dtype=np.int64)
-    # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: results are views.
-    out = np.zeros((n, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
-    log_out = np.zeros((n, n_ctrl, max(logs)))
-    lat = np.zeros((n, n_ctrl), dtype=np.int64)
-    status = np.zeros(n, dtype=np.int64)
+    groups: dict[int, list[int]] = {}
+    for i, (_, c, _) in enumerate(setups):
+        groups.setdefault(int(c.kind), []).append(i)
+    n_log = max(logs)
+    finals: list[np.ndarray] = [np.empty(0)] * n
+    outs: list[np.ndarray] = [np.empty(0)] * n
+    log_outs: list[np.ndarray] = [np.empty(0)] * n
+    lats: list[np.ndarray] = [np.empty(0)] * n
+    statuses = np.zeros(n, dtype=np.int64)
     old = numba.get_num_threads()
     if jobs is not None:
         numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
     try:
         wall0 = time.perf_counter()
-        _batch_kernel(s, vp, dp, np.stack(roads), n_ctrl, n_sub, h, v_max, kind, _pad(fps, np.float64),
-                      _pad(ips, np.int64), _pad(sts, np.float64), out, log_out, lat, DISP_LIMIT,
-                      z_limit, status)  # fmt: skip
+        for kind, idx in groups.items():
+            ng = len(idx)
+            plants = [setups[i][0] for i in idx]
+            s = np.zeros((ng, N_STATE))
+            # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: views.
+            out = np.zeros((ng, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
+            log_out = np.zeros((ng, n_ctrl, n_log))
+            lat = np.zeros((ng, n_ctrl), dtype=np.int64)
+            status = np.zeros(ng, dtype=np.int64)
+            _batch_kernel(
+                s, np.stack([p.vp for p in plants]), np.stack([p.dp for p in plants]),
+                np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h,
+                np.array([p.v_max for p in plants]), kind, _pad([fps[i] for i in idx], np.float64),
+                _pad([ips[i] for i in idx], np.int64), _pad([sts[i] for i in idx], np.float64),
+                out, log_out, lat, DISP_LIMIT, np.array([p.z_limit for p in plants]), status,
+            )  # fmt: skip
+            for k, i in enumerate(idx):
+                finals[i], outs[i], log_outs[i], lats[i] = s[k], out[k], log_out[k], lat[k]
+                statuses[i] = status[k]
         wall = time.perf_counter() - wall0
     finally:
         numba.set_num_threads(old)
     tick = tick_seconds()
     for i in range(n):
-        if status[i] != K.STATUS_OK:
+        if statuses[i] != K.STATUS_OK:
             raise SimulationDiverged(
-                (status[i] + 1) * period, dict(zip(STATE_NAMES, s[i].tolist(), strict=True)),
+                (statuses[i] + 1) * period,
+                dict(zip(STATE_NAMES, finals[i].tolist(), strict=True)),
                 hint=f"run {i} of the batch",
             )  # fmt: skip
 
     def assemble(i: int) -> SimulationResult:
         (plant, ctrl, road), c = setups[i], configs[i]
         return SimulationResult.from_run(
-            config=c, plant=plant, controller=ctrl, road=road, out=out[i],
-            log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
+            config=c, plant=plant, controller=ctrl, road=road, out=outs[i],
+            log_out=log_outs[i][:, : len(ctrl.log_names)], latency_s=lats[i] * tick, step=h,
             n_sub=n_sub, stride=1, wall_time=wall / n,
         )  # fmt: skip
 

@@ -112,7 +112,8 @@ def run(config: SimulationConfig) -> SimulationResult:
             )
     t_grid = np.arange(n_ctrl * n_sub + 1) * h
     zr = np.ascontiguousarray(road.elevation(t_grid, seed=config.seed), dtype=np.float64)
-    ctx = ControlContext(plant.vehicle, plant.damper, period, plant.v_max, config.seed, zr, h)
+    ctx = ControlContext(plant.vehicle, plant.damper, period, plant.v_max, config.seed, zr, h,
+                         parallel_damping=plant.parallel_damping)  # fmt: skip
     controller.setup(ctx)
     controller.reset(config.seed)
 

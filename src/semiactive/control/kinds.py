@@ -1,0 +1,54 @@
+"""The one table of compiled controller kinds.
+
+Each line is ``NAME = id, "module:step_function"``: the integer id that the closed-loop
+kernel dispatches on and the ``@numba.njit`` step function that runs for it (see
+:mod:`semiactive.control.dispatch` for the calling convention).  The dispatcher resolves the
+function from this table when a kernel is compiled for that kind, so a run compiles only
+the controller it uses.  Every :class:`~semiactive.control.base.CompiledController` class
+sets ``kind = int(Kind.NAME)`` (a plain ``int``: an enum member would be a different numba
+type and compile the loop twice); a test checks each class against this table.
+
+This module imports nothing of the package, so any module may import it.
+"""
+
+from __future__ import annotations
+
+import importlib
+from enum import IntEnum
+from typing import Any
+
+
+class Kind(IntEnum):
+    """Compiled controller kinds: id and the dotted path of the step function."""
+
+    step_path: str
+
+    def __new__(cls, value: int, step_path: str) -> Kind:
+        obj = int.__new__(cls, value)
+        obj._value_ = value
+        obj.step_path = step_path
+        return obj
+
+    PASSIVE = 0, "semiactive.control.classical:passive_step"
+    CONSTANT = 1, "semiactive.control.classical:constant_step"
+    HYBRID = 2, "semiactive.control.laws:hybrid_step"
+    PID = 5, "semiactive.control.pid:pid_step"
+    FUZZY_PID = 6, "semiactive.control.fuzzy_pid:fuzzy_pid_step"
+    FUZZY_DE_PID = 7, "semiactive.control.fuzzy_de_pid:fuzzy_de_pid_step"
+
+
+def step_function(kind: int) -> Any:
+    """The compiled step function of ``kind`` (imports its module on first use).
+
+    Raises
+    ------
+    ValueError
+        ``kind`` is not in :class:`Kind`.
+    """
+    module, name = Kind(int(kind)).step_path.split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def valid_kinds() -> str:
+    """Human-readable list of the valid kinds, for error messages."""
+    return ", ".join(f"{int(k)} ({k.name.lower()})" for k in Kind)

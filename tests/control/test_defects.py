@@ -1,0 +1,89 @@
+"""Regression tests of the defects of issue 8 (each failed before its fix)."""
+
+import numpy as np
+import pytest
+
+from semiactive.control import parse_controller
+from semiactive.control.base import ControlContext
+from semiactive.control.dispatch import controller_step
+from semiactive.control.measurements import N_MEAS
+from semiactive.errors import ConfigError
+from semiactive.models import QuarterCar, SpencerDamper
+from semiactive.simulation import SimulationConfig, simulate
+from semiactive.simulation.batch import simulate_batch
+
+
+def test_anti_windup_holds_under_gain_scheduling():
+    """|ki*I| never exceeds i_limit in the force that is applied, even when Fuzzy-PID raises ki.
+
+    Only the integral acts (kp = kd = 0) and the direct mode maps the desired force to the
+    voltage without saturating (f_gain*v_max > i_limit), so the applied integral force is
+    ``f_gain*v``.  Before the fix the integral was clamped with the ki of the step that
+    accumulated it, and the applied force exceeded the clamp.
+    """
+    spec = "fuzzy-pid:kp_max=0,kd_max=0,i_limit=5,mode=direct,f_gain=2.5"
+    for road in ("sine:amplitude=0.04,frequency=2", "iso8608:class=C,speed=20"):
+        r = simulate(controller=spec, damper="paper", road=road, duration=3.0, seed=2)
+        force = 2.5 * r["voltage"]
+        assert force.max() > 4.0  # the clamp is reached on this road
+        assert force.max() <= 5.0 * (1 + 1e-12)
+        assert np.ptp(r["ki"]) > 100.0  # ki is scheduled
+
+
+def test_batch_mixes_fuzzy_de_pid_with_other_controllers():
+    """Before the fix the int parameters were padded and Fuzzy-DE-PID read zeros from the end."""
+    base = dict(vehicle="paper-sim", damper="paper", road="iso8608:class=C,speed=20", duration=1.0)
+    specs = ["constant:voltage=1", "fuzzy-de-pid:pop=8,max_gen=2", "fuzzy-pid", "skyhook"]
+    cfgs = [SimulationConfig.build(**base, controller=c, seed=s) for s, c in enumerate(specs)]
+    batch = simulate_batch(cfgs, jobs=2)
+    for cfg, b in zip(cfgs, batch, strict=True):
+        single = simulate(cfg)
+        np.testing.assert_array_equal(single["voltage"], b["voltage"])
+        np.testing.assert_array_equal(single["body_acc"], b["body_acc"])
+    assert batch[1].metrics["de"]["steps"] == 1000
+
+
+def test_unknown_controller_kind_raises_in_the_kernel():
+    """Before the fix an unknown kind returned 0 V silently."""
+    with pytest.raises(ConfigError, match="kind"):
+        controller_step(99, np.zeros(4), np.zeros(4, np.int64), np.zeros(4), np.zeros(N_MEAS),
+                        np.zeros(4))  # fmt: skip
+
+
+class StepRoad:
+    """A road step of ``height`` at t = 0 (held afterwards)."""
+
+    is_random = False
+
+    def __init__(self, height):
+        self.height = height
+
+    def elevation(self, t, seed=None):
+        return np.full_like(np.asarray(t, dtype=float), self.height)
+
+    def to_config(self):
+        return {"type": "step", "height": self.height}
+
+
+def test_internal_model_includes_the_parallel_damping():
+    """The DE's rollout equals simulate() of the PID with parallel damping.
+
+    Before the fix the internal model dropped the plant's parallel damping.
+    """
+    from semiactive.control.fuzzy_de_pid import rollout_iae
+    from semiactive.control.pid import PID
+
+    c_par = 800.0
+    gains = np.array([15000.0, 1500.0, 2500.0])
+    r = simulate(controller=PID(kp=gains[0], ki=gains[1], kd=gains[2]), damper="paper",
+                 road=StepRoad(0.01), duration=1.0, dt=1e-3, parallel_damping=c_par)  # fmt: skip
+    iae_plant = np.sum(np.abs(r["body_disp"][1:51])) * 1e-3
+    ctrl = parse_controller("fuzzy-de-pid")
+    ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3,
+                         2.25, parallel_damping=c_par)  # fmt: skip
+    ctrl.setup(ctx)
+    fp, ip, st = ctrl.packed_arrays()
+    data = ctrl.rollout_data(st)
+    ctrl.set_rollout_start(data, s0=np.zeros(7), road=0.01, t0=0.0, de0=0.0,
+                           pid_state=[0.0, 0.0, 0.0, 1.0])  # fmt: skip
+    assert rollout_iae(gains, data) == pytest.approx(iae_plant, rel=1e-9)
