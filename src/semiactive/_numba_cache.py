@@ -1,33 +1,143 @@
-"""Point numba's on-disk cache at a folder keyed by the package's source hash.
+"""Point numba's on-disk cache at a folder keyed by the source of everything compiled code uses.
 
-numba invalidates a cached function only when *its own* file changes, not when a compiled
-function it calls (in another module) does; a stale cache then runs old code silently.
-Keying the cache folder by a hash of every source file of the package that uses numba makes
-any edit of compiled code start a fresh cache.  ``NUMBA_CACHE_DIR``, when set, is used as the parent folder.  Must run before
-any ``@numba.njit`` of the package is decorated (it is imported first by ``semiactive``).
+numba invalidates a cached function only when *its own* file changes, not when a module it
+depends on does: a compiled function it calls in another file, or a constant it reads, such
+as a named layout (``semiactive._layout``), the measurement layout
+(``control/measurements.py``), the kinds table (``control/kinds.py``) or an exception class
+(``errors.py``); all of them are frozen into the machine code.  A stale cache then runs old
+code silently.  The cache folder is therefore keyed by a hash over every module a kernel can
+depend on:
+
+* roots: the package's modules that define compiled code (an ``@njit``/``@jit``/``@cfunc``,
+  ``numba.njit(...)``, an ``@intrinsic``, an ``@overload`` or a numba ``typeof_impl``);
+* and, transitively, every package module they import (absolute or relative imports,
+  module level or inside functions, and ``"semiactive.x.y:name"`` strings such as the step
+  paths of the kinds table), with the ``__init__.py`` of every package on the way (importing
+  a module runs them).
+
+Why the import closure rather than "files that mention numba" (the old rule, which missed
+``control/measurements.py``) or "every file": compiled code can only read Python objects
+that its module can reach through imports, so the closure is exactly the set whose edits can
+change machine code, while edits of pure front ends (CLI, study reports, plotting) that no
+compiled module imports keep the cache warm.  The scan is textual (regular expressions, a
+few milliseconds at import), so it errs on the side of including a module.
+
+``NUMBA_CACHE_DIR``, when set, is used as the parent folder.  Must run before any
+``@numba.njit`` of the package is decorated (it is imported first by ``semiactive``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 from pathlib import Path
 
+_PACKAGE = "semiactive"
+_COMPILED = re.compile(
+    rb"@(?:numba\.)?(?:njit|jit|cfunc|vectorize|guvectorize|intrinsic|overload\w*)\b"
+    rb"|\bnumba\.(?:njit|jit|cfunc)\(|\btypeof_impl\b"
+)
+_IMPORT = re.compile(
+    rb"^[ \t]*(?:from[ \t]+(\.+[\w.]*|" + _PACKAGE.encode() + rb"\b[\w.]*)[ \t]+import[ \t]+"
+    rb"(\([^)]*\)|[^\n#]+)|import[ \t]+(" + _PACKAGE.encode() + rb"\b[\w.]*))",
+    re.M,
+)
+_STRING_PATH = re.compile(rb"[\"'](" + _PACKAGE.encode() + rb"(?:\.\w+)+)[:\"']")
 
-def source_hash() -> str:
-    """SHA-256 (first 16 hex digits) over the package's ``.py`` files that use numba.
 
-    Files without compiled code (CLI, reports, ...) do not affect compiled code, so editing
-    them keeps the cache.
-    """
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
-        text = p.read_bytes()
-        if b"numba" not in text or p.name == "_numba_cache.py":
+def _module_file(root: Path, name: str) -> Path | None:
+    parts = name.split(".")[1:]  # drop the package name
+    base = root.joinpath(*parts) if parts else root
+    if base.with_suffix(".py").is_file() and parts:
+        return base.with_suffix(".py")
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    return None
+
+
+def _module_name(root: Path, path: Path) -> str:
+    rel = path.relative_to(root).with_suffix("")
+    parts = [p for p in rel.parts if p != "__init__"]
+    return ".".join([_PACKAGE, *parts])
+
+
+def _imports(root: Path, path: Path, text: bytes) -> set[str]:
+    """Package modules named by the imports and module-path strings of one file."""
+    here = _module_name(root, path)
+    package = here if path.name == "__init__.py" else here.rpartition(".")[0]
+    out: set[str] = set()
+    for m in _IMPORT.finditer(text):
+        src, names, plain = m.group(1), m.group(2), m.group(3)
+        if plain is not None:
+            out.add(plain.decode())
             continue
+        mod = src.decode()
+        if mod.startswith("."):
+            dots = len(mod) - len(mod.lstrip("."))
+            base = package.split(".")
+            base = base[: len(base) - (dots - 1)] if dots > 1 else base
+            rest = mod[dots:]
+            mod = ".".join(base + ([rest] if rest else []))
+        out.add(mod)
+        for n in names.decode().strip("()").replace("\n", " ").split(","):
+            n = n.strip().split(" as ")[0].strip()
+            if n and n != "*":
+                out.add(f"{mod}.{n}")  # a submodule, if one of that name exists
+    out.update(s.decode() for s in _STRING_PATH.findall(text))
+    return out
+
+
+def kernel_sources(root: Path | None = None) -> list[Path]:
+    """The package's source files compiled code can depend on (see module docstring).
+
+    Parameters
+    ----------
+    root : Path, optional
+        Package folder (default: this package).
+
+    Returns
+    -------
+    list of Path
+        Sorted file paths: the compiled modules and their package import closure.
+    """
+    root = Path(__file__).resolve().parent if root is None else Path(root)
+    texts = {p: p.read_bytes() for p in root.rglob("*.py")}
+    todo = [p for p, t in texts.items() if _COMPILED.search(t) and p.name != "_numba_cache.py"]
+    seen: set[Path] = set()
+    while todo:
+        p = todo.pop()
+        if p in seen:
+            continue
+        seen.add(p)
+        names = _imports(root, p, texts[p])
+        # Importing a.b.c runs a/__init__ and a/b/__init__ too.
+        for name in list(names):
+            parts = name.split(".")
+            names.update(".".join(parts[:i]) for i in range(1, len(parts)))
+        for name in names:
+            if name.split(".")[0] != _PACKAGE:
+                continue
+            f = _module_file(root, name)
+            if f is not None and f not in seen and f in texts:
+                todo.append(f)
+    seen.discard(root / "_numba_cache.py")
+    return sorted(seen)
+
+
+def source_hash(root: Path | None = None) -> str:
+    """SHA-256 (first 16 hex digits) over :func:`kernel_sources` (paths and contents).
+
+    Parameters
+    ----------
+    root : Path, optional
+        Package folder (default: this package).
+    """
+    root = Path(__file__).resolve().parent if root is None else Path(root)
+    h = hashlib.sha256()
+    for p in kernel_sources(root):
         h.update(str(p.relative_to(root)).encode())
-        h.update(text)
+        h.update(p.read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.control.dispatch import controller_step
+from semiactive.control.kinds import Kind, step_function
 from semiactive.control.measurements import Measurement
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
@@ -119,18 +119,19 @@ class PythonController(Controller):
 class CompiledController(Controller):
     """A controller with a compiled step function (its ``kind`` in the kinds table).
 
-    ``kind`` is ``int(Kind.NAME)`` of :class:`semiactive.control.kinds.Kind`.  Subclasses
+    ``kind`` is a member of :class:`semiactive.control.kinds.Kind`.  Subclasses
     implement :meth:`pack`, returning the float parameters, int parameters and
     initial state arrays that their ``@njit`` step function receives.  :meth:`step` runs
     the same compiled function from Python, so both paths give identical voltages.
     """
 
-    kind: int = -1
+    kind: Kind
 
     def __init__(self) -> None:
         self._packed: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._ctx: ControlContext | None = None
         self._log = np.zeros(max(len(self.log_names), 1))
+        self._step_fn: Any = None
 
     @abstractmethod
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -166,8 +167,11 @@ class CompiledController(Controller):
         if self._packed is None:
             self.reset()
         assert self._packed is not None
+        if self._step_fn is None:
+            # The kind's own step function: what the dispatcher runs for this kind.
+            self._step_fn = step_function(self.kind)
         fp, ip, st = self._packed
-        return float(controller_step(self.kind, fp, ip, st, m.to_array(), self._log))
+        return float(self._step_fn(fp, ip, st, m.to_array(), self._log))
 
     def log(self) -> tuple[float, ...]:
         return tuple(float(v) for v in self._log[: len(self.log_names)])

@@ -32,7 +32,7 @@ class Passive(CompiledController):
     """The passive car: viscous damper ``cs`` of the vehicle, no MR damper."""
 
     name = "passive"
-    kind = int(Kind.PASSIVE)
+    kind = Kind.PASSIVE
     uses_mr_damper = False
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -49,7 +49,7 @@ class Constant(CompiledController):
     """
 
     name = "constant"
-    kind = int(Kind.CONSTANT)
+    kind = Kind.CONSTANT
 
     def __init__(self, voltage: float = 0.0) -> None:
         super().__init__()

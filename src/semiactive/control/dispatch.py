@@ -16,22 +16,23 @@ the controller object).  The kernel saturates the returned voltage to [0, v_max]
 
 Compile only what a run uses
 ----------------------------
-``controller_step`` asks numba for the *literal* value of ``kind``
-(:func:`numba.literally`).  numba then types every caller that passes ``kind`` through from
-its own arguments (the closed loop, the batch kernel) once per kind value, and the
-dispatcher links in the step function of that one kind only.  A passive run therefore never
-compiles the Fuzzy-DE-PID code (which, with the online DE inlined, takes most of a cold
-start), and each per-kind specialisation is cached on disk like any other signature
-(measured with numba 0.68).  Callers must pass a plain ``int`` (``int(Kind.PID)``), not an
-enum member.  An id missing from the table compiles to a kernel that raises
-:class:`~semiactive.errors.ConfigError` when it runs.  (numba can pass functions as
-arguments, but every such call site recompiles per function and defeats the on-disk cache.)
+A :class:`~semiactive.control.kinds.Kind` member is typed by numba as the literal integer
+it stands for, so a kernel that receives ``kind`` as a member (the closed loop, the batch
+kernel, given ``CompiledController.kind``) is compiled once per kind, and for a literal
+kind the dispatcher links in that kind's step function only.  A passive run therefore
+never compiles the Fuzzy-DE-PID code (which, with the online DE inlined, took most of a
+23 s cold start), and each per-kind specialisation is cached on disk like any other
+signature (measured with numba 0.68).  A plain ``int`` kind selects the generic dispatcher,
+one branch per kind of the table, compiled once for all kinds.  In both forms a kind
+missing from the table raises :class:`~semiactive.errors.ConfigError` when the kernel
+runs, never returns a silent 0 V.  (numba can pass functions as arguments, but every such
+call site recompiles per function and defeats the on-disk cache.)
 """
 
 from __future__ import annotations
 
 import numba
-from numba import literally, types
+from numba import types
 from numba.extending import overload
 
 from semiactive.control.kinds import Kind, step_function, valid_kinds
@@ -44,12 +45,24 @@ def _dispatch(kind, fp, ip, state, meas, log):  # pragma: no cover - compiled-co
     raise NotImplementedError("compiled-code only: call controller_step")
 
 
+def _generic_impl():
+    # One branch per kind of the table and a raise at the end.  The source is generated
+    # from the table so that adding a kind never touches this file.
+    env: dict = {"ConfigError": ConfigError, "_VALID": _VALID}
+    lines = ["def impl(kind, fp, ip, state, meas, log):"]
+    for k in Kind:
+        env[f"_step_{int(k)}"] = step_function(k)
+        lines += [f"    if kind == {int(k)}:",
+                  f"        return _step_{int(k)}(fp, ip, state, meas, log)"]  # fmt: skip
+    lines.append("    raise ConfigError('controller.kind', kind, _VALID)")
+    exec("\n".join(lines), env)  # noqa: S102 - source built from the kinds table only
+    return env["impl"]
+
+
 @overload(_dispatch, prefer_literal=True)
 def _dispatch_overload(kind, fp, ip, state, meas, log):
     if not isinstance(kind, types.IntegerLiteral):
-        # Ask the caller for the literal value of kind (propagates up through callers
-        # that take kind as an argument).
-        return lambda kind, fp, ip, state, meas, log: literally(kind)
+        return _generic_impl()
     k = kind.literal_value
     if k not in {int(m) for m in Kind}:
 
@@ -67,8 +80,9 @@ def controller_step(kind, fp, ip, state, meas, log):
 
     Parameters
     ----------
-    kind : int
-        Controller kind (:class:`semiactive.control.kinds.Kind`), a plain int.
+    kind : Kind or int
+        Controller kind (:class:`semiactive.control.kinds.Kind`): a member compiles for
+        that kind only, a plain int compiles the generic dispatcher.
     fp, ip, state : ndarray
         Packed float parameters, int parameters and state of the controller.
     meas : ndarray

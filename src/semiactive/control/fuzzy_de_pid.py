@@ -426,7 +426,7 @@ class FuzzyDEPID(FuzzyPID):
     """
 
     name = "fuzzy-de-pid"
-    kind = int(Kind.FUZZY_DE_PID)
+    kind = Kind.FUZZY_DE_PID
     log_names = LOG_NAMES
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m", "de_improved": "-",
                  "de_generations": "-", "de_evaluations": "-", "de_fallback": "-",

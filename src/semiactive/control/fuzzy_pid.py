@@ -180,7 +180,7 @@ class FuzzyPID(CompiledController):
     """
 
     name = "fuzzy-pid"
-    kind = int(Kind.FUZZY_PID)
+    kind = Kind.FUZZY_PID
     log_names = ("kp", "ki", "kd")
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
 

@@ -2,11 +2,16 @@
 
 Each line is ``NAME = id, "module:step_function"``: the integer id that the closed-loop
 kernel dispatches on and the ``@numba.njit`` step function that runs for it (see
-:mod:`semiactive.control.dispatch` for the calling convention).  The dispatcher resolves the
-function from this table when a kernel is compiled for that kind, so a run compiles only
-the controller it uses.  Every :class:`~semiactive.control.base.CompiledController` class
-sets ``kind = int(Kind.NAME)`` (a plain ``int``: an enum member would be a different numba
-type and compile the loop twice); a test checks each class against this table.
+:mod:`semiactive.control.dispatch` for the calling convention).  Every
+:class:`~semiactive.control.base.CompiledController` class sets ``kind = Kind.NAME``; a
+test checks each class against this table.
+
+numba types a :class:`Kind` member as the *literal* integer it stands for (registered
+below), so a kernel that receives ``kind`` as a member is compiled, and cached, once per
+kind, and the dispatcher links in that kind's step function only: a run compiles the
+controller it uses.  A plain ``int`` compiles the generic dispatcher over every kind
+instead (same results, longer cold start).  Pass the member through unchanged, not
+``int(kind)``.
 
 This module imports nothing of the package, so any module may import it.
 """
@@ -16,6 +21,9 @@ from __future__ import annotations
 import importlib
 from enum import IntEnum
 from typing import Any
+
+from numba import types
+from numba.extending import typeof_impl
 
 
 class Kind(IntEnum):
@@ -35,6 +43,12 @@ class Kind(IntEnum):
     PID = 5, "semiactive.control.pid:pid_step"
     FUZZY_PID = 6, "semiactive.control.fuzzy_pid:fuzzy_pid_step"
     FUZZY_DE_PID = 7, "semiactive.control.fuzzy_de_pid:fuzzy_de_pid_step"
+
+
+@typeof_impl.register(Kind)
+def _typeof_kind(val: Kind, c: Any) -> types.IntegerLiteral:
+    # A member is a compile-time constant: kernels specialise per kind (module docstring).
+    return types.IntegerLiteral(int(val))
 
 
 def step_function(kind: int) -> Any:

@@ -87,7 +87,7 @@ class Hybrid(CompiledController):
         Force per volt of the continuous mode [N/V]; default :func:`yield_force_gain`.
     """
 
-    kind = int(Kind.HYBRID)
+    kind = Kind.HYBRID
 
     def __init__(self, alpha: float = 1.0, mode: str = "onoff", c_sky: float = 4000.0,
                  c_gnd: float = 4000.0, f_gain: float | None = None, name: str = "hybrid") -> None:  # fmt: skip

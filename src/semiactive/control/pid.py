@@ -138,7 +138,7 @@ class PID(CompiledController):
     """
 
     name = "pid"
-    kind = int(Kind.PID)
+    kind = Kind.PID
     log_names = ("kp", "ki", "kd")
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
 

@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext
+from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import N_STATE
 from semiactive.simulation import kernels as K
@@ -120,7 +121,8 @@ def simulate_batch(
         numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
     try:
         wall0 = time.perf_counter()
-        for kind, idx in groups.items():
+        for kind_id, idx in groups.items():
+            kind = Kind(kind_id)  # a member: the loop compiles for this kind only
             ng = len(idx)
             plants = [setups[i][0] for i in idx]
             s = np.zeros((ng, N_STATE))

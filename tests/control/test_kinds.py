@@ -1,0 +1,67 @@
+"""The kinds table: every compiled controller agrees with it; dispatch per kind."""
+
+import inspect
+
+import numpy as np
+import pytest
+
+import semiactive.control as control_pkg
+from semiactive.control import CONTROLLERS, parse_controller
+from semiactive.control.base import CompiledController
+from semiactive.control.dispatch import controller_step
+from semiactive.control.kinds import Kind, step_function
+from semiactive.control.measurements import N_MEAS
+from semiactive.errors import ConfigError
+
+
+def _compiled_classes():
+    seen, todo = set(), [CompiledController]
+    while todo:
+        c = todo.pop()
+        for s in c.__subclasses__():
+            if s not in seen:
+                seen.add(s)
+                todo.append(s)
+    return [c for c in seen if c.__module__.startswith("semiactive.")]
+
+
+def test_every_builtin_class_has_a_kind_of_the_table():
+    classes = _compiled_classes()
+    assert len(classes) >= 6
+    for cls in classes:
+        assert isinstance(cls.kind, Kind), cls
+        # The step function of the kind lives in the class's own module.
+        module, name = cls.kind.step_path.split(":")
+        own = {c.__module__ for c in inspect.getmro(cls) if c.__module__.startswith("semiactive.")}
+        assert module in own, (cls, module)
+        assert callable(step_function(cls.kind))
+
+
+def test_kind_ids_are_unique_and_every_kind_is_used():
+    assert len({int(k) for k in Kind}) == len(Kind)
+    used = {parse_controller(name).kind for name in CONTROLLERS}
+    assert used == set(Kind)
+
+
+def test_every_step_path_resolves_to_a_compiled_function():
+    from numba.core.registry import CPUDispatcher
+
+    for k in Kind:
+        assert isinstance(step_function(k), CPUDispatcher), k
+
+
+def test_literal_and_generic_dispatch_agree_and_unknown_kinds_raise():
+    fp, ip, st = np.array([1.25]), np.zeros(1, np.int64), np.zeros(1)
+    m, log = np.zeros(N_MEAS), np.zeros(1)
+    assert controller_step(Kind.CONSTANT, fp, ip, st, m, log) == 1.25  # literal
+    assert controller_step(int(Kind.CONSTANT), fp, ip, st, m, log) == 1.25  # generic
+    assert controller_step(Kind.PASSIVE, fp, ip, st, m, log) == 0.0
+    with pytest.raises(ConfigError, match=r"controller\.kind.*99"):
+        controller_step(99, fp, ip, st, m, log)
+    with pytest.raises(ValueError):
+        Kind(99)
+
+
+def test_the_package_docstring_says_how_to_add_a_controller():
+    doc = control_pkg.__doc__
+    assert "kinds" in doc and "registry" in doc
