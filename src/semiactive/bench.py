@@ -211,7 +211,17 @@ BENCHMARKS: dict[str, Callable[[bool], dict[str, Any]]] = {
     "fuzzy": bench_fuzzy_engine,
     "fuzzy_de_pid": lambda q: bench_fuzzy_de_pid(duration=3.0 if q else 10.0),
     "internal_model": lambda q: bench_internal_model(n_starts=50 if q else 200),
+    "de_need": lambda q: _de_bench().de_need(duration=3.0 if q else 10.0),
+    "de_prediction": lambda q: _de_bench().de_prediction(
+        duration=3.0 if q else 6.0, n_starts=40 if q else 200
+    ),
 }
+
+
+def _de_bench() -> Any:
+    from semiactive.control import de_bench
+
+    return de_bench
 
 
 def run_benchmarks(

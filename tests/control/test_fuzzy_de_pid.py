@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from semiactive.control import parse_controller
 from semiactive.control.fuzzy_de_pid import FuzzyDEPID, rollout_iae
 from semiactive.control.pid import PID
 from semiactive.errors import ConfigError
@@ -132,3 +133,146 @@ def test_options_are_validated():
         FuzzyDEPID(F=5.0)
     with pytest.raises(ConfigError, match=r"controller\.model_dt"):
         simulate(controller="fuzzy-de-pid:model_dt=0.01", damper="paper", duration=1.0)
+
+
+def _burn(seconds):
+    import time
+
+    end = time.monotonic() + seconds  # bounded: the burner ends by itself
+    x = 0
+    while time.monotonic() < end:
+        x += 1
+
+
+def _de_voltages(spec, duration=1.0):
+    r = simulate(controller=spec, damper="paper", road="iso8608:class=C,speed=20",
+                 duration=duration, seed=2)  # fmt: skip
+    return r["voltage"].copy(), r.metrics["de"]
+
+
+def test_default_is_bit_identical_alone_and_beside_busy_processes():
+    """The default stopping rule counts generations only: the machine's load cannot matter."""
+    import multiprocessing as mp
+
+    spec = "fuzzy-de-pid"
+    _de_voltages(spec, 1.0)  # compile outside the comparison
+    alone, de_alone = _de_voltages(spec)
+    ctx = mp.get_context("spawn")
+    burners = [ctx.Process(target=_burn, args=(60.0,), daemon=True) for _ in range(2)]
+    for b in burners:
+        b.start()
+    try:
+        busy, de_busy = _de_voltages(spec)
+        busy2, _ = _de_voltages(spec)
+    finally:
+        for b in burners:
+            b.terminate()
+            b.join(timeout=10)
+    np.testing.assert_array_equal(alone, busy)
+    np.testing.assert_array_equal(alone, busy2)
+    assert de_alone == de_busy
+    assert de_alone["n_timed_out"] == 0
+
+
+def test_outcomes_are_counted_separately():
+    r = simulate(controller="fuzzy-de-pid:max_gen=2", damper="paper", road=ROAD, duration=1.0)
+    de = r.metrics["de"]
+    n = de["n_improved"] + de["n_max_gen"] + de["n_flat"] + de["n_timed_out"]
+    assert n == de["steps"] == 1000
+    assert de["n_timed_out"] == 0  # no budget: no clock
+    assert de["n_improved"] > 0 and de["n_flat"] + de["n_max_gen"] > 0
+    status = r["de_status"]
+    assert set(np.unique(status)) <= {0.0, 1.0, 2.0}
+    assert de["improved_fraction"] == pytest.approx(de["n_improved"] / n)
+    # The generation cap is an outcome of its own: max_gen generations ran.
+    assert np.all(r["de_generations"][status == 1.0] == 2)
+    # A budget that is always exhausted makes every step time out and fall back.
+    t = simulate(controller="fuzzy-de-pid:budget=1e-9", damper="paper", road=ROAD, duration=1.0)
+    assert t.metrics["de"]["n_timed_out"] == 1000
+
+
+def test_the_default_packs_no_clock():
+    from semiactive.control.base import ControlContext
+    from semiactive.control.fuzzy_de_pid import DeFp
+    from semiactive.models import QuarterCar, SpencerDamper
+
+    ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
+    for spec, budget in (("fuzzy-de-pid", 0.0), ("fuzzy-de-pid:budget=0.0005", 5e-4)):
+        ctrl = parse_controller(spec)
+        ctrl.setup(ctx)
+        fp, _, _ = ctrl.packed_arrays()
+        assert fp[DeFp.budget] == budget
+        assert (fp[DeFp.tick] > 0) == (budget > 0)
+
+
+def _observer_track(gain, force_measured, z0, model_damper=None):
+    """Run the Fuzzy-DE-PID damper observer along a plant run; returns est and true z, F."""
+    from semiactive.control import measurements as M
+    from semiactive.control.base import ControlContext
+    from semiactive.control.fuzzy_de_pid import DeState, observer_force, observer_update
+    from semiactive.models import QuarterCar, SpencerDamper
+
+    r = simulate(controller="skyhook", damper="paper", road="iso8608:class=C,speed=20",
+                 duration=1.0, seed=3)  # fmt: skip
+    extra = f",model_damper={model_damper}" if model_damper else ""
+    ctrl = parse_controller(f"fuzzy-de-pid:obs_gain={gain}{extra}")
+    ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
+    ctrl.setup(ctx)
+    fp, ip, st = ctrl.packed_arrays()
+    data = ctrl.rollout_data(st)
+    est = st[DeState.est : DeState.est + 3]
+    dp = data[ctrl_dp_slice()]
+    n = r.t.size
+    z_est, f_err = np.zeros(n), np.zeros(n)
+    for k in range(n):
+        m = np.full(M.N_MEAS, np.nan)
+        m[M.T], m[M.ZS], m[M.TRAVEL], m[M.TRAVEL_VEL] = (r.t[k], r["body_disp"][k],
+                                                        r["susp_travel"][k], r["susp_vel"][k])  # fmt: skip
+        m[M.U_EFF] = r["voltage_eff"][k]
+        if force_measured:
+            m[M.FORCE] = r["damper_force"][k]
+        observer_update(est, st, m, fp, data, 1e-3)
+        if k == 0:
+            est[1] = z0  # a wrong initial estimate of the hysteretic state
+        st[DeState.x_prev], st[DeState.xd_prev] = m[M.TRAVEL], m[M.TRAVEL_VEL]
+        st[DeState.v_prev] = r["voltage"][k]
+        z_est[k] = est[1]
+        f, _ = observer_force(est, m[M.TRAVEL], m[M.TRAVEL_VEL], dp, 0.0)
+        f_err[k] = f - r["damper_force"][k]
+    return z_est, r["damper_z"], f_err, r["damper_force"]
+
+
+def ctrl_dp_slice():
+    from semiactive.control.fuzzy_de_pid import N_DP, RolloutData
+
+    return slice(RolloutData.dp, RolloutData.dp + N_DP)
+
+
+def test_observer_force_correction_and_nan_means_none():
+    """The measured damper force corrects the observer; NaN (not measured) means open loop.
+
+    f_err is the model's force after the step's correction minus the measured force, i.e.
+    the force the internal model starts each horizon with.
+    """
+    from semiactive.models import SpencerDamper
+
+    zm = SpencerDamper.preset("paper").z_max
+    z_open, z_true, f_open, f_true = _observer_track(0.5, False, zm)
+    z_gain0, _, _, _ = _observer_track(0.0, True, zm)
+    np.testing.assert_array_equal(z_open, z_gain0)  # no force (NaN) == gain 0: open loop
+    early = slice(1, 30)  # the first 30 ms after a wrong initial z
+
+    def rms(a):
+        return float(np.sqrt(np.mean(a**2)))
+
+    z_one, _, f_one, _ = _observer_track(1.0, True, zm)
+    assert rms(z_one[early] - z_true[early]) < 1e-3 * rms(z_open[early] - z_true[early])
+    _, _, f_half, _ = _observer_track(0.5, True, zm)
+    assert rms(f_half) < 0.5 * rms(f_open)
+    assert rms(f_one) < 0.25 * rms(f_open)
+    assert rms(f_one) / rms(f_true) < 0.005
+    # A mismatched model damper: the correction moves the model force towards the measured
+    # one as far as the model's z bound allows.
+    _, _, f_mis_open, _ = _observer_track(0.0, True, 0.0, "spencer1997")
+    _, _, f_mis_one, _ = _observer_track(1.0, True, 0.0, "spencer1997")
+    assert rms(f_mis_one[early]) < 0.5 * rms(f_mis_open[early])
