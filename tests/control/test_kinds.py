@@ -1,7 +1,10 @@
 """The kinds table: every compiled controller agrees with it; dispatch per kind."""
 
 import inspect
+import subprocess
+import sys
 
+import numba
 import numpy as np
 import pytest
 
@@ -12,6 +15,11 @@ from semiactive.control.dispatch import controller_step
 from semiactive.control.kinds import Kind, step_function
 from semiactive.control.measurements import N_MEAS
 from semiactive.errors import ConfigError
+
+
+@numba.njit(cache=True)
+def closed_loop_like(kind, fp, ip, st, m, log):
+    return controller_step(kind, fp, ip, st, m, log)
 
 
 def _compiled_classes():
@@ -39,7 +47,8 @@ def test_every_builtin_class_has_a_kind_of_the_table():
 
 def test_kind_ids_are_unique_and_every_kind_is_used():
     assert len({int(k) for k in Kind}) == len(Kind)
-    used = {parse_controller(name).kind for name in CONTROLLERS}
+    args = {"constant": ":voltage=1", "hybrid": ":alpha=0.5"}
+    used = {parse_controller(name + args.get(name, "")).kind for name in CONTROLLERS}
     assert used == set(Kind)
 
 
@@ -56,10 +65,28 @@ def test_literal_and_generic_dispatch_agree_and_unknown_kinds_raise():
     assert controller_step(Kind.CONSTANT, fp, ip, st, m, log) == 1.25  # literal
     assert controller_step(int(Kind.CONSTANT), fp, ip, st, m, log) == 1.25  # generic
     assert controller_step(Kind.PASSIVE, fp, ip, st, m, log) == 0.0
-    with pytest.raises(ConfigError, match=r"controller\.kind.*99"):
-        controller_step(99, fp, ip, st, m, log)
+    with pytest.raises(ConfigError, match=r"controller\.kind.*kinds table"):
+        controller_step(99, fp, ip, st, m, log)  # generic dispatcher
+    with pytest.raises(ConfigError, match=r"controller\.kind"):
+        closed_loop_like(99, fp, ip, st, m, log)  # a kernel that passes kind through
     with pytest.raises(ValueError):
         Kind(99)
+
+
+def test_unknown_kind_raises_from_the_disk_cache_too():
+    """A fresh interpreter loads the generic dispatcher from the cache; it must still raise."""
+    fp, ip, st = np.array([1.25]), np.zeros(1, np.int64), np.zeros(1)
+    with pytest.raises(ConfigError):
+        controller_step(99, fp, ip, st, np.zeros(N_MEAS), np.zeros(1))  # compile and save
+    code = (
+        "import numpy as np; from semiactive.control.dispatch import controller_step;"
+        "from semiactive.errors import ConfigError\n"
+        "try:\n controller_step(99, np.zeros(1), np.zeros(1, np.int64), np.zeros(1),"
+        " np.zeros(32), np.zeros(1))\nexcept ConfigError as e:\n print('ConfigError', e)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=600, check=True)  # fmt: skip
+    assert out.stdout.startswith("ConfigError controller.kind"), out.stdout + out.stderr
 
 
 def test_the_package_docstring_says_how_to_add_a_controller():

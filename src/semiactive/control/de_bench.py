@@ -33,8 +33,14 @@ def _quantiles(us: np.ndarray) -> dict[str, float]:
             "max": float(us.max())}  # fmt: skip
 
 
-def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1) -> dict[str, Any]:
+def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
+            repeat: int = 3) -> dict[str, Any]:  # fmt: skip
     """Time the default (no budget) Fuzzy-DE-PID needs per control step [us].
+
+    The default run is deterministic, so every repetition does exactly the same work at
+    every step; the per-step minimum over ``repeat`` runs therefore removes the time the
+    process spent descheduled on a loaded machine and estimates what DE *needs*.  The
+    figures of the first run alone (what one run on this machine saw) are reported too.
 
     Parameters
     ----------
@@ -44,13 +50,16 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1) -> dict[st
         Road spec.
     seed : int
         Seed of the road and the DE.
+    repeat : int
+        Identical runs whose per-step minimum is taken.
 
     Returns
     -------
     dict
         ``step_us`` (all steps), ``to_improving_generation_us`` (steps whose outcome is
-        ``improved``), ``by_outcome_us`` and the run's ``de`` counts, the real-time factor
-        and the deadline misses against the 1 ms period.
+        ``improved``: DE stops at that generation), ``by_outcome_us``, ``single_run``
+        (step_us and deadline misses of the first run), the run's ``de`` counts and the
+        best real-time factor.
     """
     from semiactive.control.fuzzy_de_pid import OUTCOMES
     from semiactive.simulation import simulate
@@ -58,21 +67,32 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1) -> dict[st
     kw = dict(vehicle="paper-sim", damper="paper", controller="fuzzy-de-pid", road=road,
               duration=duration, seed=seed)  # fmt: skip
     simulate(**{**kw, "duration": 1.0})  # compile / warm
-    t0 = time.perf_counter()
-    r = simulate(**kw)
-    wall = time.perf_counter() - t0
-    us = r.latency_s * 1e6
+    lat, walls, runs = [], [], []
+    for _ in range(max(1, int(repeat))):
+        t0 = time.perf_counter()
+        r = simulate(**kw)
+        walls.append(time.perf_counter() - t0)
+        lat.append(r.latency_s * 1e6)
+        runs.append(r)
+    for other in runs[1:]:  # the premise of the minimum: identical work in every run
+        assert np.array_equal(other["voltage"], runs[0]["voltage"])
+    us = np.min(lat, axis=0)
+    r = runs[0]
     status = r["de_status"]
     return {
         "road": road,
         "duration_s": duration,
         "budget": None,
+        "repeat": len(runs),
         "step_us": _quantiles(us),
         "to_improving_generation_us": _quantiles(us[status == OUTCOMES["improved"]]),
         "by_outcome_us": {k: _quantiles(us[status == c]) for k, c in OUTCOMES.items()},
+        "single_run": {
+            "step_us": _quantiles(lat[0]),
+            "deadline_misses": r.metrics["deadline_misses"],
+        },  # fmt: skip
         "de": r.metrics["de"],
-        "deadline_misses": r.metrics["deadline_misses"],
-        "realtime_factor": duration / wall,
+        "realtime_factor": duration / min(walls),
     }
 
 

@@ -54,7 +54,9 @@ def _generic_impl():
         env[f"_step_{int(k)}"] = step_function(k)
         lines += [f"    if kind == {int(k)}:",
                   f"        return _step_{int(k)}(fp, ip, state, meas, log)"]  # fmt: skip
-    lines.append("    raise ConfigError('controller.kind', kind, _VALID)")
+    # Constant arguments only: numba 0.68 cannot rebuild runtime exception arguments of a
+    # function loaded from the disk cache (it raises a RuntimeError instead).
+    lines.append("    raise ConfigError('controller.kind', 'not in the kinds table', _VALID)")
     exec("\n".join(lines), env)  # noqa: S102 - source built from the kinds table only
     return env["impl"]
 
@@ -67,7 +69,7 @@ def _dispatch_overload(kind, fp, ip, state, meas, log):
     if k not in {int(m) for m in Kind}:
 
         def unknown(kind, fp, ip, state, meas, log):
-            raise ConfigError("controller.kind", kind, _VALID)
+            raise ConfigError("controller.kind", k, _VALID)
 
         return unknown
     fn = step_function(k)
