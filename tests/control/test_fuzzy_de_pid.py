@@ -209,7 +209,12 @@ def _observer_track(gain, force_measured, z0, model_damper=None):
     """Run the Fuzzy-DE-PID damper observer along a plant run; returns est and true z, F."""
     from semiactive.control import measurements as M
     from semiactive.control.base import ControlContext
-    from semiactive.control.fuzzy_de_pid import DeState, observer_force, observer_update
+    from semiactive.control.fuzzy_de_pid import (
+        FORCE_SLOT,
+        DeState,
+        observer_force,
+        observer_update,
+    )
     from semiactive.models import QuarterCar, SpencerDamper
 
     r = simulate(controller="skyhook", damper="paper", road="iso8608:class=C,speed=20",
@@ -230,7 +235,7 @@ def _observer_track(gain, force_measured, z0, model_damper=None):
                                                         r["susp_travel"][k], r["susp_vel"][k])  # fmt: skip
         m[M.U_EFF] = r["voltage_eff"][k]
         if force_measured:
-            m[M.FORCE] = r["damper_force"][k]
+            m[FORCE_SLOT] = r["damper_force"][k]  # the load-cell slot
         observer_update(est, st, m, fp, data, 1e-3)
         if k == 0:
             est[1] = z0  # a wrong initial estimate of the hysteretic state

@@ -58,8 +58,9 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
     dict
         ``step_us`` (all steps), ``to_improving_generation_us`` (steps whose outcome is
         ``improved``: DE stops at that generation), ``by_outcome_us``, ``single_run``
-        (step_us and deadline misses of the first run), the run's ``de`` counts and the
-        best real-time factor.
+        (step_us and deadline misses of the first run), the run's ``de`` counts, the best
+        real-time factor (simulated over wall time) and the same over the process's CPU
+        time (``realtime_factor_cpu``, insensitive to the time spent descheduled).
     """
     from semiactive.control.fuzzy_de_pid import OUTCOMES
     from semiactive.simulation import simulate
@@ -67,11 +68,12 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
     kw = dict(vehicle="paper-sim", damper="paper", controller="fuzzy-de-pid", road=road,
               duration=duration, seed=seed)  # fmt: skip
     simulate(**{**kw, "duration": 1.0})  # compile / warm
-    lat, walls, runs = [], [], []
+    lat, walls, cpus, runs = [], [], [], []
     for _ in range(max(1, int(repeat))):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = simulate(**kw)
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         lat.append(r.latency_s * 1e6)
         runs.append(r)
     for other in runs[1:]:  # the premise of the minimum: identical work in every run
@@ -93,6 +95,7 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
         },  # fmt: skip
         "de": r.metrics["de"],
         "realtime_factor": duration / min(walls),
+        "realtime_factor_cpu": duration / min(cpus),
     }
 
 

@@ -4,8 +4,9 @@ At every control step (or every ``every`` steps):
 
 1. a damper-state observer advances the controller's internal damper model with the measured
    suspension travel and the previous command (y and z of Spencer's model are not
-   measurable); where the sensor set measures the damper force (the measurement vector's
-   ``damper_force`` slot is finite; NaN means "not measured") the observer then corrects z
+   measurable); where the sensor set measures the damper force (a load cell: the
+   measurement vector's measured-force slot :data:`FORCE_SLOT` is finite; NaN means "not
+   measured", and the loop then runs open loop) the observer then corrects z
    so that the model's force moves a fraction ``obs_gain`` of the way to the measured one
    (the force is linear in z at fixed y, so ``obs_gain=1`` matches it exactly, smaller
    values average sensor noise; 0 runs the observer open loop).  A measured effective
@@ -111,6 +112,10 @@ from semiactive.models.vehicle import QuarterCar
 from semiactive.simulation.clock import tick_seconds, ticks
 
 N_DP = len(PARAM_NAMES)
+# Slot of the *measured* damper force (a load cell; NaN without one).  Where the measurement
+# layout has a separate load-cell slot (``FORCE_MEAS``, sensor sets of issue 8) that is the
+# one; a force slot that carries a model prediction must not correct the model.
+FORCE_SLOT = getattr(M, "FORCE_MEAS", M.FORCE)
 
 RolloutData = layout(
     "RolloutData",
@@ -239,6 +244,13 @@ def observer_force(est, x, xd, dp, c_par):
     return c_par * xd + c1yd + dp[K1] * x, dfdz
 
 
+@numba.njit(cache=True, inline="always")
+def travel(meas):
+    """Suspension travel [m]: the travel sensor, else the difference of the displacements."""
+    x = meas[M.TRAVEL]
+    return x if np.isfinite(x) else meas[M.ZS] - meas[M.ZU]
+
+
 @numba.njit(cache=True)
 def observer_update(est, state, meas, fp, data, dt):
     """Advance the damper observer ``est`` = (y, z, u) to this step; correct with measurements.
@@ -248,7 +260,7 @@ def observer_update(est, state, meas, fp, data, dt):
     effective-voltage feedback, then z from the damper force (see the module docstring).
     """
     dp = data[RolloutData.dp : RolloutData.dp + N_DP]
-    x = meas[M.TRAVEL]
+    x = travel(meas)
     xd = meas[M.TRAVEL_VEL]
     if state[DeState.init] == 0.0:
         state[DeState.init] = 1.0
@@ -268,7 +280,7 @@ def observer_update(est, state, meas, fp, data, dt):
     if np.isfinite(meas[M.U_EFF]):
         est[2] = meas[M.U_EFF]
     gain = fp[DeFp.obs_gain]
-    f_meas = meas[M.FORCE]
+    f_meas = meas[FORCE_SLOT]
     if gain > 0.0 and np.isfinite(f_meas):
         f_pred, dfdz = observer_force(est, x, xd, dp, fp[DeFp.c_par])
         if dfdz > 0.0:
@@ -366,7 +378,7 @@ def fuzzy_de_pid_step(fp, ip, state, meas, log):
                    fp[PidFp.i_limit], dt)  # fmt: skip
     v = pid_voltage(fp, fd, meas)
     v = min(max(v, 0.0), fp[PidFp.v_max])
-    state[DeState.x_prev] = meas[M.TRAVEL]
+    state[DeState.x_prev] = travel(meas)
     state[DeState.xd_prev] = meas[M.TRAVEL_VEL]
     state[DeState.v_prev] = v
     log[0] = gains[0]

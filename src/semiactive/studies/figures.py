@@ -146,7 +146,7 @@ CAPTIONS: dict[str, str] = {
     "de_generations.png": (
         "Histogram of DE generations per control step, pooled over all Fuzzy-DE-PID runs "
         "of paper-sim (0: the initial population already held a better candidate, or "
-        "the step budget ran out)."
+        "the objective was flat over the population)."
     ),
     "de_latency.png": (
         "Controller step latency per controller (paper-sim): median over runs of the "

@@ -734,11 +734,29 @@ def _de_verdict(doc: _Doc, d: _Data) -> None:
         rate = float(m.get("config", {}).get("control_rate", 1000.0))
         steps = float((de.duration * rate).sum())
         frac = float(de.deadline_misses.sum()) / steps if steps else float("nan")
-        doc.p(f"Real time: the online DE needs {_g(de.step_us_p50.median(), 3)} µs per step "
-              f"(median of the per-run medians) and up to {_g(de.step_us_p99.max(), 3)} µs "
-              f"(largest per-run p99) against the {1e3 / rate:g} ms control period; "
-              f"{100 * frac:.2f} % of its steps missed the deadline.  These are wall-clock "
-              "figures of the machine that ran the study.")  # fmt: skip
+        text = (f"Real time: run without a wall-clock budget (the deterministic default: DE "
+                f"stops on generation counts only, so these runs do not depend on the "
+                f"machine), the online DE needed {_g(de.step_us_p50.median(), 3)} µs per "
+                f"step (median of the per-run medians) and up to "
+                f"{_g(de.step_us_p99.max(), 3)} µs (largest per-run p99) against the "
+                f"{1e3 / rate:g} ms control period; {100 * frac:.2f} % of its steps took "
+                "longer than the period.  These are wall-clock figures of the machine that "
+                "ran the study, under its load (runs in parallel share cores); "
+                "`semiactive bench --only de_need` measures the need itself, as the "
+                "per-step minimum over identical runs.")  # fmt: skip
+        outcomes = [c for c in ("de_n_improved", "de_n_max_gen", "de_n_flat", "de_n_timed_out")
+                    if c in de]  # fmt: skip
+        if outcomes and float(de[outcomes].sum().sum()) > 0:
+            tot = float(de[outcomes].sum().sum())
+            text += (
+                "  Outcomes of the DE steps: "
+                + ", ".join(
+                    f"{c[5:].replace('_', ' ')} {100 * float(de[c].sum()) / tot:.1f} %"
+                    for c in outcomes
+                )
+                + "."
+            )
+        doc.p(text)
     _acc_objective(doc, d)
 
 
