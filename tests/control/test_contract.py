@@ -11,7 +11,8 @@ import pytest
 from semiactive.control import PythonController, parse_controller
 from semiactive.simulation import simulate
 
-# budget=1 s: never reached, so runs are deterministic and path-independent.
+# Fuzzy-DE-PID's default stops on generation counts (no clock): deterministic and
+# path-independent.
 CONTROLLERS = [
     "constant:voltage=1.2",
     "skyhook",
@@ -22,7 +23,7 @@ CONTROLLERS = [
     "pid:mode=direct",
     "fuzzy-pid",
     "fuzzy-pid:mode=direct",
-    "fuzzy-de-pid:budget=1",
+    "fuzzy-de-pid",
 ]
 HARSH_ROADS = [
     "sine:amplitude=0.12,frequency=2",
