@@ -92,3 +92,18 @@ def test_unknown_kind_raises_from_the_disk_cache_too():
 def test_the_package_docstring_says_how_to_add_a_controller():
     doc = control_pkg.__doc__
     assert "kinds" in doc and "registry" in doc
+
+
+def test_dispatch_and_kinds_import_no_controller_module():
+    """No import circle: base -> dispatch/kinds, never back (dispatch finds steps by path)."""
+    import ast
+
+    import semiactive.control.dispatch as dispatch
+    import semiactive.control.kinds as kinds
+
+    for mod in (dispatch, kinds):
+        tree = ast.parse(inspect.getsource(mod))
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        package = {m for m in imported if m and m.startswith("semiactive")}
+        assert package <= {"semiactive.control.kinds", "semiactive.errors"}, (mod, package)

@@ -140,7 +140,9 @@ def de_prediction(duration: float = 6.0, n_starts: int = 200, seed: int = 4) -> 
     ``n_starts`` instants its internal model is rolled out over its horizon from
     [measured zs, zu, vs, vu; observer y, z, u], driven by the voltages the plant then
     received and the true road.  Errors: RMS of predicted minus true body displacement over
-    the horizon, and of the damper force, each divided by the run's RMS of that signal.
+    the horizon, and of the damper force, each divided by the run's RMS of that signal;
+    ``force_at_start`` is the force error at the first instant of the horizon (what the
+    correction acts on directly).
 
     Returns
     -------
@@ -172,7 +174,7 @@ def de_prediction(duration: float = 6.0, n_starts: int = 200, seed: int = 4) -> 
             zr, n_sub = run["zr"], run["n_sub"]
             sd = float(np.sqrt(np.mean(rec["body_disp"][1000:] ** 2)))
             sf = float(np.sqrt(np.mean(rec["force"][1000:] ** 2)))
-            e_x, e_f = [], []
+            e_x, e_f, e_f0 = [], [], []
             for k in starts:
                 meas, est = run["snaps"][int(k)]
                 s = np.concatenate([meas[1:5], est])  # ZS, ZU, VS, VU then y, z, u
@@ -191,10 +193,12 @@ def de_prediction(duration: float = 6.0, n_starts: int = 200, seed: int = 4) -> 
                 tf = rec["force"][k : k + nh]
                 e_x.append(np.sqrt(np.mean((px - tx) ** 2)) / sd)
                 e_f.append(np.sqrt(np.mean((pf - tf) ** 2)) / sf)
+                e_f0.append(abs(pf[0] - tf[0]) / sf)
             out[case][f"obs_gain={gain:g}"] = {
                 "body_disp_nrmse_median": float(np.median(e_x)),
                 "body_disp_nrmse_p95": float(np.percentile(e_x, 95)),
                 "force_nrmse_median": float(np.median(e_f)),
                 "force_nrmse_p95": float(np.percentile(e_f, 95)),
+                "force_at_start_nrmse_median": float(np.median(e_f0)),
             }
     return out
