@@ -7,7 +7,9 @@ gains; if none is found, the fuzzy gains are applied.  :func:`de_minimize` imple
 that rule and :func:`de_minimize_full` the classic run (to ``max_gen``, a fitness-spread
 tolerance or a value to reach).  Both run inside a 1 kHz loop: they allocate nothing (the
 caller passes work arrays, see :func:`de_workspace`) and can be bounded by an evaluation budget
-``max_eval`` and a wall-clock budget ``max_time``.
+``max_eval`` and a wall-clock budget ``max_time``.  Without ``max_time`` (0, the default)
+no clock is read at all, so a run follows from its inputs and seed bit for bit; the
+wall-clock budget is opt-in (a rig, where a late answer is worse than a weaker one).
 
 Algorithm (Storn and Price, J. Glob. Optim. 11, 1997, doi:10.1023/A:1008202821328)
 ---------------------------------------------------------------------------------
@@ -682,7 +684,7 @@ def _reference_core(
     hi = [float(v) for v in upper]
     xr = [float(v) for v in x_ref]
     fr = math.inf if math.isnan(f_ref) else float(f_ref)
-    t_start = time.monotonic()
+    t_start = time.monotonic() if max_time > 0.0 else 0.0  # no budget: no clock read
 
     def out_of_budget(n_eval: int) -> int:
         if max_eval > 0 and n_eval >= max_eval:
