@@ -82,6 +82,8 @@ class Controller(ABC):
     log_units: dict[str, str] = {}
     #: True when the controller needs the MR damper (False only for the passive car).
     uses_mr_damper: bool = True
+    #: Sensor channels it cannot work without (names of semiactive.sensing.CHANNELS).
+    requires: tuple[str, ...] = ()
 
     def setup(self, ctx: ControlContext) -> None:  # noqa: B027 - optional hook
         """Called once before a run with the system description."""

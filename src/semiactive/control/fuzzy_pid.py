@@ -177,6 +177,7 @@ class FuzzyPID(CompiledController):
 
     name = "fuzzy-pid"
     kind = 6
+    requires = ("body_acc", "susp_travel")  # body displacement and travel rate estimates
     log_names = ("kp", "ki", "kd")
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
 

@@ -82,6 +82,7 @@ class Hybrid(CompiledController):
     """
 
     kind = 2
+    requires = ("body_acc", "susp_travel")  # body velocity and travel rate estimates
 
     def __init__(self, alpha: float = 1.0, mode: str = "onoff", c_sky: float = 4000.0,
                  c_gnd: float = 4000.0, f_gain: float | None = None, name: str = "hybrid") -> None:  # fmt: skip

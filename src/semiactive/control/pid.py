@@ -121,6 +121,7 @@ class PID(CompiledController):
 
     name = "pid"
     kind = 5
+    requires = ("body_acc", "susp_travel")  # body displacement and travel rate estimates
     log_names = ("kp", "ki", "kd")
     log_units = {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}
 

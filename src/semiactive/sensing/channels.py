@@ -183,8 +183,8 @@ class Channel:
 # Figures marked "ours" are datasheet-typical values chosen for this project (RIG.md section 3
 # states them as modelling assumptions, not the paper's); none comes from the paper, which gives
 # no sensor specification beyond the sensor types (RIG.md section 1).
-_ACC_BODY = dict(noise_rms=0.02, bias=0.02, full_scale=50.0, bits=16, cutoff_hz=200.0, delay=1)
-_ACC_WHEEL = dict(noise_rms=0.05, bias=0.05, full_scale=500.0, bits=16, cutoff_hz=200.0, delay=1)
+_ACC_BODY = dict(noise_rms=0.02, bias=0.005, full_scale=50.0, bits=16, cutoff_hz=200.0, delay=1)
+_ACC_WHEEL = dict(noise_rms=0.05, bias=0.01, full_scale=500.0, bits=16, cutoff_hz=200.0, delay=1)
 _LVDT_CAR = dict(noise_rms=5e-5, bias=0.0, full_scale=0.1, bits=16, cutoff_hz=200.0, delay=1)
 _LVDT_RIG = dict(noise_rms=5e-5, bias=0.0, full_scale=0.037, bits=16, cutoff_hz=200.0, delay=1)
 _LOAD_CELL = dict(noise_rms=2.0, bias=0.0, full_scale=5000.0, bits=16, cutoff_hz=200.0, delay=1)
@@ -198,7 +198,8 @@ SENSOR_PRESETS: dict[str, dict[str, Any]] = {
     "car": {
         "channels": {"body_acc": _ACC_BODY, "wheel_acc": _ACC_WHEEL, "susp_travel": _LVDT_CAR},
         "source": "ours, datasheet-typical (RIG.md section 3): MEMS accelerometers 0.02/0.05 "
-        "m/s^2 RMS, +-50/+-500 m/s^2; travel sensor 0.05 mm RMS over the +-0.1 m stroke "
+        "m/s^2 RMS, +-50/+-500 m/s^2, residual bias 0.005/0.01 m/s^2 after zeroing at "
+        "standstill; travel sensor 0.05 mm RMS over the +-0.1 m stroke "
         "(REFERENCE section 1); 16-bit ADC, 200 Hz anti-alias filter, 1 sample delay",
     },
     "car+force": {

@@ -72,7 +72,7 @@ N00 = 0.011  # [cycles/m] corner of the ISO 8608 filter form (REFERENCE section 
 N0 = 0.1  # [cycles/m] reference spatial frequency
 
 #: Filter state.
-KfX = layout("KfX", zs=1, zu=1, vs=1, vu=1, zr=1)
+KfX = layout("KfX", zs=1, zu=1, vs=1, vu=1, zr=1, fe=1, b_body=1, b_wheel=1)
 NX = KfX.size
 #: Measurement rows the filter can use (a row is masked when its channel is absent).
 KfY = layout("KfY", body_acc=1, wheel_acc=1, susp_travel=1, road=1)
@@ -88,7 +88,7 @@ EstFp = layout(
 )  # fmt: skip
 #: Estimator state: filter state, high-pass memories, damper-model state, previous values.
 EstState = layout(
-    "EstState", x=NX, hp_in=3, hp_out=3, damper=3, travel_prev=1, rate_prev=1, f_prev=1,
+    "EstState", x=NX, pos=1, vs_prev=1, hp_in=3, hp_mid=3, hp_out=3, damper=3, travel_prev=1, rate_prev=1, f_prev=1,
     init=1,
 )  # fmt: skip
 #: Outputs of :func:`estimator_step` (the measurement-vector estimates).
@@ -124,7 +124,8 @@ def highpass(x: np.ndarray, cutoff_hz: float, dt: float) -> np.ndarray:
     """
     a = highpass_coefficient(cutoff_hz, dt)
     x = np.asarray(x, dtype=float)
-    return lfilter([a, -a], [1.0, -a], x - x[0])
+    mid = lfilter([a, -a], [1.0, -a], x - x[0])
+    return lfilter([a, -a], [1.0, -a], mid)
 
 
 def _discretise(a: np.ndarray, b: np.ndarray, qc: np.ndarray, dt: float):
@@ -229,11 +230,16 @@ def linear_model(vehicle: QuarterCar, c: float):
     b = np.zeros(NX)
     b[KfX.vs] = -1.0 / ms
     b[KfX.vu] = 1.0 / mu
+    a[:, KfX.fe] = b  # the force error acts as the force does
+    body[KfX.fe] = -1.0 / ms
+    wheel[KfX.fe] = 1.0 / mu
     g = np.zeros(NX)
     g[KfX.zr] = 1.0
     cm = np.zeros((NY, NX))
     cm[KfY.body_acc] = body
+    cm[KfY.body_acc, KfX.b_body] = 1.0
     cm[KfY.wheel_acc] = wheel
+    cm[KfY.wheel_acc, KfX.b_wheel] = 1.0
     cm[KfY.susp_travel, KfX.zs] = 1.0
     cm[KfY.susp_travel, KfX.zu] = -1.0
     cm[KfY.road, KfX.zr] = 1.0
@@ -257,7 +263,11 @@ def design_estimator(
     road_class: str = "C",
     speed: float = 20.0,
     force_rms: float | None = None,
+    force_error_rms: float | None = None,
+    force_error_tau: float = 0.1,
+    bias_drift: float = 1e-3,
     disp_cutoff_hz: float = 0.5,
+    leak_hz: float | None = None,
 ) -> Estimator:
     """Design the steady-state Kalman filter of the module docstring.
 
@@ -306,10 +316,24 @@ def design_estimator(
             force_rms = 100.0 if mr else 10.0
     if not (math.isfinite(force_rms) and force_rms >= 0):
         raise ConfigError("estimator.force_rms", force_rms, ">= 0 [N]")
+    if force_error_rms is None:
+        force_error_rms = 5.0 if measured else (100.0 if mr else 20.0)
     a, b, g, cm, dm = linear_model(vehicle, c_lin)
-    a[KfX.zr, KfX.zr] = -2.0 * math.pi * N00 * speed
+    corner = N00 * speed if leak_hz is None else leak_hz
+    a[KfX.zr, KfX.zr] = -2.0 * math.pi * corner
     q_r = (2.0 * math.pi * N0) ** 2 * gd0 * speed / 2.0
-    ad, bd, qd = _discretise(a, b, q_r * np.outer(g, g), dt)
+    qc = np.zeros((NX, NX))
+    qc[KfX.zr, KfX.zr] = q_r
+    # coloured force error: first-order Gauss-Markov, stationary RMS force_error_rms
+    a[KfX.fe, KfX.fe] = -1.0 / force_error_tau
+    qc[KfX.fe, KfX.fe] = 2.0 * force_error_rms**2 / force_error_tau
+    # accelerometer biases: random walks where the channel is fitted, else a decaying zero
+    for st_, ch in ((KfX.b_body, "body_acc"), (KfX.b_wheel, "wheel_acc")):
+        if sensors.has(ch):
+            qc[st_, st_] = bias_drift**2
+        else:
+            a[st_, st_] = -1.0 / dt
+    ad, bd, qd = _discretise(a, b, qc, dt)
     qd = qd + force_rms**2 * np.outer(bd, bd)
     rows = tuple(r for r in KfY._fields[:-1] if sensors.has(r))
     idx = [getattr(KfY, r) for r in rows]
@@ -425,15 +449,30 @@ def estimator_step(fp, st, y, v_prev, out):
             acc += fp[EstFp.k + i * NY + r] * nu[r]
         x[i] += acc
     # displacement estimates above the cut-off (see module docstring)
+    # displacements above the cut-off (see module docstring): the body displacement is the
+    # integral of the body-velocity estimate, wheel and road follow from the travel and the
+    # tyre deflection of the filter; all three through the same second-order high-pass.
+    if first:
+        st[EstState.pos] = 0.0
+    else:
+        st[EstState.pos] += 0.5 * fp[EstFp.dt] * (x[KfX.vs] + st[EstState.vs_prev])
+    st[EstState.vs_prev] = x[KfX.vs]
+    zs = st[EstState.pos]
+    zu = zs - (x[KfX.zs] - x[KfX.zu])
+    zr = zu - (x[KfX.zu] - x[KfX.zr])
     a_hp = fp[EstFp.hp_a]
-    src = (KfX.zs, KfX.zu, KfX.zr)
     for q in range(3):
-        xin = x[src[q]]
+        xin = zs if q == 0 else (zu if q == 1 else zr)
         if first:
             st[EstState.hp_in + q] = xin
+            st[EstState.hp_mid + q] = 0.0
             st[EstState.hp_out + q] = 0.0
-        yo = a_hp * (st[EstState.hp_out + q] + xin - st[EstState.hp_in + q])
+        # two first-order sections in cascade (second order): constants and ramps removed
+        m_old = st[EstState.hp_mid + q]
+        mid = a_hp * (m_old + xin - st[EstState.hp_in + q])
+        yo = a_hp * (st[EstState.hp_out + q] + mid - m_old)
         st[EstState.hp_in + q] = xin
+        st[EstState.hp_mid + q] = mid
         st[EstState.hp_out + q] = yo
     rate = x[KfX.vs] - x[KfX.vu]
     out[EstOut.body_disp] = st[EstState.hp_out + 0]

@@ -17,10 +17,15 @@ import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, SimulationDiverged
-from semiactive.models.kernels import N_STATE
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
-from semiactive.simulation.closed_loop import DISP_LIMIT, STATE_NAMES, resolve
+from semiactive.simulation.plant import (
+    DISP_LIMIT,
+    STATE_NAMES,
+    equilibrium_state,
+    resolve,
+    resolve_sensing,
+)
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.result import SimulationResult
@@ -28,11 +33,12 @@ from semiactive.simulation.result import SimulationResult
 
 @numba.njit(cache=True, parallel=True)
 def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out,
-                  lat, disp_limit, z_limit, status):  # fmt: skip
+                  lat, disp_limit, z_limit, status, ideal, sfp, sst, srng, efp, est):  # fmt: skip
     for r in numba.prange(s.shape[0]):
         status[r] = K.closed_loop(
             s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind[r], fp[r], ip[r],
-            cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r],
+            cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r], ideal[r], sfp[r],
+            sst[r], srng[r], efp[r], est[r],
         )  # fmt: skip
 
 
@@ -65,7 +71,7 @@ def simulate_batch(
     if not configs:
         return []
     c0 = configs[0]
-    setups = []
+    setups, sensing = [], []
     for i, c in enumerate(configs):
         if (c.duration, c.control_rate) != (c0.duration, c0.control_rate):
             raise ConfigError(f"configs[{i}]", "duration/control_rate", "the same as configs[0]")
@@ -75,6 +81,7 @@ def simulate_batch(
                 f"configs[{i}].controller", ctrl.name, "a built-in (compiled) controller"
             )
         setups.append((plant, ctrl, road))
+        sensing.append(resolve_sensing(c, plant, ctrl))
     period = 1.0 / c0.control_rate
     n_ctrl = int(round(c0.duration * c0.control_rate))
     steps = [
@@ -99,7 +106,10 @@ def simulate_batch(
         sts.append(st)
         logs.append(len(ctrl.log_names))
     n = len(configs)
-    s = np.zeros((n, N_STATE))
+    s = np.stack([equilibrium_state(zr[0]) for zr in roads])
+    sense = [sn.arrays(c.seed) for sn, c in zip(sensing, configs, strict=True)]
+    ideal, sfp, sst, srng, efp, est = (np.stack(a) for a in zip(*sense, strict=True))
+    ideal = ideal.astype(np.int64)
     vp = np.stack([p.vp for p, _, _ in setups])
     dp = np.stack([p.dp for p, _, _ in setups])
     v_max = np.array([p.v_max for p, _, _ in setups])
@@ -117,7 +127,7 @@ def simulate_batch(
         wall0 = time.perf_counter()
         _batch_kernel(s, vp, dp, np.stack(roads), n_ctrl, n_sub, h, v_max, kind, _pad(fps, np.float64),
                       _pad(ips, np.int64), _pad(sts, np.float64), out, log_out, lat, DISP_LIMIT,
-                      z_limit, status)  # fmt: skip
+                      z_limit, status, ideal, sfp, sst, srng, efp, est)  # fmt: skip
         wall = time.perf_counter() - wall0
     finally:
         numba.set_num_threads(old)
@@ -134,7 +144,7 @@ def simulate_batch(
         return SimulationResult.from_run(
             config=c, plant=plant, controller=ctrl, road=road, out=out[i],
             log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
-            n_sub=n_sub, stride=1, wall_time=wall / n,
+            n_sub=n_sub, stride=1, wall_time=wall / n, sensing=sensing[i],
         )  # fmt: skip
 
     with ThreadPoolExecutor(max_workers=n_threads) as pool:

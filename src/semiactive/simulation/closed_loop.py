@@ -3,82 +3,27 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from semiactive.control.base import CompiledController, ControlContext, Controller
-from semiactive.control.registry import parse_controller
+from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, SimulationDiverged
-from semiactive.models.damper import SpencerDamper
-from semiactive.models.kernels import N_STATE, N_VP, pack_vehicle
-from semiactive.models.vehicle import QuarterCar
-from semiactive.roads import parse_road
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.plant import (  # noqa: F401 - re-exported (batch, older imports)
+    DISP_LIMIT,
+    STATE_NAMES,
+    Plant,
+    Sensing,
+    equilibrium_state,
+    resolve,
+    resolve_sensing,
+)
 from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
-
-DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
-STATE_NAMES = (
-    "body_disp",
-    "wheel_disp",
-    "body_vel",
-    "wheel_vel",
-    "damper_y",
-    "damper_z",
-    "voltage_eff",
-)
-
-
-@dataclass(frozen=True)
-class Plant:
-    """Resolved models of one run with their packed kernel parameters."""
-
-    vehicle: QuarterCar
-    damper: SpencerDamper | None
-    parallel_damping: float
-
-    @property
-    def vp(self) -> np.ndarray:
-        """Packed vehicle vector (:func:`semiactive.models.kernels.pack_vehicle`)."""
-        v = self.vehicle
-        mr = self.damper is not None
-        c = self.parallel_damping if mr else v.cs
-        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp)
-        assert out.size == N_VP
-        return out
-
-    @property
-    def dp(self) -> np.ndarray:
-        """Packed damper vector (zeros with valid placeholders for the passive car)."""
-        if self.damper is None:
-            return SpencerDamper.preset("spencer1997").packed()
-        return self.damper.packed()
-
-    @property
-    def v_max(self) -> float:
-        """Voltage saturation [V] (0 for the passive car)."""
-        return 0.0 if self.damper is None else self.damper.v_max
-
-    @property
-    def z_limit(self) -> float:
-        """Divergence bound of the hysteretic variable [m]."""
-        return 10.0 * self.damper.z_max if self.damper is not None else 1.0
-
-
-def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
-    """Turn a configuration's specs into model, controller and road objects."""
-    vehicle = QuarterCar.resolve(config.vehicle)
-    controller = parse_controller(config.controller)
-    damper = SpencerDamper.resolve(config.damper)  # validated even when unused: typos surface
-    if not controller.uses_mr_damper:
-        damper = None
-    road = parse_road(config.road) if isinstance(config.road, str) else config.road
-    return Plant(vehicle, damper, config.parallel_damping), controller, road
 
 
 def run(config: SimulationConfig) -> SimulationResult:
@@ -95,6 +40,7 @@ def run(config: SimulationConfig) -> SimulationResult:
         The state became non-finite or left physical bounds; the error names the time.
     """
     plant, controller, road = resolve(config)
+    sensing = resolve_sensing(config, plant, controller)
     period = 1.0 / config.control_rate
     n_ctrl = int(round(config.duration * config.control_rate))
     if n_ctrl < 2:
@@ -119,18 +65,18 @@ def run(config: SimulationConfig) -> SimulationResult:
     out = np.zeros((n_ctrl, K.N_OUT), order="F")  # columns contiguous: results are views
     n_log = len(controller.log_names)
     log_out = np.zeros((n_ctrl, n_log))
-    s = np.zeros(N_STATE)
+    s = equilibrium_state(zr[0])
     wall0 = time.perf_counter()
     if isinstance(controller, CompiledController):
         fp, ip, st = controller.packed_arrays()
         lat = np.zeros(n_ctrl, dtype=np.int64)
         status = K.closed_loop(
             s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp, ip,
-            st, out, log_out, lat, DISP_LIMIT, plant.z_limit,
+            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sensing.arrays(config.seed),
         )  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
-        sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub)
+        sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub, sensing)
         s = sim.state
         status, lat_s = _python_loop(sim, zr, controller, out, log_out)
     wall = time.perf_counter() - wall0
@@ -152,6 +98,7 @@ def run(config: SimulationConfig) -> SimulationResult:
         n_sub=n_sub,
         stride=stride,
         wall_time=wall,
+        sensing=sensing,
     )
 
 
@@ -165,7 +112,7 @@ def _python_loop(sim, zr, controller, out, log_out):
         v = controller.step(m)
         lat[i] = time.perf_counter() - t0
         v = saturate(v, sim.v_max)
-        K.record(out[i], sim.state, sim.measurement_array, sim.force, v)
+        sim.record(out[i], v)
         if n_log:
             log_out[i, :] = controller.log()
         try:

@@ -57,6 +57,12 @@ class SimulationConfig(BaseModel):
     stroke : float or None
         Suspension stroke limit for the stroke check [m] (default 0.1 m, REFERENCE
         section 1).
+    sensors : str or SensorSet
+        Sensor set: a preset (``ideal``, the default and an upper bound: the controller
+        reads the true state; ``car``, ``car+force``, ``paper-rig``), a TOML file (its
+        ``[sensors]`` table) or a :class:`~semiactive.sensing.SensorSet`.  With a real set
+        the controller reads sensor outputs and Kalman estimates only
+        (:mod:`semiactive.sensing`).
     """
 
     model_config = ConfigDict(arbitrary_types_allowed=True, frozen=True, extra="forbid")
@@ -73,6 +79,7 @@ class SimulationConfig(BaseModel):
     parallel_damping: float = 0.0
     sample_rate: float | None = None
     stroke: float | None = 0.1
+    sensors: Any = "ideal"
 
     @field_validator("duration", "control_rate")
     @classmethod
@@ -110,6 +117,9 @@ class SimulationConfig(BaseModel):
             if field in FIELD_UNITS and valid and "[" not in valid:
                 valid += f" [{FIELD_UNITS[field]}]"
             raise ConfigError(field, value, valid) from None
+        from semiactive.sensing.channels import SensorSet
+
+        SensorSet.parse(cfg.sensors)  # a bad preset or table fails here, naming the field
         if cfg.duration < MIN_METRIC_WINDOW:
             raise ConfigError(
                 "duration",

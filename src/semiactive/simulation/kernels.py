@@ -3,7 +3,9 @@
 The control loop runs at a fixed control period Tc = n_sub*h: at each control step the
 controller sees the measurements, returns a voltage that is saturated to [0, v_max] and held
 for n_sub integration steps of the ROS2 scheme (:func:`semiactive.models.kernels.ros2_step`).
-The road is sampled on the integration grid (``road[j]`` at t = j*h).
+The road is sampled on the integration grid (``road[j]`` at t = j*h).  Before each
+controller step the sensor model and the estimator run (:func:`observe`): the controller
+reads only measured channels and estimates (:mod:`semiactive.control.measurements`).
 """
 
 from __future__ import annotations
@@ -11,46 +13,102 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from semiactive._layout import layout, names
 from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
 from semiactive.models.kernels import N_STATE, VS, VU, ZS, ZU, U, Y, Z, ros2_step, vehicle_rhs
+from semiactive.sensing.channels import CHANNEL_NAMES, CHANNELS, MEAS_COLUMNS, N_CHANNELS, Ch
+from semiactive.sensing.estimator import N_EST_OUT, EstOut, estimator_step
+from semiactive.sensing.kernels import sensor_step
 from semiactive.simulation.clock import ticks
 
-# Output columns of the closed-loop kernel (one row per control step).
-OUT_COLUMNS: tuple[str, ...] = (
-    "t", "road", "body_disp", "wheel_disp", "body_vel", "wheel_vel", "body_acc", "wheel_acc",
-    "susp_travel", "susp_vel", "tyre_defl", "damper_force", "voltage", "voltage_eff",
-    "damper_y", "damper_z",
+#: One output row per control step: true states, then the sensor outputs (``meas_<channel>``,
+#: NaN where the set lacks the channel) and the estimates the controller saw (``est_*``).
+Out = layout(
+    "Out", t=1, road=1, body_disp=1, wheel_disp=1, body_vel=1, wheel_vel=1, body_acc=1,
+    wheel_acc=1, susp_travel=1, susp_vel=1, tyre_defl=1, damper_force=1, voltage=1,
+    voltage_eff=1, damper_y=1, damper_z=1,
+    **{MEAS_COLUMNS[c]: 1 for c in CHANNEL_NAMES},
+    est_body_disp=1, est_body_vel=1, est_wheel_disp=1, est_wheel_vel=1, est_road=1,
 )  # fmt: skip
+OUT_COLUMNS: tuple[str, ...] = names(Out)
 OUT_UNITS: dict[str, str] = {
     "t": "s", "road": "m", "body_disp": "m", "wheel_disp": "m", "body_vel": "m/s",
     "wheel_vel": "m/s", "body_acc": "m/s^2", "wheel_acc": "m/s^2", "susp_travel": "m",
     "susp_vel": "m/s", "tyre_defl": "m", "damper_force": "N", "voltage": "V",
     "voltage_eff": "V", "damper_y": "m", "damper_z": "m",
+    **{MEAS_COLUMNS[c]: CHANNELS[c][0] for c in CHANNEL_NAMES},
+    "est_body_disp": "m", "est_body_vel": "m/s", "est_wheel_disp": "m", "est_wheel_vel": "m/s",
+    "est_road": "m",
 }  # fmt: skip
-N_OUT = len(OUT_COLUMNS)
+N_OUT = Out.size
+#: First sensor-output column; channel c is written at MEAS0 + c (table order).
+MEAS0 = getattr(Out, MEAS_COLUMNS[CHANNEL_NAMES[0]])
 
 STATUS_OK = -1
 
 
 @numba.njit(cache=True)
-def measure(s, t, zr, dt, vp, dp, der, meas):
-    """Fill ``meas`` from state ``s`` at time ``t`` [s] with road ``zr`` [m]; returns force [N]."""
+def true_channels(s, zr, force, der, truth):
+    """True value of every sensor channel (channel order, :data:`semiactive.sensing.Ch`)."""
+    truth[Ch.body_acc] = der[VS]
+    truth[Ch.wheel_acc] = der[VU]
+    truth[Ch.susp_travel] = s[ZS] - s[ZU]
+    truth[Ch.damper_force] = force
+    truth[Ch.road] = zr
+    truth[Ch.command] = s[U]
+
+
+@numba.njit(cache=True)
+def observe(s, t, zr, dt, vp, dp, der, ideal, sfp, sst, srng, efp, est, v_prev, truth, y, eo,
+            meas):  # fmt: skip
+    """Sensors, estimator and measurement vector of one control step; returns the true force.
+
+    Under ``ideal`` (1) the measurement vector carries the true state, as an upper bound;
+    otherwise the sensor model (:func:`semiactive.sensing.sensor_step`) samples the true
+    channels and the estimator (:func:`semiactive.sensing.estimator.estimator_step`) fills
+    the state slots (:mod:`semiactive.control.measurements`).  ``truth``, ``y`` and ``eo``
+    are work arrays (true channels, sensor outputs, estimates); ``v_prev`` is the voltage
+    held since the previous step [V].
+    """
     force, _, _, _ = vehicle_rhs(s, zr, s[U], vp, dp, der)
+    true_channels(s, zr, force, der, truth)
     meas[M.T] = t
-    meas[M.ZS] = s[ZS]
-    meas[M.ZU] = s[ZU]
-    meas[M.VS] = s[VS]
-    meas[M.VU] = s[VU]
-    meas[M.AS] = der[VS]
-    meas[M.AU] = der[VU]
-    meas[M.TRAVEL] = s[ZS] - s[ZU]
-    meas[M.TRAVEL_VEL] = s[VS] - s[VU]
-    meas[M.FORCE] = force
-    meas[M.ROAD] = zr
-    meas[M.U_EFF] = s[U]
     meas[M.DT] = dt
+    if ideal != 0:
+        for c in range(N_CHANNELS):
+            y[c] = truth[c]
+        meas[M.ZS] = s[ZS]
+        meas[M.ZU] = s[ZU]
+        meas[M.VS] = s[VS]
+        meas[M.VU] = s[VU]
+        meas[M.TRAVEL_VEL] = s[VS] - s[VU]
+        meas[M.FORCE] = force
+        meas[M.ROAD] = zr
+    else:
+        sensor_step(sfp, sst, srng, truth, y)
+        estimator_step(efp, est, y, v_prev, eo)
+        meas[M.ZS] = eo[EstOut.body_disp]
+        meas[M.ZU] = eo[EstOut.wheel_disp]
+        meas[M.VS] = eo[EstOut.body_vel]
+        meas[M.VU] = eo[EstOut.wheel_vel]
+        meas[M.TRAVEL_VEL] = eo[EstOut.susp_vel]
+        meas[M.FORCE] = eo[EstOut.damper_force]
+        meas[M.ROAD] = eo[EstOut.road]
+    for c in range(N_CHANNELS):
+        meas[M.CHANNEL_SLOTS[c]] = y[c]
     return force
+
+
+@numba.njit(cache=True)
+def measure(s, t, zr, dt, vp, dp, der, meas):
+    """Fill ``meas`` with the true state (the ``ideal`` set) at time ``t`` [s]; returns force [N]."""
+    truth = np.empty(N_CHANNELS)
+    y = np.empty(N_CHANNELS)
+    eo = np.empty(N_EST_OUT)
+    e = np.empty(0)
+    r = np.empty(4, dtype=np.uint64)
+    return observe(s, t, zr, dt, vp, dp, der, 1, e, e, r, e, e, 0.0, truth, y, eo, meas)
 
 
 @numba.njit(cache=True)
@@ -74,30 +132,37 @@ def state_out_of_bounds(s, disp_limit, z_limit):
 
 
 @numba.njit(cache=True)
-def record(row, s, meas, force, v):
-    """Write one output row (see :data:`OUT_COLUMNS`)."""
-    row[0] = meas[M.T]
-    row[1] = meas[M.ROAD]
-    row[2] = s[ZS]
-    row[3] = s[ZU]
-    row[4] = s[VS]
-    row[5] = s[VU]
-    row[6] = meas[M.AS]
-    row[7] = meas[M.AU]
-    row[8] = meas[M.TRAVEL]
-    row[9] = meas[M.TRAVEL_VEL]
-    row[10] = s[ZU] - meas[M.ROAD]
-    row[11] = force
-    row[12] = v
-    row[13] = s[U]
-    row[14] = s[Y]
-    row[15] = s[Z]
+def record(row, s, zr, truth, meas, force, v):
+    """Write one output row (:data:`Out`): true values, sensor outputs, estimates."""
+    row[Out.t] = meas[M.T]
+    row[Out.road] = zr
+    row[Out.body_disp] = s[ZS]
+    row[Out.wheel_disp] = s[ZU]
+    row[Out.body_vel] = s[VS]
+    row[Out.wheel_vel] = s[VU]
+    row[Out.body_acc] = truth[Ch.body_acc]
+    row[Out.wheel_acc] = truth[Ch.wheel_acc]
+    row[Out.susp_travel] = s[ZS] - s[ZU]
+    row[Out.susp_vel] = s[VS] - s[VU]
+    row[Out.tyre_defl] = s[ZU] - zr
+    row[Out.damper_force] = force
+    row[Out.voltage] = v
+    row[Out.voltage_eff] = s[U]
+    row[Out.damper_y] = s[Y]
+    row[Out.damper_z] = s[Z]
+    for c in range(N_CHANNELS):
+        row[MEAS0 + c] = meas[M.CHANNEL_SLOTS[c]]
+    row[Out.est_body_disp] = meas[M.ZS]
+    row[Out.est_body_vel] = meas[M.VS]
+    row[Out.est_wheel_disp] = meas[M.ZU]
+    row[Out.est_wheel_vel] = meas[M.VU]
+    row[Out.est_road] = meas[M.ROAD]
 
 
 @numba.njit(cache=True)
 def closed_loop(
     s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
-    disp_limit, z_limit,
+    disp_limit, z_limit, ideal, sfp, sst, srng, efp, est,
 ):  # fmt: skip
     """Run ``n_ctrl`` control steps of the built-in controller ``kind``.
 
@@ -126,6 +191,10 @@ def closed_loop(
         Controller step latency [ticks].
     disp_limit, z_limit : float
         Divergence bounds for |zs|, |zu| [m] and |z| [m].
+    ideal, sfp, sst, srng, efp, est :
+        Sensing of the run (:meth:`semiactive.simulation.plant.Sensing.arrays`): the
+        ``ideal`` flag, sensor parameters, state and generator, estimator parameters and
+        state; the states advance in place.
 
     Returns
     -------
@@ -138,19 +207,24 @@ def closed_loop(
     tmp = np.zeros(N_STATE)
     der = np.zeros(N_STATE)
     meas = np.zeros(M.N_MEAS)
+    truth = np.zeros(N_CHANNELS)
+    y = np.zeros(N_CHANNELS)
+    eo = np.zeros(N_EST_OUT)
     n_log = log_out.shape[1]
     log = np.zeros(max(n_log, 1))
     tc = h * n_sub
+    v = 0.0
     for i in range(n_ctrl):
         j = i * n_sub
-        force = measure(s, i * tc, road[j], tc, vp, dp, der, meas)
+        force = observe(s, i * tc, road[j], tc, vp, dp, der, ideal, sfp, sst, srng, efp, est, v,
+                        truth, y, eo, meas)  # fmt: skip
         t0 = ticks()
         v = controller_step(kind, fp, ip, cstate, meas, log)
         lat[i] = ticks() - t0
         if not np.isfinite(v):
             v = 0.0  # safe output: the passive-off state of the MR damper
         v = min(max(v, 0.0), v_max)
-        record(out[i], s, meas, force, v)
+        record(out[i], s, road[j], truth, meas, force, v)
         for q in range(n_log):
             log_out[i, q] = log[q]
         ok = advance(s, road, j, n_sub, h, v, vp, dp, k1, k2, tmp)

@@ -60,7 +60,7 @@ class SimulationResult:
     @classmethod
     def from_run(
         cls, *, config, plant, controller, road, out, log_out, latency_s, step, n_sub, stride,
-        wall_time,
+        wall_time, sensing=None,
     ) -> SimulationResult:  # fmt: skip
         """Assemble the result of :func:`semiactive.simulation.run` (internal)."""
         from semiactive.metrics import compute_metrics
@@ -97,6 +97,7 @@ class SimulationResult:
             "parallel_damping": config.parallel_damping,
             "sample_rate": config.sample_rate,
             "stroke": config.stroke,
+            "sensing": sensing.to_dict() if sensing is not None else None,
             "integration": {
                 "method": "ROS2 (Rosenbrock-W)",
                 "dt": step,

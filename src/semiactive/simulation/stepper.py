@@ -23,9 +23,19 @@ import numpy as np
 from semiactive.control.measurements import N_MEAS, Measurement
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import N_STATE
+from semiactive.sensing.channels import N_CHANNELS
+from semiactive.sensing.estimator import N_EST_OUT
 from semiactive.simulation import kernels as K
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.plant import (
+    DISP_LIMIT,
+    STATE_NAMES,
+    Sensing,
+    equilibrium_state,
+    resolve,
+    resolve_sensing,
+)
 
 
 def saturate(voltage: Any, v_max: float) -> float:
@@ -57,24 +67,24 @@ class QuarterCarSim:
     """
 
     def __init__(self, config: SimulationConfig | None = None, **kwargs: Any) -> None:
-        from semiactive.simulation.closed_loop import resolve
-
         cfg = config if config is not None else SimulationConfig.build(**kwargs)
         # The caller provides the voltages: resolve with an MR controller so the damper stays.
         plant, _, road = resolve(cfg.model_copy(update={"controller": "constant:voltage=0"}))
         period = 1.0 / cfg.control_rate
         h, n_sub = choose_step(period, plant.vehicle, plant.damper, cfg.dt)
-        self._init(cfg, plant, road, h, n_sub)
+        self._init(cfg, plant, road, h, n_sub, resolve_sensing(cfg, plant, None))
 
     @classmethod
     def from_plant(cls, config: SimulationConfig, plant: Any, road: Any, h: float,
-                   n_sub: int) -> QuarterCarSim:  # fmt: skip
+                   n_sub: int, sensing: Sensing | None = None) -> QuarterCarSim:  # fmt: skip
         """Build from models already resolved by :func:`semiactive.simulation.run`."""
         sim = cls.__new__(cls)
-        sim._init(config, plant, road, h, n_sub)
+        sensing = sensing if sensing is not None else resolve_sensing(config, plant, None)
+        sim._init(config, plant, road, h, n_sub, sensing)
         return sim
 
-    def _init(self, config: SimulationConfig, plant: Any, road: Any, h: float, n_sub: int) -> None:
+    def _init(self, config: SimulationConfig, plant: Any, road: Any, h: float, n_sub: int,
+              sensing: Sensing) -> None:  # fmt: skip
         self.config = config
         self.plant = plant
         self.road = road
@@ -84,6 +94,11 @@ class QuarterCarSim:
         self._vp, self._dp = plant.vp, plant.dp
         self._work = [np.zeros(N_STATE) for _ in range(4)]
         self._meas = np.zeros(N_MEAS)
+        self._truth = np.zeros(N_CHANNELS)
+        self._y = np.zeros(N_CHANNELS)
+        self._eo = np.zeros(N_EST_OUT)
+        self.sensing = sensing
+        self._sense = sensing.arrays(config.seed)
         self.state = np.zeros(N_STATE)
         self.k = 0
         self.zr = np.zeros(0)
@@ -102,22 +117,33 @@ class QuarterCarSim:
 
     def _observe(self) -> Measurement:
         j = self.k * self.n_sub
-        self.force = K.measure(self.state, self.k * self.period, self.zr[j], self.period,
-                               self._vp, self._dp, self._work[3], self._meas)  # fmt: skip
+        self.force = K.observe(self.state, self.k * self.period, self.zr[j], self.period,
+                               self._vp, self._dp, self._work[3], *self._sense,
+                               self.last_voltage, self._truth, self._y, self._eo,
+                               self._meas)  # fmt: skip
         return Measurement.from_array(self._meas)
 
-    def reset(self, seed: int | None = None, road_samples: np.ndarray | None = None) -> Measurement:
-        """Start at static equilibrium with the road of ``seed``; returns the first measurement.
+    def record(self, row: np.ndarray, voltage: float) -> None:
+        """Write the output row of the current step (:data:`semiactive.simulation.kernels.Out`)."""
+        K.record(row, self.state, self.zr[self.k * self.n_sub], self._truth, self._meas,
+                 self.force, voltage)  # fmt: skip
 
+    def reset(self, seed: int | None = None, road_samples: np.ndarray | None = None) -> Measurement:
+        """Start at static equilibrium over the road of ``seed``; returns the first measurement.
+
+        The car starts at rest over zr(0) (:func:`semiactive.simulation.plant.equilibrium_state`);
+        the sensors and the estimator restart with the noise stream of ``seed``.
         ``road_samples`` (the road on the integration grid [m]) skips the road synthesis
         when the caller has it already.
         """
+        s = self.config.seed if seed is None else int(seed)
         if road_samples is None:
-            s = self.config.seed if seed is None else int(seed)
             t = np.arange(self.n_ctrl * self.n_sub + 1) * self.h
             road_samples = self.road.elevation(t, seed=s)
         self.zr = np.ascontiguousarray(road_samples, dtype=np.float64)
-        self.state[:] = 0.0
+        self.state[:] = equilibrium_state(self.zr[0])
+        self._sense = self.sensing.arrays(s)
+        self.last_voltage = 0.0
         self.k = 0
         return self._observe()
 
@@ -134,8 +160,6 @@ class QuarterCarSim:
         SimulationDiverged
             The state became non-finite or left physical bounds.
         """
-        from semiactive.simulation.closed_loop import DISP_LIMIT, STATE_NAMES
-
         if self.zr.size == 0:
             raise ConfigError("QuarterCarSim", "not reset", "call reset() before step()")
         if self.done:

@@ -1,0 +1,156 @@
+"""Resolved models of one run: plant, controller, road and sensing (no run logic).
+
+Both the compiled closed loop (:mod:`semiactive.simulation.closed_loop`) and the step-by-step
+:class:`~semiactive.simulation.stepper.QuarterCarSim` build on this module, which imports
+neither of them (it used to live in ``closed_loop``, which imported ``stepper`` back).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from semiactive.control.base import Controller
+from semiactive.control.registry import parse_controller
+from semiactive.control.rng import rng_new
+from semiactive.errors import ConfigError
+from semiactive.models.damper import SpencerDamper
+from semiactive.models.kernels import N_STATE, N_VP, ZS, ZU, pack_vehicle
+from semiactive.models.vehicle import QuarterCar
+from semiactive.roads import parse_road
+from semiactive.sensing.channels import SensorSet, new_sensor_state
+from semiactive.sensing.estimator import EstFp, Estimator, design_estimator
+from semiactive.simulation.config import SimulationConfig
+
+DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
+STATE_NAMES = (
+    "body_disp",
+    "wheel_disp",
+    "body_vel",
+    "wheel_vel",
+    "damper_y",
+    "damper_z",
+    "voltage_eff",
+)
+# Stream of the sensor noise: derived from the run seed, apart from the road and controllers.
+_SENSOR_STREAM = 0x53454E53  # "SENS"
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Resolved models of one run with their packed kernel parameters."""
+
+    vehicle: QuarterCar
+    damper: SpencerDamper | None
+    parallel_damping: float
+
+    @property
+    def vp(self) -> np.ndarray:
+        """Packed vehicle vector (:func:`semiactive.models.kernels.pack_vehicle`)."""
+        v = self.vehicle
+        mr = self.damper is not None
+        c = self.parallel_damping if mr else v.cs
+        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp)
+        assert out.size == N_VP
+        return out
+
+    @property
+    def dp(self) -> np.ndarray:
+        """Packed damper vector (zeros with valid placeholders for the passive car)."""
+        if self.damper is None:
+            return SpencerDamper.preset("spencer1997").packed()
+        return self.damper.packed()
+
+    @property
+    def v_max(self) -> float:
+        """Voltage saturation [V] (0 for the passive car)."""
+        return 0.0 if self.damper is None else self.damper.v_max
+
+    @property
+    def z_limit(self) -> float:
+        """Divergence bound of the hysteretic variable [m]."""
+        return 10.0 * self.damper.z_max if self.damper is not None else 1.0
+
+
+def equilibrium_state(zr0: float) -> np.ndarray:
+    """Static equilibrium over the road height ``zr0`` [m] (the start of every run).
+
+    Body and wheel sit ``zr0`` above their equilibrium over zr = 0 with zero velocities; the
+    travel is zero, so the damper's internal displacement (a deviation coordinate, equal to
+    the travel at rest) and its hysteretic variable are zero, and so is the effective voltage
+    (the damper starts unpowered).
+    """
+    s = np.zeros(N_STATE)
+    s[ZS] = zr0
+    s[ZU] = zr0
+    return s
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """Sensor set and estimator of one run, with the arrays the compiled loop needs."""
+
+    sensors: SensorSet
+    estimator: Estimator | None
+    period: float
+
+    def arrays(self, seed: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Fresh (ideal, sensor params, sensor state, rng, estimator params, estimator state).
+
+        The noise stream is seeded from ``seed`` and a constant of its own, so it is
+        reproducible and independent of the road's and the controller's streams.
+        """
+        ideal = 1 if self.sensors.is_ideal else 0
+        sfp = self.sensors.packed(self.period)
+        rng = rng_new(int(np.random.SeedSequence([int(seed), _SENSOR_STREAM]).generate_state(1)[0]))
+        if self.estimator is None:
+            efp, est = np.zeros(EstFp.size), Estimator.new_state()
+        else:
+            efp, est = self.estimator.packed(), self.estimator.new_state()
+        return ideal, sfp, new_sensor_state(), rng, efp, est
+
+    def to_dict(self) -> dict[str, Any]:
+        """Description stored in result files."""
+        d: dict[str, Any] = {"sensors": self.sensors.to_dict()}
+        if self.estimator is not None:
+            d["estimator"] = self.estimator.to_dict()
+        return d
+
+
+def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
+    """Turn a configuration's specs into model, controller and road objects."""
+    vehicle = QuarterCar.resolve(config.vehicle)
+    controller = parse_controller(config.controller)
+    damper = SpencerDamper.resolve(config.damper)  # validated even when unused: typos surface
+    if not controller.uses_mr_damper:
+        damper = None
+    road = parse_road(config.road) if isinstance(config.road, str) else config.road
+    return Plant(vehicle, damper, config.parallel_damping), controller, road
+
+
+def resolve_sensing(config: SimulationConfig, plant: Plant, controller: Controller | None) -> Sensing:
+    """Sensor set of ``config`` with its estimator, checked against what the controller needs.
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset or bad sensor table; or the controller ``requires`` a channel the set
+        lacks (one line naming both).
+    """
+    sensors = SensorSet.parse(config.sensors)
+    if controller is not None:
+        missing = [c for c in getattr(controller, "requires", ()) if not sensors.has(c)]
+        if missing:
+            raise ConfigError(
+                "sensors", sensors.name,
+                f"a sensor set with {', '.join(missing)} (controller {controller.name} requires "
+                f"{', '.join(controller.requires)})",
+            )  # fmt: skip
+    period = 1.0 / config.control_rate
+    est = None
+    if not sensors.is_ideal:
+        est = design_estimator(plant.vehicle, plant.damper, sensors, period,
+                               parallel_damping=plant.parallel_damping)  # fmt: skip
+    return Sensing(sensors, est, period)
