@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.sensing.bench import bench_sensing
+
 
 def _best(fn: Callable[[], Any], repeat: int) -> float:
     best = np.inf
@@ -211,6 +213,7 @@ BENCHMARKS: dict[str, Callable[[bool], dict[str, Any]]] = {
     "fuzzy": bench_fuzzy_engine,
     "fuzzy_de_pid": lambda q: bench_fuzzy_de_pid(duration=3.0 if q else 10.0),
     "internal_model": lambda q: bench_internal_model(n_starts=50 if q else 200),
+    "sensing": bench_sensing,
 }
 
 

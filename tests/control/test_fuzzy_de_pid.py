@@ -27,17 +27,40 @@ class StepRoad:
         return {"type": "step", "height": self.height}
 
 
+def _pid_from_rest_below_step(gains, n=51):
+    """Body displacement and acceleration of the plant under a PID, from rest at zero below
+    a 1 cm road step.  Runs start at equilibrium over zr(0), so the stepper's state is set to
+    zero by hand and the PID stepped from Python (the same compiled plant and controller
+    step as simulate())."""
+    from semiactive.control.base import ControlContext
+    from semiactive.simulation.stepper import QuarterCarSim
+
+    sim = QuarterCarSim(damper="paper", road=StepRoad(0.01), duration=1.0, dt=1e-3)
+    sim.reset()
+    sim.state[:] = 0.0
+    m = sim._observe()
+    pid = PID(kp=gains[0], ki=gains[1], kd=gains[2])
+    pid.setup(ControlContext(sim.plant.vehicle, sim.plant.damper, 1e-3, sim.v_max))
+    pid.reset(0)
+    zs, acc = [], []
+    for _ in range(n):
+        zs.append(m.body_disp)
+        acc.append(m.body_acc)
+        m = sim.step(pid.step(m))
+    return np.array(zs), np.array(acc)
+
+
 def test_rollout_equals_an_independent_simulation_of_the_pid():
     """The internal model rolled out from rest with a held road step equals simulate()."""
-    gains = np.array([15000.0, 1500.0, 2500.0])
-    ctrl = FuzzyDEPID(horizon=0.05)
-    r_plant = simulate(controller=PID(kp=gains[0], ki=gains[1], kd=gains[2]), damper="paper",
-                       road=StepRoad(0.01), duration=1.0, dt=1e-3)  # fmt: skip
-    iae_plant = np.sum(np.abs(r_plant["body_disp"][1:51])) * 1e-3
-    # Build the controller's data block for the same situation (rest, road held at 1 cm).
     from semiactive.control.base import ControlContext
     from semiactive.control.fuzzy_de_pid import D_DE0, D_PID, D_S0, D_T0, D_ZR
     from semiactive.models import QuarterCar, SpencerDamper
+
+    gains = np.array([15000.0, 1500.0, 2500.0])
+    ctrl = FuzzyDEPID(horizon=0.05)
+    zs, _ = _pid_from_rest_below_step(gains)
+    iae_plant = np.sum(np.abs(zs[1:51])) * 1e-3
+    # Build the controller's data block for the same situation (rest, road held at 1 cm).
 
     ctrl.setup(
         ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
@@ -108,9 +131,8 @@ def test_acceleration_objective():
     from semiactive.models import QuarterCar, SpencerDamper
 
     gains = np.array([15000.0, 1500.0, 2500.0])
-    r_plant = simulate(controller=PID(kp=gains[0], ki=gains[1], kd=gains[2]), damper="paper",
-                       road=StepRoad(0.01), duration=1.0, dt=1e-3)  # fmt: skip
-    iaa_plant = np.sum(np.abs(r_plant["body_acc"][:50])) * 1e-3
+    _, acc = _pid_from_rest_below_step(gains)
+    iaa_plant = np.sum(np.abs(acc[:50])) * 1e-3
     ctrl = FuzzyDEPID(objective="acc")
     ctrl.setup(
         ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)

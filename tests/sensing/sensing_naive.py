@@ -38,3 +38,68 @@ def sensor_sequence(sensors: SensorSet, truth: np.ndarray, dt: float, seed: int)
         d = ch.delay
         out[:, c] = np.concatenate([np.full(d, lp[0]), lp[: n - d]]) if d else lp
     return out
+
+
+def kalman_sequence(est, y_seq: np.ndarray, f_seq: np.ndarray) -> dict[str, np.ndarray]:
+    """Plain numpy steady-state Kalman filter of :mod:`semiactive.sensing.estimator`.
+
+    ``y_seq`` (n, N_CHANNELS) sensor outputs, ``f_seq`` (n,) the force input of each step
+    (taken as given, so the filter algebra is checked on its own).  Matrices with numpy's
+    ``@``; the displacement outputs with scipy's ``lfilter`` (:func:`highpass`) on the
+    cumulative trapezoid of the body velocity.
+    """
+    from scipy.integrate import cumulative_trapezoid
+
+    from semiactive.sensing.estimator import ROW_CHANNEL, KfX, KfY, highpass
+
+    n = y_seq.shape[0]
+    rows = [getattr(KfY, r) for r in est.rows]
+    chans = [ROW_CHANNEL[r] for r in est.rows]
+    k = est.gain[:, rows]
+    c = est.c[rows]
+    d = est.d[rows]
+    x = np.zeros(est.ad.shape[0])
+    if "road" in est.rows:
+        x[[KfX.zs, KfX.zu, KfX.zr]] = y_seq[0, ROW_CHANNEL["road"]]
+    xs = np.empty((n, x.size))
+    for i in range(n):
+        if i:
+            x = est.ad @ x + est.bd * f_seq[i - 1]
+        nu = y_seq[i, chans] - (c @ x + d * f_seq[i])
+        x = x + k @ nu
+        xs[i] = x
+    dt = est.dt
+    pos = cumulative_trapezoid(xs[:, KfX.vs], dx=dt, initial=0.0)
+    zu = pos - (xs[:, KfX.zs] - xs[:, KfX.zu])
+    zr = zu - (xs[:, KfX.zu] - xs[:, KfX.zr])
+    fc = est.disp_cutoff_hz
+    return {
+        "x": xs,
+        "body_disp": highpass(pos, fc, dt),
+        "wheel_disp": highpass(zu, fc, dt),
+        "road": highpass(zr, fc, dt),
+        "body_vel": xs[:, KfX.vs],
+        "wheel_vel": xs[:, KfX.vu],
+        "susp_vel": xs[:, KfX.vs] - xs[:, KfX.vu],
+        "damper_force": f_seq + est.c_lin * (xs[:, KfX.vs] - xs[:, KfX.vu]),
+    }
+
+
+def riccati_doubling(a, c, q, r, n_iter: int = 60) -> np.ndarray:
+    """A-priori covariance of the steady-state Kalman filter, the stabilising solution of
+    P = A P A' - A P C' (C P C' + R)^-1 C P A' + Q, by the structured doubling algorithm
+    (Chu, Fan, Lin 2005) applied to the dual control form (A', C'): independent of scipy's
+    solve_discrete_are (a Schur method)."""
+    ak = a.T.copy()
+    g = c.T @ np.linalg.solve(r, c)
+    h = q.copy()
+    eye = np.eye(a.shape[0])
+    for _ in range(n_iter):
+        w = np.linalg.inv(eye + g @ h)
+        a_next = ak @ w @ ak
+        g = g + ak @ w @ g @ ak.T
+        h = h + ak.T @ h @ w @ ak
+        ak = a_next
+        if np.max(np.abs(ak)) < 1e-300:
+            break
+    return 0.5 * (h + h.T)

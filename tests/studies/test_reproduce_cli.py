@@ -21,7 +21,7 @@ def test_reproduce_quick(tmp_path):
     for name in ("table7.csv", "table8.csv", "table7_rig.csv", "all_controllers.csv",
                  "paired_tests.csv", "report.md", "report.html", "study.json"):  # fmt: skip
         assert (out / name).stat().st_size > 0, name
-    assert len(list((out / "runs").glob("*.h5"))) == 162
+    assert len(list((out / "runs").glob("*.h5"))) == 192
     assert len(list((out / "figures").glob("*.png"))) >= 10
     t7 = pd.read_csv(out / "table7.csv")
     assert len(t7) == 12
@@ -34,8 +34,11 @@ def test_reproduce_quick(tmp_path):
     assert pas["sine-4cm"] < pas["sine-8cm"] < pas["sine-12cm"]
     allc = pd.read_csv(out / "all_controllers.csv")
     assert set(allc.controller) == {"passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook", "groundhook",
-                                    "hybrid", "mr-0V", "mr-vmax", "fuzzy-de-pid-acc"}  # fmt: skip
+                                    "hybrid", "mr-0V", "mr-vmax", "fuzzy-de-pid-acc"} | {
+        f"{c}@car" for c in ("passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook", "groundhook")}  # fmt: skip
+    # The sensing block is in the report.
+    assert "Realistic sensing" in (out / "report.md").read_text(encoding="utf-8")
     # A second invocation reuses every run.
     p2 = subprocess.run([sys.executable, "-m", "semiactive", "reproduce", "--quick", "--out", str(out)],
                         capture_output=True, text=True, env=env, timeout=900)  # fmt: skip
-    assert p2.returncode == 0 and "0 runs simulated, 162 reused" in p2.stdout
+    assert p2.returncode == 0 and "0 runs simulated, 192 reused" in p2.stdout

@@ -61,9 +61,12 @@ def test_paper_values_are_the_papers():
 
 def test_study_definition():
     full, quick = paper_study(), paper_study(StudySettings.quick())
-    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 9 controllers
-    assert len(full) == 2 * (3 + 2 * 10) * 9
-    assert len(quick) == 2 * (3 + 2 * 3) * 9
+    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 9 controllers, then the sensing
+    # block: 2 random roads x 5 controllers x seeds with car sensors (paper-sim only)
+    assert len(full) == 2 * (3 + 2 * 10) * 9 + 2 * 5 * 10
+    assert len(quick) == 2 * (3 + 2 * 3) * 9 + 2 * 5 * 3
+    assert {r.sensors for r in full} == {"ideal", "car"}
+    assert all(r.controller_key.endswith("@car") == (r.sensors == "car") for r in full)
     assert len({r.run_id for r in full}) == len(full)
     assert {r.controller_key for r in full} >= {"passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook",
                                                 "groundhook", "hybrid", "mr-0V", "mr-vmax"}  # fmt: skip

@@ -138,6 +138,12 @@ def simulate(
         ),
     ] = None,
     stroke: Annotated[float, Opt(help="Suspension stroke for the stroke check [m].")] = 0.1,
+    sensors: Annotated[
+        str,
+        Opt(
+            help="Sensor set: ideal (true state, an upper bound), car, car+force, paper-rig, or a TOML file with a [sensors] table (semiactive.sensing)."
+        ),
+    ] = "ideal",
     fis: Annotated[
         Path | None,
         Opt(help="Fuzzy system JSON for fuzzy-pid / fuzzy-de-pid (default: the paper's)."),
@@ -159,6 +165,7 @@ def simulate(
         vehicle=vehicle, damper=damper, controller=ctrl, road=road, duration=duration,
         settle=settle, seed=seed, control_rate=control_rate, dt=dt,
         parallel_damping=parallel_damping, sample_rate=sample_rate, stroke=stroke,
+        sensors=sensors,
     )  # fmt: skip
     result = run(cfg)
     if out is not None:

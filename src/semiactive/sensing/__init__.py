@@ -29,6 +29,14 @@ tick outside the simulation loop::
     efp, est_state = est.packed(), est.new_state()
     xhat = np.empty(est.n_out)                 # see EstOut for the order
     force = estimator_step(efp, est_state, out, v_prev, xhat)   # each tick, after the sensors
+    xhat[EstOut.body_vel]                      # body velocity estimate [m/s]
+
+``v_prev`` is the voltage commanded at the previous tick [V] (the damper model predicts the
+force from it when the set has no load cell).  Inside the simulation both steps run in the
+compiled loop before the controller (:func:`semiactive.simulation.kernels.observe`); select a
+set with ``simulate(..., sensors="car")``, ``SimulationConfig(sensors=...)`` or
+``semiactive simulate --sensors car``.  The user guide page ``docs/guide/sensing.md`` gives
+the presets, the estimator's equations, what each set can observe and the measured figures.
 """
 
 from semiactive.sensing.channels import (
@@ -47,6 +55,14 @@ from semiactive.sensing.channels import (
     SensorState,
     new_sensor_state,
 )
+from semiactive.sensing.estimator import (
+    N_EST_OUT,
+    Estimator,
+    EstOut,
+    design_estimator,
+    estimator_step,
+    highpass,
+)
 from semiactive.sensing.kernels import sensor_step
 
 __all__ = [
@@ -55,6 +71,12 @@ __all__ = [
     "MAX_DELAY",
     "MEAS_COLUMNS",
     "N_CHANNELS",
+    "N_EST_OUT",
+    "EstOut",
+    "Estimator",
+    "design_estimator",
+    "estimator_step",
+    "highpass",
     "SENSOR_PRESETS",
     "Ch",
     "Channel",

@@ -19,6 +19,8 @@ from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
+from semiactive.simulation.config import SimulationConfig
+from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.plant import (
     DISP_LIMIT,
     STATE_NAMES,
@@ -26,8 +28,6 @@ from semiactive.simulation.plant import (
     resolve,
     resolve_sensing,
 )
-from semiactive.simulation.config import SimulationConfig
-from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.result import SimulationResult
 
 

@@ -96,7 +96,9 @@ class Sensing:
     estimator: Estimator | None
     period: float
 
-    def arrays(self, seed: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def arrays(
+        self, seed: int
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Fresh (ideal, sensor params, sensor state, rng, estimator params, estimator state).
 
         The noise stream is seeded from ``seed`` and a constant of its own, so it is
@@ -130,7 +132,9 @@ def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
     return Plant(vehicle, damper, config.parallel_damping), controller, road
 
 
-def resolve_sensing(config: SimulationConfig, plant: Plant, controller: Controller | None) -> Sensing:
+def resolve_sensing(
+    config: SimulationConfig, plant: Plant, controller: Controller | None
+) -> Sensing:
     """Sensor set of ``config`` with its estimator, checked against what the controller needs.
 
     Raises

@@ -5,7 +5,9 @@ baselines (skyhook, groundhook, hybrid, MR damper at 0 V and at v_max) and, beyo
 Fuzzy-DE-PID with DE minimising the body acceleration instead of the body displacement.  Roads: 2 Hz sines
 of 4, 8 and 12 cm (the paper's Table 7 rows), the paper's random road (9 cm; its definition is
 ours, see :class:`semiactive.roads.RandomRoad`) and ISO 8608 class C at 20 m/s.  Random roads
-run over several seeds.  Vehicles: ``paper-sim`` (Table 3) and ``paper-rig`` (Table 5), both
+run over several seeds.  The paper's tables use the ``ideal`` sensor set (the controller reads
+the true state); a separate block (:func:`sensing_block`) reruns five controllers with the
+``car`` sensor set on the random roads.  Vehicles: ``paper-sim`` (Table 3) and ``paper-rig`` (Table 5), both
 with the ``paper`` damper (no model parameters of the rig's Lord RD-8041-1 are published).
 
 The Fuzzy-PID gain ranges were tuned once, by :func:`semiactive.studies.tuning.tune_fuzzy_pid`
@@ -53,6 +55,14 @@ def controllers(ranges: dict[str, tuple[float, float]] | None = None) -> dict[st
 
 PAPER_CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid")
 
+# The sensing block (beyond the paper): the same controllers with the ``car`` sensor set
+# (two accelerometers and a travel sensor, Kalman estimates; semiactive.sensing) instead of the
+# full true state.  Keys get SENSING_SUFFIX so the paper's tables (``ideal``) never mix them.
+SENSING_SET = "car"
+SENSING_SUFFIX = "@car"
+SENSING_CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook", "groundhook")
+SENSING_ROADS = ("random-9cm", "iso-C-20")
+
 ROADS: dict[str, tuple[str, bool]] = {
     # key: (spec, random)
     "sine-4cm": ("sine:amplitude=0.04,frequency=2", False),
@@ -91,17 +101,19 @@ class RunSpec:
     seed: int
     duration: float
     settle: float
+    sensors: str = "ideal"
 
     @property
     def run_id(self) -> str:
         """File stem of the run's result under ``runs/``."""
-        return f"{self.vehicle}__{self.road_key}__{self.controller_key}__s{self.seed}"
+        rid = f"{self.vehicle}__{self.road_key}__{self.controller_key}__s{self.seed}"
+        return rid if self.sensors == "ideal" else f"{rid}__{self.sensors}"
 
     def config(self) -> SimulationConfig:
         """The simulation configuration (the same object the CLI builds)."""
         return SimulationConfig.build(
             vehicle=self.vehicle, damper="paper", controller=self.controller, road=self.road,
-            duration=self.duration, settle=self.settle, seed=self.seed,
+            duration=self.duration, settle=self.settle, seed=self.seed, sensors=self.sensors,
         )  # fmt: skip
 
     def to_dict(self) -> dict:
@@ -138,4 +150,19 @@ def paper_study(settings: StudySettings | None = None) -> list[RunSpec]:
             for ckey, cspec in ctrls.items():
                 for seed in seeds:
                     runs.append(RunSpec(veh, road_key, road, ckey, cspec, seed, dur, settle))
+    return runs + sensing_block(st)
+
+
+def sensing_block(settings: StudySettings | None = None) -> list[RunSpec]:
+    """Runs of the sensing block: :data:`SENSING_CONTROLLERS` with the ``car`` sensors on the
+    random roads of :data:`SENSING_ROADS`, paper-sim vehicle, the study's seeds."""
+    st = settings or StudySettings()
+    ctrls = controllers()
+    runs = []
+    for road_key in SENSING_ROADS:
+        road, _ = ROADS[road_key]
+        for ckey in SENSING_CONTROLLERS:
+            for seed in range(1, st.seeds + 1):
+                runs.append(RunSpec("paper-sim", road_key, road, ckey + SENSING_SUFFIX, ctrls[ckey],
+                                    seed, st.random_duration, st.random_settle, SENSING_SET))  # fmt: skip
     return runs

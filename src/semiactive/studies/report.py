@@ -287,6 +287,8 @@ def simulate_command(spec: RunSpec, out: str | None = None) -> str:
             "--controller", spec.controller, "--road", spec.road,
             "--duration", f"{spec.duration:g}", "--settle", f"{spec.settle:g}",
             "--seed", str(spec.seed)]  # fmt: skip
+    if getattr(spec, "sensors", "ideal") != "ideal":
+        args += ["--sensors", spec.sensors]
     if out is not None:
         args += ["--out", out]
     return " ".join(shlex.quote(a) for a in args)
@@ -772,6 +774,39 @@ def _acc_objective(doc: _Doc, d: _Data) -> None:
     doc.ul(items)
 
 
+def _sensing(doc: _Doc, d: _Data) -> None:
+    """The sensing block: what each controller loses to realistic (``car``) sensors."""
+    from semiactive.studies.paper import SENSING_SET, SENSING_SUFFIX
+
+    df = d.df[d.df.vehicle == "paper-sim"]
+    if "sensors" not in df or not (df.sensors == SENSING_SET).any():
+        return
+    doc.h(2, "Realistic sensing: car sensors instead of the true state")
+    doc.p("The tables above give every controller the plant's true state (sensor set `ideal`, "
+          "an upper bound).  Here the same controllers run with the `car` set: body and wheel "
+          "accelerometers and a travel sensor with noise, bias, 16-bit ADC, 200 Hz anti-alias "
+          "filter and one sample of delay, and a steady-state Kalman filter on the linear "
+          "quarter car that estimates velocities and the displacements above 0.5 Hz "
+          "(docs/guide/sensing.md).  Loss = (RMS body acceleration with car sensors - with "
+          "the true state) / with the true state; mean over the seeds, same seeds and roads.")  # fmt: skip
+    rows = []
+    for road in _order(df.road_key.unique(), ROADS):
+        g = df[df.road_key == road]
+        for key in _order({k.removesuffix(SENSING_SUFFIX) for k in g.controller_key
+                           if k.endswith(SENSING_SUFFIX)}, controllers()):  # fmt: skip
+            a = g[(g.controller_key == key) & (g.sensors == "ideal")]
+            b = g[(g.controller_key == key + SENSING_SUFFIX) & (g.sensors == SENSING_SET)]
+            seeds = sorted(set(a.seed) & set(b.seed))
+            if not seeds:
+                continue
+            ia = float(a[a.seed.isin(seeds)].rms_body_acc.mean())
+            ib = float(b[b.seed.isin(seeds)].rms_body_acc.mean())
+            rows.append([road, key, _g(ia), _g(ib), f"{100 * (ib - ia) / ia:+.1f} %",
+                         str(len(seeds))])  # fmt: skip
+    doc.table(["road", "controller", "RMS body acc, true state [m/s²]",
+               "RMS body acc, car sensors [m/s²]", "loss", "seeds"], rows)  # fmt: skip
+
+
 def _rerun(doc: _Doc, d: _Data) -> None:
     doc.h(2, "How to rerun each number")
     quick = " --quick" if d.study.get("quick") else ""
@@ -830,6 +865,7 @@ def build_report(out: str | Path) -> tuple[Path, Path]:
     _tables(doc, d, table_notes)
     _figures(doc, d, figs, skipped)
     _differences(doc, d)
+    _sensing(doc, d)
     _rerun(doc, d)
     title = "Semi-active suspension study report"
     md = atomic_write_text(out / "report.md", _markdown(doc))
