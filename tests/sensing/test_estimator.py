@@ -184,11 +184,24 @@ def test_deterministic_and_estimates_reasonable():
 
 
 def test_highpass_definition():
+    from scipy.signal import freqz
+
+    from semiactive.sensing.estimator import highpass_coefficient
+
     t = np.arange(20000) * DT
-    x = 0.3 + 0.01 * t + np.sin(2 * np.pi * 5 * t)  # offset and ramp are removed
-    y = highpass(x, 0.5, DT)
-    assert y[0] == 0.0
-    assert np.sqrt(np.mean((y[10000:] - np.sin(2 * np.pi * 5 * t[10000:])) ** 2)) < 0.03
+    trend = 0.3 + 0.01 * t
+    y = highpass(trend, 0.5, DT)
+    assert y[0] == 0.0 and np.abs(y[10000:]).max() < 1e-6  # offset and ramp removed
+    # A sine passes with the frequency response of (a (1 - z^-1) / (1 - a z^-1))^2.
+    a = highpass_coefficient(0.5, DT)
+    assert a == pytest.approx(1 / (1 + 2 * np.pi * 0.5 * DT))
+    w = 2 * np.pi * 5.0 * DT
+    _, h = freqz([a, -a], [1.0, -a], worN=[w])
+    h2 = h[0] ** 2
+    y = highpass(np.sin(2 * np.pi * 5 * t), 0.5, DT)
+    want = np.abs(h2) * np.sin(2 * np.pi * 5 * t + np.angle(h2))
+    assert np.abs(y[10000:] - want[10000:]).max() < 1e-6
+    assert 0.98 < np.abs(h2) < 1.0  # nearly unity at 10 fc
 
 
 def test_bad_design_input():

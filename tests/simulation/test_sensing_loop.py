@@ -144,10 +144,19 @@ def test_runs_start_at_static_equilibrium_over_the_road():
     assert abs(zr0) > 1e-3  # the ISO road starts off zero
     assert r["body_disp"][0] == zr0 and r["wheel_disp"][0] == zr0
     assert r["tyre_defl"][0] == 0.0 and r["susp_travel"][0] == 0.0
-    # No start transient: the first 20 ms accelerate the body far less than the run does
-    # (a zero start under zr(0) = 1-2 cm gives tyre forces of kt*zr0, i.e. tens of m/s^2).
-    early = np.abs(r["wheel_acc"][:20]).max()
-    assert early < 0.2 * np.sqrt(np.mean(r["wheel_acc"] ** 2))
+    # No start transient: a zero start under zr(0) pushes the wheel with the tyre force
+    # kt*zr(0) (tens of m/s^2, checked below on the stepper); from equilibrium the first steps
+    # accelerate the wheel by the road's motion only.
+    from semiactive.models import QuarterCar
+
+    car = QuarterCar.preset("paper-sim")
+    kick = car.kt * abs(zr0) / car.mu
+    assert r["wheel_acc"][0] == 0.0 and r["body_acc"][0] == 0.0
+    assert np.abs(r["wheel_acc"][:3]).max() < 0.05 * kick
+    zero = QuarterCarSim(road=ISO, duration=2.0, seed=2, controller="passive")
+    zero.reset()
+    zero.state[:] = 0.0
+    assert abs(zero._observe().wheel_acc) == pytest.approx(kick, rel=1e-6)
     sim = QuarterCarSim(road=ISO, duration=2.0, seed=2)
     sim.reset()
     np.testing.assert_array_equal(sim.state, equilibrium_state(zr0))
