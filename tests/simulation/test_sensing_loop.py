@@ -174,3 +174,16 @@ def test_estimation_accuracy_with_car_sensors():
     assert nrmse(r["est_body_vel"], r["body_vel"]) <= 0.10
     assert nrmse(r["est_wheel_vel"], r["wheel_vel"]) <= 0.15
     assert nrmse(r["est_body_disp"], highpass(r["body_disp"], fc, 1e-3)) <= 0.15
+
+
+def test_sensors_in_every_front_end():
+    car = SensorSet.preset("car")
+    assert SensorSet.parse(car.to_dict()) == car  # the stored form reads back
+    sim = QuarterCarSim(road=ISO, duration=1.0, seed=1, sensors="car")
+    m = sim.reset()
+    assert np.isnan(m.damper_force_meas) and np.isfinite(m.body_acc)
+    cfgs = [SimulationConfig.build(controller="skyhook", road=ISO, duration=1.0, seed=1)]
+    (b,) = simulate_batch(cfgs, sensors=car)
+    assert b.config["sensing"]["sensors"]["name"] == "car"
+    r = simulate(cfgs[0], sensors=car)  # through model_dump and build again
+    np.testing.assert_array_equal(r["voltage"], b["voltage"])

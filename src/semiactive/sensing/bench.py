@@ -6,6 +6,7 @@ the true signal's RMS; RMS body acceleration with a sensor set over that with ``
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -64,6 +65,14 @@ def bench_sensing(quick: bool = False) -> dict[str, Any]:
     for (c, s), r in zip(keys, results, strict=True):
         acc.setdefault(c, {})[s] = float(r.metrics["rms_body_acc"])
     ratio = {c: {s: v / d["ideal"] for s, v in d.items()} for c, d in acc.items()}
+    # Fuzzy-DE-PID with the estimator in the loop, single run: step latency and speed.
+    simulate(controller=specs["fuzzy-de-pid"], road=ROAD, duration=1.0, sensors="car")  # warm
+    t0 = time.perf_counter()
+    r = simulate(controller=specs["fuzzy-de-pid"], road=ROAD, duration=duration, seed=1,
+                 sensors="car")  # fmt: skip
+    wall = time.perf_counter() - t0
+    de_loop = {"controller_step_us": r.metrics["controller_step_us"],
+               "realtime_factor": duration / wall}  # fmt: skip
     return {
         "road": ROAD,
         "duration_s": duration,
@@ -74,4 +83,5 @@ def bench_sensing(quick: bool = False) -> dict[str, Any]:
         },  # fmt: skip
         "rms_body_acc": acc,
         "rms_body_acc_over_ideal": ratio,
+        "fuzzy_de_pid_car_loop": de_loop,
     }

@@ -290,6 +290,13 @@ class SensorSet:
         """
         if not isinstance(data, dict):
             raise ConfigError("sensors", data, "a table of channels")
+        if isinstance(data.get("channels"), dict):  # the to_dict() / dataclass-dump form
+            chans = {}
+            for n, c in data["channels"].items():
+                c = {k: v for k, v in dict(c).items() if k != "name"}
+                chans[n] = Channel(**c, name=n)
+            return cls(chans, bool(data.get("full_state", False)), str(data.get("name", name)),
+                       str(data.get("source", "")))  # fmt: skip
         data = dict(data)
         base = data.pop("preset", None)
         src = data.pop("source", "")

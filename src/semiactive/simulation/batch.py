@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numba
 import numpy as np
@@ -51,7 +52,7 @@ def _pad(arrays: list[np.ndarray], dtype) -> np.ndarray:
 
 
 def simulate_batch(
-    configs: list[SimulationConfig], *, jobs: int | None = None
+    configs: list[SimulationConfig], *, jobs: int | None = None, sensors: Any = None
 ) -> list[SimulationResult]:
     """Run many configurations in one compiled, multi-threaded call.
 
@@ -62,6 +63,8 @@ def simulate_batch(
         use built-in (compiled) controllers.
     jobs : int, optional
         Threads (default: numba's default, all cores).
+    sensors : str or SensorSet, optional
+        Sensor set for every run, replacing each configuration's ``sensors``.
 
     Returns
     -------
@@ -70,6 +73,8 @@ def simulate_batch(
     """
     if not configs:
         return []
+    if sensors is not None:
+        configs = [c.model_copy(update={"sensors": sensors}) for c in configs]  # checked at resolve
     c0 = configs[0]
     setups, sensing = [], []
     for i, c in enumerate(configs):
