@@ -26,7 +26,8 @@ road_meas          measured    road / shaker-plate position sensor [m] (NaN with
 =================  ==========  =============================================================
 
 The measured slots are the channels of :data:`semiactive.sensing.CHANNELS` (each channel
-names its slot); :data:`CHANNEL_SLOTS` lists them in channel order.
+names its slot); :data:`CHANNEL_SLOTS` lists them in channel order.  The layout is a
+compile-time constant of the numba kernels, so this module is part of their cache key.
 """
 
 from __future__ import annotations

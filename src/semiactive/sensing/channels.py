@@ -14,6 +14,10 @@ Signal chain of a channel at each control step (:func:`semiactive.sensing.kernel
 ``noise_rms`` is the white noise of the sensor itself, sampled at the control rate, before the
 anti-alias filter.  The filter and the delay start in steady state on the first sample (runs
 start at static equilibrium).
+
+The layouts below (:data:`Ch`, :data:`ChannelFp`, :data:`SensorFp`, :data:`ChannelState`,
+:data:`SensorState`) are compile-time constants of the numba kernels, so this module is part
+of their compile-cache key.
 """
 
 from __future__ import annotations
