@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.sensing.bench import bench_sensing
+
 
 def _best(fn: Callable[[], Any], repeat: int) -> float:
     best = np.inf
@@ -215,6 +217,7 @@ BENCHMARKS: dict[str, Callable[[bool], dict[str, Any]]] = {
     "de_prediction": lambda q: _de_bench().de_prediction(
         duration=3.0 if q else 6.0, n_starts=40 if q else 200
     ),
+    "sensing": bench_sensing,
 }
 
 

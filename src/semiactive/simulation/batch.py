@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numba
 import numpy as np
@@ -23,23 +24,29 @@ import numpy as np
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, SimulationDiverged
-from semiactive.models.kernels import N_STATE
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
-from semiactive.simulation.closed_loop import DISP_LIMIT, STATE_NAMES, resolve
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.plant import (
+    DISP_LIMIT,
+    STATE_NAMES,
+    equilibrium_state,
+    resolve,
+    resolve_sensing,
+)
 from semiactive.simulation.result import SimulationResult
 
 
 @numba.njit(cache=True, parallel=True)
 def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out,
-                  lat, disp_limit, z_limit, status):  # fmt: skip
+                  lat, disp_limit, z_limit, status, ideal, sfp, sst, srng, efp, est):  # fmt: skip
     # kind is one scalar for the call (runs grouped by kind): the loop compiles per kind.
     for r in numba.prange(s.shape[0]):
         status[r] = K.closed_loop(
             s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind, fp[r], ip[r],
-            cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r],
+            cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r], ideal[r], sfp[r],
+            sst[r], srng[r], efp[r], est[r],
         )  # fmt: skip
 
 
@@ -52,7 +59,7 @@ def _pad(arrays: list[np.ndarray], dtype) -> np.ndarray:
 
 
 def simulate_batch(
-    configs: list[SimulationConfig], *, jobs: int | None = None
+    configs: list[SimulationConfig], *, jobs: int | None = None, sensors: Any = None
 ) -> list[SimulationResult]:
     """Run many configurations in one compiled, multi-threaded call.
 
@@ -63,6 +70,8 @@ def simulate_batch(
         use built-in (compiled) controllers.
     jobs : int, optional
         Threads (default: numba's default, all cores).
+    sensors : str or SensorSet, optional
+        Sensor set for every run, replacing each configuration's ``sensors``.
 
     Returns
     -------
@@ -71,8 +80,10 @@ def simulate_batch(
     """
     if not configs:
         return []
+    if sensors is not None:
+        configs = [c.model_copy(update={"sensors": sensors}) for c in configs]  # checked at resolve
     c0 = configs[0]
-    setups = []
+    setups, sensing = [], []
     for i, c in enumerate(configs):
         if (c.duration, c.control_rate) != (c0.duration, c0.control_rate):
             raise ConfigError(f"configs[{i}]", "duration/control_rate", "the same as configs[0]")
@@ -82,6 +93,7 @@ def simulate_batch(
                 f"configs[{i}].controller", ctrl.name, "a built-in (compiled) controller"
             )
         setups.append((plant, ctrl, road))
+        sensing.append(resolve_sensing(c, plant, ctrl))
     period = 1.0 / c0.control_rate
     n_ctrl = int(round(c0.duration * c0.control_rate))
     steps = [
@@ -107,58 +119,57 @@ def simulate_batch(
         sts.append(st)
         logs.append(len(ctrl.log_names))
     n = len(configs)
+    s = np.stack([equilibrium_state(zr[0]) for zr in roads])
+    sense = [sn.arrays(c.seed) for sn, c in zip(sensing, configs, strict=True)]
+    ideal, sfp, sst, srng, efp, est = (np.stack(a) for a in zip(*sense, strict=True))
+    ideal = ideal.astype(np.int64)
+    vp = np.stack([p.vp for p, _, _ in setups])
+    dp = np.stack([p.dp for p, _, _ in setups])
+    v_max = np.array([p.v_max for p, _, _ in setups])
+    z_limit = np.array([p.z_limit for p, _, _ in setups])
+    fp, ip, cst = _pad(fps, np.float64), _pad(ips, np.int64), _pad(sts, np.float64)
     groups: dict[int, list[int]] = {}
     for i, (_, c, _) in enumerate(setups):
         groups.setdefault(int(c.kind), []).append(i)
-    n_log = max(logs)
-    finals: list[np.ndarray] = [np.empty(0)] * n
-    outs: list[np.ndarray] = [np.empty(0)] * n
-    log_outs: list[np.ndarray] = [np.empty(0)] * n
-    lats: list[np.ndarray] = [np.empty(0)] * n
-    statuses = np.zeros(n, dtype=np.int64)
+    # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: results are views.
+    out = np.zeros((n, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
+    log_out = np.zeros((n, n_ctrl, max(logs)))
+    lat = np.zeros((n, n_ctrl), dtype=np.int64)
+    status = np.zeros(n, dtype=np.int64)
     old = numba.get_num_threads()
     if jobs is not None:
         numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
     try:
         wall0 = time.perf_counter()
         for kind_id, idx in groups.items():
-            kind = Kind(kind_id)  # a member: the loop compiles for this kind only
-            ng = len(idx)
-            plants = [setups[i][0] for i in idx]
-            s = np.zeros((ng, N_STATE))
-            # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: views.
-            out = np.zeros((ng, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
-            log_out = np.zeros((ng, n_ctrl, n_log))
-            lat = np.zeros((ng, n_ctrl), dtype=np.int64)
-            status = np.zeros(ng, dtype=np.int64)
+            g = np.array(idx)
+            # Fancy indexing copies; the group's results are written back below.
+            sg, og, lg, tg, stg = s[g], out[g], log_out[g], lat[g], status[g]
+            sstg = sst[g]
             _batch_kernel(
-                s, np.stack([p.vp for p in plants]), np.stack([p.dp for p in plants]),
-                np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h,
-                np.array([p.v_max for p in plants]), kind, _pad([fps[i] for i in idx], np.float64),
-                _pad([ips[i] for i in idx], np.int64), _pad([sts[i] for i in idx], np.float64),
-                out, log_out, lat, DISP_LIMIT, np.array([p.z_limit for p in plants]), status,
+                sg, vp[g], dp[g], np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h, v_max[g],
+                Kind(kind_id),  # a member: the loop compiles for this kind only
+                fp[g], ip[g], cst[g], og, lg, tg, DISP_LIMIT, z_limit[g], stg, ideal[g], sfp[g],
+                sstg, srng[g], efp[g], est[g],
             )  # fmt: skip
-            for k, i in enumerate(idx):
-                finals[i], outs[i], log_outs[i], lats[i] = s[k], out[k], log_out[k], lat[k]
-                statuses[i] = status[k]
+            s[g], out[g], log_out[g], lat[g], status[g], sst[g] = sg, og, lg, tg, stg, sstg
         wall = time.perf_counter() - wall0
     finally:
         numba.set_num_threads(old)
     tick = tick_seconds()
     for i in range(n):
-        if statuses[i] != K.STATUS_OK:
+        if status[i] != K.STATUS_OK:
             raise SimulationDiverged(
-                (statuses[i] + 1) * period,
-                dict(zip(STATE_NAMES, finals[i].tolist(), strict=True)),
+                (status[i] + 1) * period, dict(zip(STATE_NAMES, s[i].tolist(), strict=True)),
                 hint=f"run {i} of the batch",
             )  # fmt: skip
 
     def assemble(i: int) -> SimulationResult:
         (plant, ctrl, road), c = setups[i], configs[i]
         return SimulationResult.from_run(
-            config=c, plant=plant, controller=ctrl, road=road, out=outs[i],
-            log_out=log_outs[i][:, : len(ctrl.log_names)], latency_s=lats[i] * tick, step=h,
-            n_sub=n_sub, stride=1, wall_time=wall / n,
+            config=c, plant=plant, controller=ctrl, road=road, out=out[i],
+            log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
+            n_sub=n_sub, stride=1, wall_time=wall / n, sensing=sensing[i],
         )  # fmt: skip
 
     with ThreadPoolExecutor(max_workers=n_threads) as pool:
