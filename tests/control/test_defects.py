@@ -75,9 +75,24 @@ def test_internal_model_includes_the_parallel_damping():
 
     c_par = 800.0
     gains = np.array([15000.0, 1500.0, 2500.0])
-    r = simulate(controller=PID(kp=gains[0], ki=gains[1], kd=gains[2]), damper="paper",
-                 road=StepRoad(0.01), duration=1.0, dt=1e-3, parallel_damping=c_par)  # fmt: skip
-    iae_plant = np.sum(np.abs(r["body_disp"][1:51])) * 1e-3
+    from semiactive.simulation.stepper import QuarterCarSim
+
+    # Runs start at static equilibrium over zr(0), so a constant road would leave the car at
+    # rest: put it at rest over zr = 0 instead, and the 1 cm road is a step at t = 0.
+    sim = QuarterCarSim(damper="paper", road=StepRoad(0.01), duration=1.0, dt=1e-3,
+                        parallel_damping=c_par)  # fmt: skip
+    sim.reset(seed=0)
+    sim.state[:] = 0.0
+    m = sim._observe()
+    pid = PID(kp=gains[0], ki=gains[1], kd=gains[2])
+    pid.setup(ControlContext(sim.plant.vehicle, sim.plant.damper, 1e-3, 2.25,
+                             parallel_damping=c_par))  # fmt: skip
+    pid.reset(0)
+    body = []
+    for _ in range(50):
+        m = sim.step(pid.step(m))
+        body.append(m.body_disp)
+    iae_plant = np.sum(np.abs(body)) * 1e-3
     ctrl = parse_controller("fuzzy-de-pid")
     ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3,
                          2.25, parallel_damping=c_par)  # fmt: skip
