@@ -53,11 +53,21 @@ def identify_command(
     model: Annotated[
         str,
         Opt(
-            help="Model: spencer, spencer-inertia (adds fluid inertia m_e*x'' [kg]) or spencer-ext (inertia and a shear-thinning c0; validate only)."
+            help="Model: spencer-ext (default: fluid inertia m_e*x'' [kg], shear-thinning c0 and "
+            "fitted exponent n; best held-out error), spencer-inertia (inertia and n) or spencer "
+            "(Spencer 1997). Every model runs in every command."
         ),
-    ] = "spencer",
+    ] = "spencer-ext",
     seed: Annotated[int, Opt(help="Seed of differential evolution.")] = 0,
-    budget: Annotated[float, Opt(help="Wall-clock limit of the search [s].")] = 240.0,
+    max_evaluations: Annotated[
+        int,
+        Opt(help="Budget in forward simulations (DE and polish) [-]; a seed gives the same fit "
+            "on any machine."),
+    ] = 16_000,
+    budget: Annotated[
+        float | None,
+        Opt(help="Optional wall-clock safety limit [s] (a fit it stops is not reproducible)."),
+    ] = None,
     maxiter: Annotated[int, Opt(help="Most DE generations [-].")] = 250,
     popsize: Annotated[int, Opt(help="DE population per free parameter [-].")] = 8,
     jobs: Annotated[
@@ -74,6 +84,11 @@ def identify_command(
     polish_iter: Annotated[
         int, Opt(help="Most L-BFGS-B iterations polishing the DE optimum (0: none) [-].")
     ] = 60,
+    fit_delay: Annotated[
+        bool,
+        Opt(help="Identify the record's motion-behind-force lag sensor_delay [s] too "
+            "(applied by validate, never by a simulation)."),
+    ] = True,
     json_: Annotated[bool, Opt("--json", help="Print the result as one JSON object.")] = False,
 ) -> None:
     """Identify the MR damper model from measured motion, voltage and force."""
@@ -83,8 +98,9 @@ def identify_command(
     if out.suffix.lower() != ".toml":
         raise ConfigError("out", str(out), "a file ending in .toml")
     settings = FitSettings(
-        model=model, seed=seed, budget=budget, maxiter=maxiter, popsize=popsize, jobs=jobs,
-        loss=loss, loss_scale=loss_scale, t_start=t_start, t_end=t_end, polish_iter=polish_iter,
+        model=model, seed=seed, max_evaluations=max_evaluations, budget=budget, maxiter=maxiter,
+        popsize=popsize, jobs=jobs, loss=loss, loss_scale=loss_scale, t_start=t_start,
+        t_end=t_end, polish_iter=polish_iter, fit_delay=fit_delay,
     )  # fmt: skip
     record = load_record(data)
     if not json_:
@@ -110,7 +126,7 @@ def identify_command(
     if json_:
         _echo_json(summary)
         return
-    units = dict(result.damper.UNITS, m_e="kg")
+    units = dict(result.damper.UNITS)
     rows = [(k, f"{v:.6g}", units.get(k, "")) for k, v in result.parameters().items()]
     rows += [
         ("nrmse (fit record)", f"{result.nrmse:.4f}", "-"),
@@ -131,16 +147,16 @@ def _run_with_progress(record, settings, *, show: bool):
     with Progress(
         TextColumn("[bold]identify"),
         BarColumn(),
-        TextColumn("gen {task.completed:.0f}/{task.total:.0f}"),
+        TextColumn("evaluations {task.completed:.0f}/{task.total:.0f}"),
         TextColumn("{task.fields[best]}"),
         TimeElapsedColumn(),
         transient=False,
         console=_stderr_console(),
     ) as bar:
-        task = bar.add_task("fit", total=settings.maxiter, best="")
+        task = bar.add_task("fit", total=settings.max_evaluations, best="")
 
         def progress(p) -> None:
-            bar.update(task, completed=p.generation, best=f"best loss-NRMSE {p.best_nrmse:.4f}")
+            bar.update(task, completed=p.evaluations, best=f"best loss-NRMSE {p.best_nrmse:.4f}")
 
         return identify(record, settings, progress=progress)
 
@@ -153,7 +169,7 @@ def _stderr_console():
 
 def validate_command(
     damper: Annotated[
-        str, Opt(help="Damper preset (spencer1997, paper, vehicle-scale) or TOML file (SI).")
+        str, Opt(help="Damper preset (dyke-fit, spencer1997, paper, vehicle-scale) or TOML file (SI).")
     ],
     data: Annotated[
         Path, Opt(help="Measured record (Dyke CSV or plain CSV in SI, see `identify --help`).")

@@ -16,11 +16,15 @@ Checked inside ransim_u only: fitted on 10-20 s (with the fault) and scored on 0
 Spencer model reached NRMSE 0.136 with this loss (c = 0.13 std(F), about 100 N) against
 0.141 with least squares.  ``loss="mse"`` is available.
 
-Stopping: DE ends after ``maxiter`` generations, on its own convergence test (``tol``) or
-when 85 % of the wall-clock ``budget`` is spent; an L-BFGS-B polish (forward differences
-evaluated as one batch) then refines the optimum within the rest of the budget.  Fits that
-stop on maxiter or tol are reproducible for a seed; a budget stop depends on the machine
-and is reported as such (``stopped_by``).
+Stopping: the budget is counted in forward simulations (``max_evaluations``), never in
+seconds, so a seed gives the same fit on any machine and under any load.  DE ends after
+``maxiter`` generations, on its own convergence test (``tol``) or once 85 % of the
+evaluations are spent; an L-BFGS-B polish (forward differences evaluated as one batch) then
+refines the optimum with the rest.  An optional wall-clock ``budget`` [s] is a safety net
+only: a fit it stops depends on the machine and says so (``stopped_by = "wall-clock"``).
+
+Sensor delay: with ``fit_delay`` (default) the record's motion-behind-force lag
+``sensor_delay`` is one more free parameter (:mod:`semiactive.identification.models`).
 
 Bad candidates: a relaxation rate above :data:`~semiactive.identification.models.LAMBDA_MAX`
 or a diverging simulation scores a huge finite loss, so DE ranks it last.
@@ -43,16 +47,15 @@ from scipy.optimize import differential_evolution, minimize
 from semiactive.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import DamperRecord
 from semiactive.identification.models import (
+    DEFAULT_MODEL,
     LAMBDA_MAX,
     ModelSpec,
     acceleration,
     get_model,
     relaxation_rates,
-    simulate_extended,
-    simulate_extended_kernel,
 )
 from semiactive.models.damper import PARAM_NAMES, SpencerDamper
-from semiactive.models.kernels import simulate_damper_kernel
+from semiactive.models.kernels import advance_inputs, simulate_damper_kernel
 from semiactive.simulation.integrators import max_default_step
 
 __all__ = [
@@ -82,8 +85,10 @@ class FitSettings:
         (see :mod:`semiactive.identification.models`).
     seed : int
         Seed of differential evolution.
-    budget : float
-        Wall-clock limit of the DE search [s].
+    max_evaluations : int
+        Budget of the whole fit in forward simulations (DE and polish) [-].
+    budget : float or None
+        Optional wall-clock safety limit [s] (a fit it stops is not reproducible).
     maxiter : int
         Most DE generations [-].
     popsize : int
@@ -104,11 +109,14 @@ class FitSettings:
         Fit window [s] (default: the whole record).
     polish_iter : int
         Most L-BFGS-B iterations of the local polish after DE (0: no polish) [-].
+    fit_delay : bool
+        Identify the record's sensor delay too.
     """
 
-    model: str = "spencer"
+    model: str = DEFAULT_MODEL
     seed: int = 0
-    budget: float = 240.0
+    max_evaluations: int = 16_000
+    budget: float | None = None
     maxiter: int = 250
     popsize: int = 8
     tol: float = 1e-4
@@ -120,11 +128,16 @@ class FitSettings:
     t_start: float | None = None
     t_end: float | None = None
     polish_iter: int = 60
+    fit_delay: bool = True
 
     def __post_init__(self) -> None:
         get_model(self.model)
-        if not (math.isfinite(self.budget) and self.budget > 0):
-            raise ConfigError("budget", self.budget, "> 0 [s]")
+        if self.budget is not None and not (math.isfinite(self.budget) and self.budget > 0):
+            raise ConfigError("budget", self.budget, "> 0 [s] or unset")
+        if isinstance(self.max_evaluations, bool) or not (
+            isinstance(self.max_evaluations, int) and self.max_evaluations >= 1
+        ):
+            raise ConfigError("max_evaluations", self.max_evaluations, "an integer >= 1")
         if isinstance(self.maxiter, bool) or not (
             isinstance(self.maxiter, int) and self.maxiter >= 1
         ):
@@ -176,8 +189,8 @@ class FitProgress:
         Best loss so far as an equivalent NRMSE, sqrt(loss/N)/std(F) [-].
     elapsed : float
         Wall time of the search so far [s].
-    budget : float
-        Wall-clock limit [s].
+    max_evaluations : int
+        Evaluation budget [-].
     evaluations : int
         Forward simulations so far [-].
     """
@@ -186,7 +199,7 @@ class FitProgress:
     maxiter: int
     best_nrmse: float
     elapsed: float
-    budget: float
+    max_evaluations: int
     evaluations: int
 
 
@@ -229,14 +242,37 @@ def _loss(f, force, weight, scale):
     return acc
 
 
+@numba.njit(cache=True)
+def _one_loss(x, xd, xdd, v, force, weight, scale, n_sub, h, dp, lead, f, xs, vs, as_):
+    st = np.empty(4)
+    st[3] = 0.0
+    if lead != 0.0:
+        advance_inputs(x, lead, xs)
+        advance_inputs(xd, lead, vs)
+        advance_inputs(xdd, lead, as_)
+    else:
+        xs[:] = x
+        vs[:] = xd
+        as_[:] = xdd
+    st[0] = xs[0]  # y = x(0), z = 0, u = 0 as in simulate_damper
+    st[1] = 0.0
+    st[2] = 0.0
+    if simulate_damper_kernel(xs, vs, as_, v, n_sub, h, dp, st, f) >= 0:
+        return np.inf
+    return _loss(f, force, weight, scale)
+
+
 @numba.njit(cache=True, parallel=True)
-def batch_loss_kernel(x, xd, v, force, weight, scale, n_sub, h, P, out):
-    """Loss of many Spencer parameter sets on one record, in parallel over the sets.
+def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, out):
+    """Loss of many damper parameter sets on one record, in parallel over the sets.
+
+    Each set runs the one damper kernel of the simulation and the validation
+    (:func:`semiactive.models.kernels.simulate_damper_kernel`).
 
     Parameters
     ----------
-    x, xd, v : ndarray (m,)
-        Displacement [m], velocity [m/s], command voltage [V].
+    x, xd, xdd, v : ndarray (m,)
+        Displacement [m], velocity [m/s], acceleration [m/s^2], command voltage [V].
     force : ndarray (m,)
         Measured force [N].
     weight : ndarray (m,)
@@ -247,8 +283,10 @@ def batch_loss_kernel(x, xd, v, force, weight, scale, n_sub, h, P, out):
         Integration steps per sample for each set.
     h : ndarray (S,)
         Integration step of each set [s].
-    P : ndarray (S, 15)
+    P : ndarray (S, DamperDp.size)
         Packed damper parameters.
+    lead : ndarray (S,)
+        Sensor delay of each set in sample intervals [-] (motion read that much later).
     out : ndarray (S,)
         Loss [N^2] (sum over samples); inf where the simulation diverged.
     """
@@ -256,31 +294,12 @@ def batch_loss_kernel(x, xd, v, force, weight, scale, n_sub, h, P, out):
     m = x.shape[0]
     for s in numba.prange(S):
         f = np.empty(m)
-        st = np.empty(3)
-        st[0] = x[0]  # y = x(0), z = 0, u = 0 as in simulate_damper
-        st[1] = 0.0
-        st[2] = 0.0
-        if simulate_damper_kernel(x, xd, v, n_sub[s], h[s], P[s], st, f) >= 0:
-            out[s] = np.inf
-        else:
-            out[s] = _loss(f, force, weight, scale)
-
-
-@numba.njit(cache=True, parallel=True)
-def batch_loss_ext_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, E, out):
-    """:func:`batch_loss_kernel` for the extended models (``E``: (S, 3) extensions)."""
-    S = P.shape[0]
-    m = x.shape[0]
-    for s in numba.prange(S):
-        f = np.empty(m)
-        st = np.empty(3)
-        st[0] = x[0]
-        st[1] = 0.0
-        st[2] = 0.0
-        if simulate_extended_kernel(x, xd, xdd, v, n_sub[s], h[s], P[s], E[s], st, f) >= 0:
-            out[s] = np.inf
-        else:
-            out[s] = _loss(f, force, weight, scale)
+        xs = np.empty(m)
+        vs = np.empty(m)
+        as_ = np.empty(m)
+        out[s] = _one_loss(
+            x, xd, xdd, v, force, weight, scale, n_sub[s], h[s], P[s], lead[s], f, xs, vs, as_
+        )
 
 
 @dataclass
@@ -349,18 +368,19 @@ class FitProblem:
         return np.sqrt(np.asarray(loss) / self.n_used) / self.force_std
 
 
-def batch_loss(problem: FitProblem, P: np.ndarray, E: np.ndarray | None = None) -> np.ndarray:
+def batch_loss(
+    problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = None
+) -> np.ndarray:
     """Loss of packed parameter rows on a problem (compiled, parallel).
 
     Parameters
     ----------
     problem : FitProblem
         Prepared record.
-    P : ndarray (S, 15)
+    P : ndarray (S, DamperDp.size)
         Packed damper parameters.
-    E : ndarray (S, 3), optional
-        Extensions [m_e, v_c, q] of the extended models; None for the core model
-        (exactly the kernel of ``simulate_damper``).
+    delay : ndarray (S,), optional
+        Sensor delay of each row [s] (default 0).
 
     Returns
     -------
@@ -369,6 +389,7 @@ def batch_loss(problem: FitProblem, P: np.ndarray, E: np.ndarray | None = None) 
     """
     P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
     S = P.shape[0]
+    lead = np.zeros(S) if delay is None else np.asarray(delay, dtype=float) / problem.ts
     lam = relaxation_rates(P)
     ok = np.isfinite(lam) & (lam > 0) & (lam <= LAMBDA_MAX)
     out = np.full(S, _BAD)
@@ -379,40 +400,37 @@ def batch_loss(problem: FitProblem, P: np.ndarray, E: np.ndarray | None = None) 
     h = problem.ts / nsub
     res = np.empty(Pk.shape[0])
     pr = problem
-    if E is None:
-        batch_loss_kernel(pr.x, pr.xd, pr.v, pr.force, pr.weight, pr.scale_N, nsub, h, Pk, res)
-    else:
-        Ek = np.ascontiguousarray(np.atleast_2d(E)[ok], dtype=float)
-        batch_loss_ext_kernel(
-            pr.x, pr.xd, pr.xdd, pr.v, pr.force, pr.weight, pr.scale_N, nsub, h, Pk, Ek, res
-        )
+    batch_loss_kernel(
+        pr.x, pr.xd, pr.xdd, pr.v, pr.force, pr.weight, pr.scale_N, nsub, h, Pk,
+        np.ascontiguousarray(lead[ok]), res,
+    )  # fmt: skip
     out[ok] = np.where(np.isfinite(res), res, _BAD)
     return out
 
 
-def batch_loss_plain(problem: FitProblem, P: np.ndarray, E: np.ndarray | None = None) -> np.ndarray:
-    """Plain twin of :func:`batch_loss`: one public forward-model call per row.
+def batch_loss_plain(
+    problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = None
+) -> np.ndarray:
+    """Plain twin of :func:`batch_loss`: one public validation call per row.
 
-    Uses :func:`simulate_damper` (its own step rule and checks) for the core model and
-    :func:`simulate_extended` for extended ones, and a numpy loss, so it is the
-    independent reference of the compiled batch kernels.
+    Uses :func:`semiactive.identification.validate.model_force` (the record aligned by the
+    delay with numpy's ``interp``, the public :func:`simulate_damper` with its own step rule
+    and checks) and a numpy loss, so it is the independent reference of the batch kernel.
     """
-    from semiactive.simulation.damper_bench import simulate_damper
+    from semiactive.identification.validate import model_force
 
     P = np.atleast_2d(P)
     out = np.full(P.shape[0], _BAD)
     w = problem.weight > 0
-    t = problem.record.t
     for s, row in enumerate(P):
         if not relaxation_rates(row)[0] <= LAMBDA_MAX:
             continue
-        d = SpencerDamper(**dict(zip(PARAM_NAMES, row.tolist(), strict=True)))
+        d = SpencerDamper(
+            **dict(zip(PARAM_NAMES, row.tolist(), strict=True)),
+            sensor_delay=0.0 if delay is None else float(delay[s]),
+        )
         try:
-            if E is None:
-                f = simulate_damper(d, t, problem.x, problem.xd, problem.v)
-            else:
-                ext = {"m_e": E[s][0], "v_c": E[s][1], "q": E[s][2]}
-                f = simulate_extended(d, ext, t, problem.x, problem.xd, problem.v)
+            f = model_force(d, problem.record, problem.v)
         except SemiactiveError:
             continue
         r = (f - problem.force)[w]
@@ -431,11 +449,9 @@ class FitResult:
     Parameters
     ----------
     damper : SpencerDamper
-        Identified core parameters (SI).
+        Identified parameters (SI), with the record's ``sensor_delay``.
     model : str
         Model name.
-    extension : dict
-        ``{"model": ..., "m_e": ...}`` for extended models, else ``{}``.
     loss_nrmse : float
         Final loss as an equivalent NRMSE, sqrt(loss/N)/std(F) [-].
     nrmse : float
@@ -446,7 +462,7 @@ class FitResult:
     wall_time : float
         Wall time of the whole identification [s].
     stopped_by : str
-        ``maxiter``, ``converged`` or ``budget``.
+        ``maxiter``, ``converged``, ``evaluations`` or ``wall-clock``.
     settings : FitSettings
         The settings used.
     record : dict
@@ -463,7 +479,6 @@ class FitResult:
 
     damper: SpencerDamper
     model: str
-    extension: dict[str, Any]
     loss_nrmse: float
     nrmse: float
     generations: int
@@ -478,9 +493,9 @@ class FitResult:
     history: list[tuple[int, float, float]] = field(default_factory=list)
 
     def parameters(self) -> dict[str, float]:
-        """Identified core parameters (SI) plus the extension's, by name."""
+        """Identified parameters (SI) by name, the sensor delay included."""
         d = {k: float(getattr(self.damper, k)) for k in PARAM_NAMES}
-        d.update({k: v for k, v in self.extension.items() if k != "model"})
+        d["sensor_delay"] = float(self.damper.sensor_delay)
         return d
 
     def metadata(self) -> dict[str, Any]:
@@ -490,7 +505,6 @@ class FitResult:
         meta: dict[str, Any] = {
             "tool": "semiactive identify",
             "model": self.model,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "data_file": self.record["source"],
             "data_sha256": self.record["sha256"],
             "n_samples": self.record["n_samples"],
@@ -506,15 +520,14 @@ class FitResult:
             "wall_time_s": self.wall_time,
             "stopped_by": self.stopped_by,
             "settings": {k: v for k, v in self.settings.to_dict().items() if v is not None},
-            "fixed": {"A": self.damper.A, "n": self.damper.n},
+            "fixed": {"A": self.damper.A},
             "versions": {k: v for k, v in versions().items() if v is not None},
         }
         return meta
 
     def to_toml(self) -> str:
-        """TOML text: core keys at top level (read by ``SpencerDamper.from_toml`` for the
-        ``spencer`` model), ``model`` and ``[extension]`` for extended models (see
-        :func:`semiactive.identification.models.load_model`), ``[metadata]``."""
+        """TOML text: the damper's keys at top level (read by ``SpencerDamper.from_toml``,
+        so every command accepts it), ``model`` and ``[metadata]``."""
         import tomli_w
 
         head = [
@@ -522,19 +535,11 @@ class FitResult:
             f"# Data: {self.record['source']} (sha256 {self.record['sha256'][:16]}...), "
             f"{self.record['n_excluded']} saturated samples excluded.",
             f"# NRMSE on the fit record: {self.nrmse:.4f} (independent simulation).",
+            "# sensor_delay is the record's motion-behind-force lag: validate applies it,",
+            "# a simulation does not.",
         ]
-        if self.extension:
-            head += [
-                "# [extension]: fluid inertia m_e [kg], shear thinning v_c [m/s], q [-].  The",
-                "# core damper model has no such terms; the 'model' key makes it refuse this",
-                "# file (semiactive validate reads it).",
-            ]
-        body: dict[str, Any] = {"name": f"identified-{self.model}"}
-        if self.extension:
-            body["model"] = self.model  # makes the core refuse what it cannot simulate
-        body.update({k: float(getattr(self.damper, k)) for k in PARAM_NAMES})
-        if self.extension:
-            body["extension"] = dict(self.extension)
+        body: dict[str, Any] = {"name": f"identified-{self.model}", "model": self.model}
+        body.update({k: float(v) for k, v in self.damper.with_defaults_dropped().items()})
         body["metadata"] = self.metadata()
         return "\n".join(head) + "\n" + tomli_w.dumps(body)
 
@@ -546,7 +551,7 @@ class FitResult:
 
 
 POLISH_SHARE = 0.15
-"""Share of the wall-clock budget kept for the polish [-]."""
+"""Share of the evaluation budget kept for the polish [-]."""
 
 
 @contextlib.contextmanager
@@ -566,35 +571,33 @@ def _polish(
     fx: float,
     bounds: list[tuple[float, float]],
     maxiter: int,
-    deadline: float,
+    max_batches: int,
 ) -> tuple[np.ndarray, float, int]:
     """L-BFGS-B from the DE optimum with forward differences evaluated as one batch.
 
     DE locates the basin; the polish settles the last digits it leaves open.  The loss is
-    normalised by its DE value so the tolerances are relative.  Returns (x, f, iterations);
-    the DE point is kept unless the polish improves on it.
+    normalised by its DE value so the tolerances are relative.  At most ``max_batches``
+    gradient batches (dim + 1 evaluations each) are spent, so the evaluation budget holds.
+    Returns (x, f, iterations); the DE point is kept unless the polish improves on it.
     """
     lo, hi = np.array(bounds).T
     steps = 1e-6 * (hi - lo)
     dim = x.size
     norm = fx if fx > 0 else 1.0
+    calls = {"n": 0}
 
     def fun_grad(th: np.ndarray) -> tuple[float, np.ndarray]:
+        calls["n"] += 1
         sign = np.where(th + steps > hi, -1.0, 1.0)
         pts = np.tile(th, (dim + 1, 1))
         pts[1:] += np.diag(sign * steps)
         vals = objective(pts.T) / norm
         return float(vals[0]), (vals[1:] - vals[0]) / (sign * steps)
 
-    def stop(_: Any) -> None:
-        if time.perf_counter() >= deadline:
-            raise StopIteration
-
-    if time.perf_counter() >= deadline:
-        return x, fx, 0
     res = minimize(
         fun_grad, x, jac=True, method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
-        callback=stop, options={"maxiter": maxiter, "ftol": 1e-12, "gtol": 1e-10},
+        options={"maxiter": maxiter, "maxfun": max(1, max_batches - 1), "ftol": 1e-12,
+                 "gtol": 1e-10},
     )  # fmt: skip
     f_new = float(objective(res.x[:, None])[0])
     if f_new < fx:
@@ -631,18 +634,23 @@ def identify(
 
     s = settings or FitSettings()
     spec: ModelSpec = get_model(s.model)
+    if s.fit_delay:
+        spec = spec.with_delay()
     start = SpencerDamper.resolve(base)
     problem = FitProblem(record, start.v_max, s.loss, s.loss_scale, s.t_start, s.t_end)
     t0 = time.perf_counter()
-    de_deadline = s.budget * (1.0 - POLISH_SHARE if s.polish_iter > 0 else 1.0)
+    de_evals = int(s.max_evaluations * (1.0 - POLISH_SHARE if s.polish_iter > 0 else 1.0))
     counter = {"evals": 0}
     history: list[tuple[int, float, float]] = []
     stopped = {"by": "maxiter"}
 
     def objective(theta_t: np.ndarray) -> np.ndarray:
-        P, E = spec.unpack(theta_t.T, start.v_max)
+        P, delay = spec.unpack(theta_t.T, start.v_max)
         counter["evals"] += P.shape[0]
-        return batch_loss(problem, P, E if spec.extended else None)
+        return batch_loss(problem, P, delay)
+
+    def over_wall() -> bool:
+        return s.budget is not None and time.perf_counter() - t0 >= s.budget
 
     def callback(intermediate_result: Any) -> bool:
         elapsed = time.perf_counter() - t0
@@ -650,10 +658,15 @@ def identify(
         history.append((len(history) + 1, best, elapsed))
         if progress is not None:
             progress(
-                FitProgress(len(history), s.maxiter, best, elapsed, s.budget, counter["evals"])
+                FitProgress(
+                    len(history), s.maxiter, best, elapsed, s.max_evaluations, counter["evals"]
+                )
             )
-        if elapsed >= de_deadline:
-            stopped["by"] = "budget"
+        if counter["evals"] >= de_evals:
+            stopped["by"] = "evaluations"
+            return True
+        if over_wall():
+            stopped["by"] = "wall-clock"
             return True
         return False
 
@@ -674,26 +687,28 @@ def identify(
             updating="deferred",
             callback=callback,
         )
-    if stopped["by"] != "budget" and res.nit < s.maxiter:
+    if stopped["by"] == "maxiter" and res.nit < s.maxiter:
         stopped["by"] = "converged"
     if not res.fun < _BAD:
         raise SemiactiveError("identification failed: no candidate simulated without diverging")
     best_x, best_f = res.x, float(res.fun)
     polish_iters = 0
-    if s.polish_iter > 0:
+    left = s.max_evaluations - counter["evals"]
+    if s.polish_iter > 0 and left > spec.dim + 1 and stopped["by"] != "wall-clock":
         with _threads(s.jobs):
             best_x, best_f, polish_iters = _polish(
-                objective, best_x, best_f, spec.bounds(), s.polish_iter, t0 + s.budget
-            )
-    damper, extension = spec.damper(best_x, start.v_max, f"identified-{spec.name}")
+                objective, best_x, best_f, spec.bounds(), s.polish_iter,
+                max(1, left // (spec.dim + 1)),
+            )  # fmt: skip
+    damper = spec.damper(best_x, start.v_max, f"identified-{spec.name}")
     # Round to what the TOML shows, so the reported NRMSE is that of the written file.
-    damper = damper.replace(**{k: float(f"{getattr(damper, k):.10g}") for k in PARAM_NAMES})
-    extension = {k: v if k == "model" else float(f"{v:.10g}") for k, v in extension.items()}
-    check = validate(damper, record, extension=extension)
+    damper = damper.replace(
+        **{k: float(f"{getattr(damper, k):.10g}") for k in (*PARAM_NAMES, "sensor_delay")}
+    )
+    check = validate(damper, record)
     return FitResult(
         damper=damper,
         model=spec.name,
-        extension=extension,
         loss_nrmse=float(problem.nrmse_equivalent(best_f)),
         de_loss_nrmse=float(problem.nrmse_equivalent(res.fun)),
         polish_iterations=polish_iters,

@@ -2,9 +2,10 @@
 
 The model is driven with the measured displacement, velocity and voltage by the core
 forward model :func:`semiactive.simulation.damper_bench.simulate_damper` (initial state
-y = x(0), z = 0, u = 0; default step rule), or for the extended models by
-:func:`semiactive.identification.models.simulate_extended` (same conventions).  Metrics
-use the valid (unsaturated) samples only:
+y = x(0), z = 0, u = 0; default step rule; the one damper kernel of the simulation and the
+identification).  A damper identified with a ``sensor_delay`` is driven by the motion read
+that much later (the record's motion lags its force; numpy's ``interp``, the last sample
+held at the end).  Metrics use the valid (unsaturated) samples only:
 
 * ``nrmse``: RMS force error divided by the standard deviation of the measured force [-];
 * ``rmse_N``: RMS force error [N];
@@ -25,10 +26,9 @@ from typing import Any
 import numpy as np
 
 from semiactive.identification.data import DamperRecord
-from semiactive.identification.models import check_extension, load_model, simulate_extended
 from semiactive.models.damper import SpencerDamper
 
-__all__ = ["ValidationResult", "validate", "error_metrics"]
+__all__ = ["ValidationResult", "validate", "error_metrics", "model_force"]
 
 
 def error_metrics(model: np.ndarray, measured: np.ndarray) -> dict[str, float]:
@@ -64,16 +64,13 @@ class ValidationResult:
     metrics : dict
         Error measures (module docstring).
     damper : SpencerDamper
-        Core parameters used.
-    extension : dict
-        Extension used (``{}`` for the plain Spencer model).
+        Damper used.
     """
 
     record: DamperRecord
     model_force: np.ndarray
     metrics: dict[str, Any]
     damper: SpencerDamper
-    extension: dict[str, Any]
 
     def to_pandas(self):
         """Columns t, displacement, velocity, voltage, force, model_force, valid (SI)."""
@@ -118,7 +115,7 @@ class ValidationResult:
         mid = 0.5 * (t[0] + t[-1])
         sel = (t >= mid - window / 2) & (t <= mid + window / 2)
         meas = np.where(r.valid, r.force, np.nan)
-        label = self.damper.name + (f" + {self.extension['model']}" if self.extension else "")
+        label = f"{self.damper.name} ({self.damper.model})"
         title = f"{r.source}: NRMSE {self.metrics['nrmse']:.3f}, model {label}"
         paths: list[Path] = []
 
@@ -155,38 +152,52 @@ class ValidationResult:
         return paths
 
 
-def validate(
-    damper: SpencerDamper | str,
-    record: DamperRecord,
-    *,
-    extension: dict[str, Any] | None = None,
-) -> ValidationResult:
+def model_force(damper: SpencerDamper, record: DamperRecord, voltage: np.ndarray) -> np.ndarray:
+    """Model force on a record's samples, motion aligned by ``damper.sensor_delay`` [N].
+
+    Parameters
+    ----------
+    damper : SpencerDamper
+        Damper (any identified model).
+    record : DamperRecord
+        Measured record (SI).
+    voltage : ndarray (m,)
+        Command voltage within [0, v_max] [V] (held over each sample, not shifted).
+    """
+    from semiactive.identification.models import acceleration
+    from semiactive.simulation.damper_bench import simulate_damper
+
+    t, x, xd = record.t, record.displacement, record.velocity
+    if damper.sensor_delay > 0.0:
+        # np.interp holds the end values beyond the record, as the batch kernel does.
+        tl = t + damper.sensor_delay
+        x = np.interp(tl, t, x)
+        xd_raw = xd
+        xd = np.interp(tl, t, xd_raw)
+        acc = np.interp(tl, t, acceleration(xd_raw, record.sample_interval))
+    else:
+        acc = None
+    return simulate_damper(damper, t, x, xd, voltage, acceleration=acc)
+
+
+def validate(damper: SpencerDamper | str, record: DamperRecord) -> ValidationResult:
     """Drive a damper model with a record's motion and voltage and score its force.
 
     Parameters
     ----------
     damper : SpencerDamper or str
-        Damper, preset name or TOML path (an ``[extension]`` table in the TOML is used).
+        Damper, preset name or TOML path (any identified model).
     record : DamperRecord
         Measured record (SI).
-    extension : dict, optional
-        ``{"model": "spencer-inertia", "m_e": ...}``; overrides one read from the TOML.
 
     Returns
     -------
     ValidationResult
         Model force and the metrics of the module docstring.
     """
-    from semiactive.simulation.damper_bench import simulate_damper
-
-    d, ext = load_model(damper)
-    if extension is not None:
-        ext = check_extension(extension)
+    d = SpencerDamper.resolve(damper)
     v, n_clipped = record.voltage_for(d.v_max)
-    if ext:
-        force = simulate_extended(d, ext, record.t, record.displacement, record.velocity, v)
-    else:
-        force = simulate_damper(d, record.t, record.displacement, record.velocity, v)
+    force = model_force(d, record, v)
     ok = record.valid
     metrics: dict[str, Any] = error_metrics(force[ok], record.force[ok])
     metrics.update(
@@ -195,9 +206,11 @@ def validate(
             "n_used": int(np.count_nonzero(ok)),
             "n_excluded": record.n_excluded,
             "n_voltage_clipped": n_clipped,
-            "model": ext.get("model", "spencer"),
+            "model": d.model,
             "damper": d.name,
+            "sensor_delay_s": d.sensor_delay,
             "data_file": record.source,
+            "data_sha256": record.sha256,
         }
     )
-    return ValidationResult(record, force, metrics, d, ext)
+    return ValidationResult(record, force, metrics, d)

@@ -1,13 +1,23 @@
-"""Spencer's modified Bouc-Wen MR damper model: parameters and literature presets.
+"""Spencer's modified Bouc-Wen MR damper model and its identified extensions: parameters, presets.
 
 Equations (REFERENCE section 2; Spencer, Dyke, Sain & Carlson, J. Eng. Mech. 123(3), 1997,
-doi:10.1061/(ASCE)0733-9399(1997)123:3(230))::
+doi:10.1061/(ASCE)0733-9399(1997)123:3(230)), with the two extensions of Yang, Spencer,
+Carlson & Sain, Eng. Struct. 24(3), 2002 (doi:10.1016/S0141-0296(01)00092-X)::
 
-    F  = c1*y' + k1*(x - x0)
+    F  = c1*y' + k1*(x - x0) + m_e*x''                     (m_e: fluid inertia)
     y' = (alpha*z + c0*x' + k0*(x - y)) / (c0 + c1)
     z' = -gamma*|x' - y'|*z*|z|^(n-1) - beta*(x' - y')*|z|^n + A*(x' - y')
-    alpha = alpha_a + alpha_b*u,  c0 = c0a + c0b*u,  c1 = c1a + c1b*u
+    alpha = alpha_a + alpha_b*u,  c1 = c1a + c1b*u
+    c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q)               (shear thinning)
     u' = -eta*(u - v)
+
+With the defaults m_e = 0 and q = 0 this is exactly Spencer's model, so one parameter set,
+one packed layout (:data:`DamperDp`) and one compiled kernel
+(:mod:`semiactive.models.kernels`) serve the literature presets, every identified model
+(``semiactive identify --model``), the simulation, the damper bench, the identification and
+the validation.  ``sensor_delay`` is not part of the dynamics: it is the lag of the measured
+motion behind the measured force in the record a damper was identified on, applied only
+where the model is compared with such a record (identify, validate).
 
 All parameters are SI.  The literature gives Spencer's set and the paper's Table 4 in
 N, cm, s; they are converted once, here, by :func:`_from_n_cm`.
@@ -22,14 +32,24 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from semiactive._layout import layout, names
 from semiactive.errors import ConfigError, check_positive
 from semiactive.models.vehicle import _read_toml, check_keys
 
-PARAM_NAMES: tuple[str, ...] = (
-    "c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0",
-    "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta", "v_max",
+DamperDp = layout(
+    "DamperDp", c0a=1, c0b=1, k0=1, c1a=1, c1b=1, k1=1, x0=1, alpha_a=1, alpha_b=1, gamma=1,
+    beta=1, A=1, n=1, eta=1, v_max=1, m_e=1, v_c=1, q=1,
 )  # fmt: skip
+"""Named layout of the packed damper vector read by the compiled kernels (SI)."""
+
+PARAM_NAMES: tuple[str, ...] = names(DamperDp)
 """Order of the packed parameter vector used by the compiled kernels."""
+
+CORE_NAMES: tuple[str, ...] = PARAM_NAMES[:15]
+"""Spencer's 1997 parameters (the keys every damper table must have; v_max optional)."""
+
+EXTENSION_DEFAULTS: dict[str, float] = {"m_e": 0.0, "v_c": 1.0, "q": 0.0, "sensor_delay": 0.0}
+"""No-op values of the optional keys: without them the model is Spencer's."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +80,15 @@ class SpencerDamper:
         Current-driver (first-order lag) rate [1/s].
     v_max : float
         Highest admissible command voltage [V].
+    m_e : float
+        Fluid inertia (inertance) in parallel, force m_e*x'' [kg]; 0 = none.
+    v_c : float
+        Reference speed of the shear thinning of c0 [m/s], > 0.
+    q : float
+        Shear-thinning exponent [-] in [0, 1]; 0 = none.
+    sensor_delay : float
+        Lag of the measured motion behind the measured force in the identification record
+        [s], >= 0; used by identify/validate only, never by a simulation.
     name : str
         Preset name or source file (informational).
     """
@@ -79,17 +108,22 @@ class SpencerDamper:
     n: float
     eta: float
     v_max: float = 2.25
+    m_e: float = 0.0
+    v_c: float = 1.0
+    q: float = 0.0
+    sensor_delay: float = 0.0
     name: str = "custom"
 
     UNITS: ClassVar[dict[str, str]] = {
         "c0a": "N s/m", "c0b": "N s/(m V)", "k0": "N/m", "c1a": "N s/m", "c1b": "N s/(m V)",
         "k1": "N/m", "x0": "m", "alpha_a": "N/m", "alpha_b": "N/(m V)", "gamma": "1/m^n",
-        "beta": "1/m^n", "A": "-", "n": "-", "eta": "1/s", "v_max": "V",
+        "beta": "1/m^n", "A": "-", "n": "-", "eta": "1/s", "v_max": "V", "m_e": "kg",
+        "v_c": "m/s", "q": "-", "sensor_delay": "s",
     }  # fmt: skip
 
     def __post_init__(self) -> None:
-        strictly = {"c0a", "c1a", "n", "eta", "v_max", "A"}
-        for f in PARAM_NAMES:
+        strictly = {"c0a", "c1a", "n", "eta", "v_max", "A", "v_c"}
+        for f in (*PARAM_NAMES, "sensor_delay"):
             val = getattr(self, f)
             if f == "x0":
                 try:
@@ -106,11 +140,21 @@ class SpencerDamper:
             raise ConfigError("damper.n", self.n, ">= 1 [-]")
         if self.gamma + self.beta <= 0.0:
             raise ConfigError("damper.gamma", self.gamma, "gamma + beta > 0 [1/m^n]")
+        if self.q > 1.0:
+            raise ConfigError("damper.q", self.q, "[0, 1] [-]")
+
+    @property
+    def model(self) -> str:
+        """Model family: ``spencer``, ``spencer-inertia`` (m_e > 0) or ``spencer-ext`` (q > 0)."""
+        if self.q > 0.0:
+            return "spencer-ext"
+        return "spencer-inertia" if self.m_e > 0.0 else "spencer"
 
     # -- derived values ---------------------------------------------------------------
-    def c0(self, u: float) -> float:
-        """c0 at effective voltage ``u`` [V] -> [N s/m]."""
-        return self.c0a + self.c0b * u
+    def c0(self, u: float, speed: float = 0.0) -> float:
+        """c0 at effective voltage ``u`` [V] and piston speed ``speed`` [m/s] -> [N s/m]."""
+        thin = (1.0 + abs(speed) / self.v_c) ** (-self.q) if self.q > 0 else 1.0
+        return (self.c0a + self.c0b * u) * thin
 
     def c1(self, u: float) -> float:
         """c1 at effective voltage ``u`` [V] -> [N s/m]."""
@@ -156,8 +200,10 @@ class SpencerDamper:
         ) + self.relaxation_rate(u)
 
     def packed(self) -> np.ndarray:
-        """Parameter vector in :data:`PARAM_NAMES` order for the compiled kernels."""
-        return np.array([getattr(self, f) for f in PARAM_NAMES], dtype=np.float64)
+        """Parameter vector in the :data:`DamperDp` layout for the compiled kernels."""
+        from semiactive._layout import pack
+
+        return pack(DamperDp, **{f: getattr(self, f) for f in PARAM_NAMES})
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -172,10 +218,25 @@ class SpencerDamper:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "custom") -> SpencerDamper:
-        """Build from a mapping with the keys of :data:`PARAM_NAMES` (SI; v_max optional)."""
-        check_keys("damper", data, PARAM_NAMES, required=PARAM_NAMES[:-1])  # v_max optional
-        kwargs = {k: data[k] for k in PARAM_NAMES if k in data}
-        return cls(**kwargs, name=str(data.get("name", source)))
+        """Build from a mapping with the keys of :data:`CORE_NAMES` (SI; v_max optional).
+
+        The optional keys of :data:`EXTENSION_DEFAULTS` may be given at top level or in an
+        ``[extension]`` table (files written before the extensions became core); a ``model``
+        key is informational and checked against the parameters.
+        """
+        data = dict(data)
+        ext = data.pop("extension", None)
+        model = data.pop("model", None)
+        if isinstance(ext, dict):
+            ext = {k: v for k, v in ext.items() if k != "model"}
+            data.update(ext)
+        allowed = (*PARAM_NAMES, "sensor_delay")
+        check_keys("damper", data, allowed, required=CORE_NAMES[:-1])  # v_max optional
+        kwargs = {k: data[k] for k in allowed if k in data}
+        d = cls(**kwargs, name=str(data.get("name", source)))
+        if model is not None and str(model) not in ("spencer", "spencer-inertia", "spencer-ext"):
+            raise ConfigError("damper.model", model, "spencer, spencer-inertia or spencer-ext")
+        return d
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SpencerDamper:
@@ -185,7 +246,10 @@ class SpencerDamper:
         (for example ``[metadata]`` written by ``semiactive identify``) are ignored.
         """
         data = _read_toml(path, "damper")
-        table = data.get("damper", {k: v for k, v in data.items() if not isinstance(v, dict)})
+        table = data.get(
+            "damper",
+            {k: v for k, v in data.items() if not isinstance(v, dict) or k == "extension"},
+        )
         return cls.from_dict(table, source=str(path))
 
     @classmethod
@@ -206,6 +270,15 @@ class SpencerDamper:
     def to_dict(self) -> dict[str, Any]:
         """Parameters as a JSON-serialisable dict (SI)."""
         return asdict(self)
+
+    def with_defaults_dropped(self) -> dict[str, Any]:
+        """Parameters as a dict without optional keys at their no-op value (for TOML)."""
+        d = {k: getattr(self, k) for k in PARAM_NAMES}
+        d["sensor_delay"] = self.sensor_delay
+        for k, v in EXTENSION_DEFAULTS.items():
+            if d[k] == v:
+                del d[k]
+        return d
 
 
 def _from_n_cm(p: dict[str, float]) -> dict[str, float]:

@@ -1,15 +1,20 @@
-"""Compiled right-hand sides of the Spencer damper and the quarter car.
+"""Compiled right-hand sides of the MR damper and the quarter car.
 
-Packed parameter vectors keep the kernels free of Python objects:
+Packed vectors keep the kernels free of Python objects; every offset is a named layout
+(:mod:`semiactive._layout`):
 
-* damper ``dp``: :data:`semiactive.models.damper.PARAM_NAMES` order (SI);
-* vehicle ``vp``: ``[ms, mu, ks, kt, c_visc, mr, 1/ms, 1/mu, dz_lim]`` where ``c_visc`` is
-  the viscous damping acting on the suspension (the passive ``cs``, or the optional parallel
-  damping beside an MR damper), ``mr`` is 1.0 when the MR damper is fitted, 0.0 for the
-  passive car, and the last three are derived by :func:`pack_vehicle` (reciprocal masses and
-  the per-step z movement limit DZ_LIMIT*z_max), so the hot loop divides less.
+* damper ``dp``: :data:`semiactive.models.damper.DamperDp` (SI): Spencer's 15 parameters,
+  then the fluid inertia ``m_e`` and the shear thinning ``v_c``, ``q`` of the identified
+  models (no-op values reduce the kernel to Spencer's model exactly);
+* vehicle ``vp``: :data:`VehicleVp`: ``ms, mu, ks, kt``, ``c_visc`` (the viscous damping
+  acting on the suspension: the passive ``cs``, or the optional parallel damping beside an
+  MR damper), ``mr`` (1.0 with the MR damper, 0.0 for the passive car), then values derived
+  by :func:`pack_vehicle` (reciprocal masses, the per-step z movement limit DZ_LIMIT*z_max,
+  the fluid inertia and its mass-matrix factor), and the large-amplitude options: unilateral
+  tyre contact (``contact`` 1.0, static tyre deflection ``tyre_static`` [m]) and progressive
+  bump/rebound stops (``stops`` 1.0, ``stroke`` [m], ``stop_k`` [N/m], ``stop_k3`` [N/m^3]).
 
-Vehicle state ``s`` (deviations from static equilibrium, SI):
+Vehicle state ``s``, layout :data:`State` (deviations from static equilibrium, SI):
 ``[zs, zu, vs, vu, y, z, u]`` = body/wheel displacement [m], body/wheel velocity [m/s],
 damper internal displacement y (deviation) [m], hysteretic variable z [m], effective
 (driver-lagged) voltage u [V].  At static equilibrium the damper's preload k1*x0 is balanced
@@ -23,22 +28,39 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from semiactive._layout import layout
+from semiactive.models.damper import DamperDp
+
 # Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
-# Damper parameter indices.
-C0A, C0B, K0, C1A, C1B, K1, X0, ALPHA_A, ALPHA_B, GAMMA, BETA, A_, N_, ETA, VMAX = range(15)
-# Vehicle parameter indices.
-MS, MU, KS, KT, CVISC, MR, INV_MS, INV_MU, DZ_LIM = range(9)
-N_VP = 9
-# State indices.
-ZS, ZU, VS, VU, Y, Z, U = range(7)
-N_STATE = 7
+N_DP = DamperDp.size
+VehicleVp = layout(
+    "VehicleVp", ms=1, mu=1, ks=1, kt=1, c_visc=1, mr=1, inv_ms=1, inv_mu=1, dz_lim=1,
+    m_e=1, inertia_gain=1, contact=1, tyre_static=1, stops=1, stroke=1, stop_k=1, stop_k3=1,
+)  # fmt: skip
+"""Named layout of the packed vehicle vector."""
+N_VP = VehicleVp.size
+State = layout("State", zs=1, zu=1, vs=1, vu=1, y=1, z=1, u=1)
+"""Named layout of the vehicle state."""
+N_STATE = State.size
+
+# Short aliases of the layouts' offsets (module-level integer constants, read by other
+# packages' kernels; they are the layouts' values, never counted by hand).
+C0A, C0B, K0, C1A, C1B, K1, X0 = (DamperDp.c0a, DamperDp.c0b, DamperDp.k0, DamperDp.c1a,
+                                  DamperDp.c1b, DamperDp.k1, DamperDp.x0)  # fmt: skip
+ALPHA_A, ALPHA_B, GAMMA, BETA = DamperDp.alpha_a, DamperDp.alpha_b, DamperDp.gamma, DamperDp.beta
+A_, N_, ETA, VMAX = DamperDp.A, DamperDp.n, DamperDp.eta, DamperDp.v_max
+M_E, V_C, Q_ = DamperDp.m_e, DamperDp.v_c, DamperDp.q
+MS, MU, KS, KT, CVISC, MR = (VehicleVp.ms, VehicleVp.mu, VehicleVp.ks, VehicleVp.kt,
+                             VehicleVp.c_visc, VehicleVp.mr)  # fmt: skip
+INV_MS, INV_MU, DZ_LIM = VehicleVp.inv_ms, VehicleVp.inv_mu, VehicleVp.dz_lim
+ZS, ZU, VS, VU, Y, Z, U = State.zs, State.zu, State.vs, State.vu, State.y, State.z, State.u
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def spencer_rates(x, xd, y, z, u, v, dp):
-    """Spencer model rates at one instant.
+    """Damper model rates at one instant (Spencer's model, shear thinning if q > 0).
 
     Parameters
     ----------
@@ -64,9 +86,16 @@ def spencer_rates(x, xd, y, z, u, v, dp):
         d z'/d x' [1/m] (coupling of z to the piston velocity; used by the integrator).
     dfd_dz : float
         d F/d z = c1*alpha/(c0 + c1) [N/m] (used by the integrator).
+
+    The fluid-inertia force m_e*x'' is not a rate: the callers add it (:func:`vehicle_rhs`
+    through the mass matrix, :func:`simulate_damper_kernel` from the sampled x'').
     """
     alpha = dp[ALPHA_A] + dp[ALPHA_B] * u
     c0 = dp[C0A] + dp[C0B] * u
+    if dp[Q_] != 0.0:
+        # Shear thinning of the post-yield damping (Yang et al. 2002); its velocity
+        # dependence is left out of the Jacobian outputs (a W-method keeps order 2 for any W).
+        c0 *= (1.0 + abs(xd) / dp[V_C]) ** (-dp[Q_])
     c1 = dp[C1A] + dp[C1B] * u
     inv = 1.0 / (c0 + c1)
     yd = (alpha * z + c0 * xd + dp[K0] * (x - y)) * inv
@@ -97,11 +126,43 @@ def spencer_rates(x, xd, y, z, u, v, dp):
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def suspension_stop_force(x, vp):
+    """Force of the progressive bump/rebound stops at suspension travel ``x`` [m] -> [N].
+
+    Zero inside the stroke |x| <= stroke; beyond it k*e + k3*e^3 with e = |x| - stroke,
+    pushing back towards the stroke (a force on the body of sign -sign(x), like the spring).
+    """
+    e = abs(x) - vp[VehicleVp.stroke]
+    if vp[VehicleVp.stops] == 0.0 or e <= 0.0:
+        return 0.0
+    f = e * (vp[VehicleVp.stop_k] + vp[VehicleVp.stop_k3] * e * e)
+    return f if x > 0.0 else -f
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
+def tyre_force(zu, zr, vp):
+    """Dynamic tyre force on the wheel, deviation from the static load [N].
+
+    Linear contact: -kt*(zu - zr).  Unilateral contact: the total load
+    kt*(tyre_static - (zu - zr)) cannot become negative (the wheel lifts off), so the
+    deviation is bounded below by -kt*tyre_static.
+    """
+    f = -vp[KT] * (zu - zr)
+    if vp[VehicleVp.contact] != 0.0:
+        lo = -vp[KT] * vp[VehicleVp.tyre_static]
+        if f < lo:
+            f = lo
+    return f
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def vehicle_rhs(s, zr, v, vp, dp, out):
     """Quarter-car state derivative; writes ``out``.
 
     Returns (damper force [N], jzz [1/s], dz'/dx' [1/m], dF/dz [N/m]); the last three are
-    zero for the passive car.
+    zero for the passive car.  The damper force includes the fluid inertia m_e*(zs'' - zu''),
+    solved with the accelerations in closed form (the 2x2 mass matrix), and excludes the
+    stop force.
 
     Parameters
     ----------
@@ -132,11 +193,20 @@ def vehicle_rhs(s, zr, v, vp, dp, out):
         out[Y] = 0.0
         out[Z] = 0.0
         out[U] = 0.0
-    spring = vp[KS] * x
+    spring = vp[KS] * x + suspension_stop_force(x, vp)
     out[ZS] = s[VS]
     out[ZU] = s[VU]
-    out[VS] = (-spring - force) * vp[INV_MS]
-    out[VU] = (spring + force - vp[KT] * (s[ZU] - zr)) * vp[INV_MU]
+    fs = -spring - force
+    fu = spring + force + tyre_force(s[ZU], zr, vp)
+    me = vp[VehicleVp.m_e]
+    if me != 0.0:
+        # ms*as = fs - me*r, mu*au = fu + me*r, r = as - au  =>  r in closed form.
+        r = (fs * vp[INV_MS] - fu * vp[INV_MU]) * vp[VehicleVp.inertia_gain]
+        fs -= me * r
+        fu += me * r
+        force += me * r
+    out[VS] = fs * vp[INV_MS]
+    out[VU] = fu * vp[INV_MU]
     return force, jzz, cz, fz
 
 
@@ -174,10 +244,38 @@ def n_split(h, jzz, zd, dz_lim):
 
 
 def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: bool,
-                 dp: np.ndarray) -> np.ndarray:  # fmt: skip
-    """Packed vehicle vector (see the module docstring) with its derived entries."""
-    return np.array([ms, mu, ks, kt, c_visc, 1.0 if mr else 0.0, 1.0 / ms, 1.0 / mu,
-                     z_move_limit(dp)])  # fmt: skip
+                 dp: np.ndarray, *, contact: bool = False, tyre_static: float = 0.0,
+                 stops: bool = False, stroke: float = 1.0, stop_k: float = 0.0,
+                 stop_k3: float = 0.0) -> np.ndarray:  # fmt: skip
+    """Packed vehicle vector (:data:`VehicleVp`) with its derived entries.
+
+    Parameters
+    ----------
+    ms, mu, ks, kt, c_visc : float
+        Masses [kg], stiffnesses [N/m], viscous suspension damping [N s/m].
+    mr : bool
+        Whether the MR damper ``dp`` is fitted.
+    dp : ndarray
+        Packed damper (its z_max and fluid inertia enter the derived entries).
+    contact : bool
+        Unilateral tyre contact (the wheel can lift off).
+    tyre_static : float
+        Static tyre deflection (ms + mu)*g/kt [m].
+    stops : bool
+        Progressive bump/rebound stops beyond ``stroke``.
+    stroke, stop_k, stop_k3 : float
+        Travel limit [m], linear [N/m] and cubic [N/m^3] stop stiffness.
+    """
+    from semiactive._layout import pack
+
+    m_e = float(dp[M_E]) if mr else 0.0
+    return pack(
+        VehicleVp, ms=ms, mu=mu, ks=ks, kt=kt, c_visc=c_visc, mr=1.0 if mr else 0.0,
+        inv_ms=1.0 / ms, inv_mu=1.0 / mu, dz_lim=z_move_limit(dp), m_e=m_e,
+        inertia_gain=1.0 / (1.0 + m_e * (1.0 / ms + 1.0 / mu)), contact=1.0 if contact else 0.0,
+        tyre_static=tyre_static, stops=1.0 if stops else 0.0, stroke=stroke, stop_k=stop_k,
+        stop_k3=stop_k3,
+    )  # fmt: skip
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -312,20 +410,43 @@ def damper_ros2_step(st, x0_, xd0, x1, xd1, v, h, dp):
 
 @numba.njit(cache=True, fastmath=FASTMATH)
 def damper_force(x, xd, y, z, u, dp):
-    """Spencer force c1*y' + k1*(x - x0) [N] at one instant."""
+    """Force c1*y' + k1*(x - x0) [N] at one instant, without the fluid inertia m_e*x''."""
     yd, _, _, c1yd, _, _, _ = spencer_rates(x, xd, y, z, u, u, dp)
     return c1yd + dp[K1] * (x - dp[X0])
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)
-def simulate_damper_kernel(x, xd, v, n_sub, h, dp, st, force):
+def advance_inputs(a, lead, out):
+    """``out[i] = a(t_i + lead)``: samples read ``lead`` sample intervals later [-].
+
+    Linear interpolation between samples; past the end the last sample is held.  Used to
+    align a record whose measured motion lags its measured force (``sensor_delay``).
+    """
+    m = a.shape[0]
+    k = int(np.floor(lead))
+    f = lead - k
+    for i in range(m):
+        j = i + k
+        if j >= m - 1:
+            out[i] = a[m - 1]
+        elif j < 0:
+            out[i] = a[0]
+        else:
+            out[i] = a[j] + f * (a[j + 1] - a[j])
+
+
+@numba.njit(cache=True, fastmath=FASTMATH)
+def simulate_damper_kernel(x, xd, xdd, v, n_sub, h, dp, st, force):
     """Drive the damper with sampled motion; linear interpolation inside each sample.
+
+    The one forward model of the damper bench, the identification and the validation.
 
     Parameters
     ----------
-    x, xd, v : ndarray (m,)
-        Displacement [m], velocity [m/s] and commanded voltage [V] at the samples
-        (voltage held over each sample interval).
+    x, xd, xdd, v : ndarray (m,)
+        Displacement [m], velocity [m/s], acceleration [m/s^2] (read only where
+        m_e > 0) and commanded voltage [V] at the samples (voltage held over each
+        sample interval).
     n_sub : int
         Integration steps per sample interval.
     h : float
@@ -340,11 +461,16 @@ def simulate_damper_kernel(x, xd, v, n_sub, h, dp, st, force):
     Returns
     -------
     int
-        Index of the first sample with a non-finite state, or -1.
+        Index of the first sample with a non-finite state, or -1.  ``st`` has room for a
+        fourth entry: when given, the number of steps that hit :data:`MAX_SPLIT` is added.
     """
     m = x.shape[0]
+    me = dp[M_E]
+    capped = 0
     for i in range(m):
         force[i] = damper_force(x[i], xd[i], st[0], st[1], st[2], dp)
+        if me != 0.0:
+            force[i] += me * xdd[i]
         if not (np.isfinite(force[i]) and np.isfinite(st[1])):
             return i
         if i == m - 1:
@@ -356,5 +482,8 @@ def simulate_damper_kernel(x, xd, v, n_sub, h, dp, st, force):
             xb = x[i] + b * (x[i + 1] - x[i])
             va = xd[i] + a * (xd[i + 1] - xd[i])
             vb = xd[i] + b * (xd[i + 1] - xd[i])
-            damper_ros2_step(st, xa, va, xb, vb, v[i], h, dp)
+            if damper_ros2_step(st, xa, va, xb, vb, v[i], h, dp) >= MAX_SPLIT:
+                capped += 1
+    if st.shape[0] > 3:
+        st[3] += capped
     return -1

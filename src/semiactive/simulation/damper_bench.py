@@ -83,6 +83,7 @@ def simulate_damper(
     voltage: np.ndarray | float,
     *,
     dt: float | None = None,
+    acceleration: np.ndarray | None = None,
 ) -> np.ndarray:
     """Force of the damper driven by sampled motion.
 
@@ -101,6 +102,9 @@ def simulate_damper(
         Integration step [s]; default from the step rule
         (:func:`semiactive.simulation.integrators.max_default_step`) rounded to divide the
         sample interval.
+    acceleration : ndarray (m,), optional
+        Piston acceleration [m/s^2] for the fluid inertia m_e*x'' (default: central
+        differences of ``xd``); unused when m_e = 0.
 
     Returns
     -------
@@ -132,7 +136,11 @@ def simulate_damper(
     h = ts / n_sub
     st = np.array([x[0], 0.0, 0.0])  # y = x(0), z = 0, u = 0
     force = np.zeros(m)
-    bad = simulate_damper_kernel(x, xd, v, n_sub, h, d.packed(), st, force)
+    acc = np.gradient(xd, ts) if acceleration is None else acceleration
+    acc = np.ascontiguousarray(acc, dtype=float)
+    if acc.shape != (m,) or not np.all(np.isfinite(acc)):
+        raise ConfigError("acceleration", "array", f"{m} finite samples")
+    bad = simulate_damper_kernel(x, xd, acc, v, n_sub, h, d.packed(), st, force)
     if bad >= 0:
         raise SimulationDiverged(float(t[bad]), {"y": st[0], "z": st[1], "u": st[2]})
     return force
