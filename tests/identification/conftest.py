@@ -1,4 +1,9 @@
-"""Synthetic damper records from known parameters (seeded) for the identification tests."""
+"""Synthetic damper records from known parameters (seeded) for the identification tests,
+and the measured records of the shared material (``../shared/data`` relative to the
+repository root; ``SEMIACTIVE_SHARED`` overrides the folder)."""
+
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,9 +12,20 @@ from semiactive.identification.data import make_record
 from semiactive.models.damper import SpencerDamper
 from semiactive.simulation.damper_bench import simulate_damper
 
-DATA = "/work/shared/data"
-FIT_FILE = f"{DATA}/dyke_mr_damper_ransim_u.csv"
-HELD_OUT_FILE = f"{DATA}/dyke_mr_damper_ranran_50.csv"
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SHARED = Path(os.environ.get("SEMIACTIVE_SHARED") or REPO_ROOT.parent / "shared")
+DATA = SHARED / "data"
+FIT_FILE = str(DATA / "dyke_mr_damper_ransim_u.csv")
+HELD_OUT_FILE = str(DATA / "dyke_mr_damper_ranran_50.csv")
+
+
+def needs_shared_data():
+    """Skip the calling test, with the folder named, where the measured records are absent."""
+    if not (Path(FIT_FILE).is_file() and Path(HELD_OUT_FILE).is_file()):
+        pytest.skip(
+            f"measured damper records not found in {DATA} (the shared material ../shared "
+            "beside the repository root, or set SEMIACTIVE_SHARED)"
+        )
 
 # A "true" damper away from the literature start point of the search (Spencer 1997) but
 # inside the bounds; A = 301 and n = 2 as the identified model fixes them.

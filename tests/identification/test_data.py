@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import FIT_FILE, HELD_OUT_FILE
+from conftest import FIT_FILE, HELD_OUT_FILE, needs_shared_data
 
 from semiactive.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import (
@@ -47,6 +47,7 @@ def test_dyke_format_converts_cm_and_handles_trailing_column(tmp_path):
 
 
 def test_measured_files_and_saturation_count():
+    needs_shared_data()
     fit = load_dyke_csv(FIT_FILE)
     held = load_record(HELD_OUT_FILE)
     # Data README: 60,096 / 74,068 samples; ransim_u saturates at 4545.45 N for 217 samples

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 import typer
-from conftest import HELD_OUT_FILE, TRUE_DAMPER, synthetic_record
+from conftest import HELD_OUT_FILE, TRUE_DAMPER, needs_shared_data, synthetic_record
 from typer.testing import CliRunner
 
 from semiactive.cli.identify_cmd import identify_command, validate_command
@@ -42,6 +42,7 @@ def test_true_model_scores_zero_and_saturated_samples_are_excluded(synth):
 
 
 def test_nominal_spencer_on_the_held_out_record():
+    needs_shared_data()
     # Data README: nominal Spencer 1997 parameters give an NRMSE of about 0.22-0.25.
     m = validate("spencer1997", load_record(HELD_OUT_FILE)).metrics
     assert 0.21 <= m["nrmse"] <= 0.25

@@ -7,6 +7,7 @@ import pytest
 
 from semiactive.errors import ConfigError
 from semiactive.models import DAMPER_PRESETS, PARAM_NAMES, QuarterCar, SpencerDamper
+from semiactive.models.damper import CORE_NAMES
 
 # REFERENCE section 2, SI column by column.
 REFERENCE_SI = {
@@ -67,8 +68,11 @@ REFERENCE_SI = {
 @pytest.mark.parametrize("name", sorted(REFERENCE_SI))
 def test_damper_presets_match_reference_table(name):
     d = SpencerDamper.preset(name)
-    np.testing.assert_allclose(d.packed(), REFERENCE_SI[name], rtol=1e-12)
-    assert [*PARAM_NAMES] == [*DAMPER_PRESETS[name]]
+    np.testing.assert_allclose(d.packed()[: len(CORE_NAMES)], REFERENCE_SI[name], rtol=1e-12)
+    assert [*CORE_NAMES] == [*DAMPER_PRESETS[name]]
+    # Literature presets are Spencer's model: the extensions at their no-op values.
+    assert (d.m_e, d.q, d.sensor_delay, d.model) == (0.0, 0.0, 0.0, "spencer")
+    assert len(PARAM_NAMES) == d.packed().size
 
 
 def test_vehicle_presets_match_paper_tables():

@@ -64,6 +64,7 @@ from semiactive.errors import ConfigError, check_positive, check_range
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import (
     DZ_LIM,
+    N_DP,
     N_STATE,
     N_VP,
     VS,
@@ -89,8 +90,8 @@ D_T0 = 8  # current time [s] (preview index)
 D_DE0 = 9  # current filtered de [m/s]
 D_PID = 10  # 4: PID state at the start
 D_VP = 14  # N_VP: model vehicle (pack_vehicle)
-D_DP = D_VP + N_VP  # 15: model damper
-D_DT = D_DP + 15  # control period [s]
+D_DP = D_VP + N_VP  # N_DP: model damper
+D_DT = D_DP + N_DP  # control period [s]
 D_H = D_DT + 1  # model step [s]
 D_NH = D_DT + 2  # horizon [control steps]
 D_MSUB = D_DT + 3  # model steps per control step
@@ -136,7 +137,7 @@ def rollout_iae(x, data):
     for i in range(N_PID_STATE):
         pst[i] = data[D_PID + i]
     vp = data[D_VP : D_VP + N_VP]
-    dp = data[D_DP : D_DP + 15]
+    dp = data[D_DP : D_DP + N_DP]
     dt = data[D_DT]
     h = data[D_H]
     nh = int(data[D_NH])
@@ -210,7 +211,7 @@ def fuzzy_de_pid_step(fp, ip, state, meas, log):
     d_off = ip[n_ip - 1]
     dt = fp[P_DT]
     data = state[d_off:]
-    dp = data[D_DP : D_DP + 15]
+    dp = data[D_DP : D_DP + N_DP]
     x = meas[M.TRAVEL]
     xd = meas[M.TRAVEL_VEL]
     est = state[C_EST : C_EST + 3]
@@ -420,7 +421,7 @@ class FuzzyDEPID(FuzzyPID):
         data[D_VP : D_VP + N_VP] = pack_vehicle(
             veh.ms, veh.mu, veh.ks, veh.kt, 0.0, True, dmp.packed()
         )
-        data[D_DP : D_DP + 15] = dmp.packed()
+        data[D_DP : D_DP + N_DP] = dmp.packed()
         data[D_DT], data[D_H], data[D_NH], data[D_MSUB] = ctx.period, h, nh, msub
         data[D_TF], data[D_ILIM], data[D_FGAIN], data[D_VMAX], data[D_DIRECT] = (
             fp_fz[P_TF], fp_fz[P_ILIM], fp_fz[P_FGAIN], fp_fz[P_VMAX], fp_fz[P_DIRECT])  # fmt: skip
