@@ -37,6 +37,38 @@ class ConfigError(SemiactiveError, ValueError):
         super().__init__(f"{field}: value {value!r} is invalid; valid: {valid}")
 
 
+class OutputError(SemiactiveError, OSError):
+    """A result cannot be written: the message names the path the user gave.
+
+    Parameters
+    ----------
+    path : str
+        The target path as given (never a temporary file).
+    reason : str
+        What went wrong, e.g. ``permission denied``, ``is a directory``, ``disk full``.
+    """
+
+    def __init__(self, path: str, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f"cannot write {path}: {reason}")
+
+
+def os_reason(exc: OSError) -> str:
+    """Short lower-case reason of an OS error (``permission denied``, ``disk full``, ...)."""
+    import errno
+
+    names = {
+        errno.EACCES: "permission denied", errno.EPERM: "permission denied",
+        errno.EISDIR: "is a directory", errno.ENOSPC: "disk full (no space left on device)",
+        errno.EROFS: "read-only file system", errno.ENOTDIR: "a parent is not a directory",
+        errno.ENAMETOOLONG: "file name too long", errno.EDQUOT: "disk quota exceeded",
+    }  # fmt: skip
+    if exc.errno in names:
+        return names[exc.errno]
+    return (exc.strerror or type(exc).__name__).lower()
+
+
 class SpecError(SemiactiveError, ValueError):
     """A ``name:key=value,...`` specification string that does not parse."""
 

@@ -90,3 +90,59 @@ def test_permissions_follow_umask_or_previous_target(tmp_path: Path) -> None:
         assert stat.S_IMODE(kept.stat().st_mode) == 0o640
     finally:
         os.umask(umask)
+
+
+# -- operating-system errors: one line naming the user's path, never the temporary file ----
+def test_directory_given_as_output_names_the_path(tmp_path):
+    from semiactive.errors import OutputError
+
+    (tmp_path / "out").mkdir()
+    with pytest.raises(OutputError, match=r"cannot write .*out: is a directory") as ei:
+        atomic_write_text(tmp_path / "out", "x")
+    assert TMP_MARKER not in str(ei.value)
+
+
+def test_disk_full_inside_the_writer_names_the_target(tmp_path):
+    import errno
+
+    from semiactive.errors import OutputError
+
+    target = tmp_path / "run.h5"
+    with pytest.raises(OutputError) as ei, atomic_path(target) as tmp:
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp))
+    msg = str(ei.value)
+    assert msg == f"cannot write {target}: disk full (no space left on device)"
+    assert TMP_MARKER not in msg and "\n" not in msg
+    assert list(tmp_path.iterdir()) == []  # no temporary file left behind
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root ignores permission bits"
+)
+def test_permission_denied_names_the_path(tmp_path):
+    from semiactive.errors import OutputError
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        with pytest.raises(OutputError, match="permission denied") as ei:
+            atomic_write_text(locked / "a.csv", "x")
+        assert str(locked / "a.csv") in str(ei.value) and TMP_MARKER not in str(ei.value)
+    finally:
+        locked.chmod(0o700)
+
+
+def test_cli_prints_one_line_for_an_unwritable_output(tmp_path):
+    from typer.testing import CliRunner
+
+    from semiactive.cli.main import app
+
+    (tmp_path / "res.csv").mkdir()
+    out = CliRunner().invoke(
+        app, ["road", "--road", "sine:amplitude=0.01,frequency=1", "--duration", "1",
+              "--out", str(tmp_path / "res.csv")],
+    )  # fmt: skip
+    assert out.exit_code == 2, out.output
+    lines = [ln for ln in out.output.splitlines() if ln.strip()]
+    assert lines == [f"error: cannot write {tmp_path / 'res.csv'}: is a directory (give a file name)"]

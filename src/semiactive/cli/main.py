@@ -43,6 +43,10 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             _fail(str(exc))
         except FileNotFoundError as exc:
             _fail(f"file not found: {exc.filename}")
+        except OSError as exc:  # the path named, never a traceback
+            from semiactive.errors import os_reason
+
+            _fail(f"{exc.filename or 'i/o'}: {os_reason(exc)}")
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
             raise typer.Exit(130) from None

@@ -3,7 +3,10 @@
 Writers write to a hidden temporary file in the target's directory, which is fsynced and
 renamed onto the target with :func:`os.replace` (atomic on POSIX and Windows within one
 file system).  If anything fails, including ``KeyboardInterrupt``, the temporary file is
-removed and the previous target, if any, is left untouched.
+removed and the previous target, if any, is left untouched.  Operating-system errors
+(permission denied, a directory given as output, disk full, ...) become one-line
+:class:`semiactive.errors.OutputError` messages that name the path the caller gave, never
+the temporary file.
 
 Example::
 
@@ -85,15 +88,30 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     pathlib.Path
         Temporary path to write to; the writer must close it before the block ends.
     """
+    from semiactive.errors import OutputError, os_reason
+
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _create_temp(target)
+    if target.is_dir():
+        raise OutputError(str(path), "is a directory (give a file name)")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _create_temp(target)
+    except OSError as exc:
+        raise OutputError(str(path), os_reason(exc)) from None
     try:
         yield tmp
         with contextlib.suppress(FileNotFoundError):
             os.chmod(tmp, stat.S_IMODE(target.stat().st_mode))
         _fsync_file(tmp)
         os.replace(tmp, target)
+    except OutputError:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OutputError(str(path), os_reason(exc)) from None
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
