@@ -33,6 +33,8 @@ KEYS = {
     "rms_tyre_load",
     "tyre_load_ratio",
     "max_tyre_load_ratio",
+    "lift_off_count",
+    "lift_off_time",
 }
 
 
@@ -79,6 +81,12 @@ def test_metrics_of_sines_match_closed_forms():
     assert m["tyre_load_ratio"] == pytest.approx(KT * 0.02 / math.sqrt(2.0) / F_STATIC, rel=1e-9)
     assert m["max_tyre_load_ratio"] == pytest.approx(KT * 0.02 / F_STATIC, rel=1e-9)
     assert m["max_tyre_load_ratio"] > 1.0  # 3.8 kN unloading > 3.4 kN static: lift-off
+    # Lift-off where 0.02 sin > static deflection: once per period, for
+    # (pi - 2 asin(a))/(2 pi) s with a = F_STATIC/(KT*0.02); 20 periods after settle.
+    a = F_STATIC / (KT * 0.02)
+    assert m["lift_off_count"] == 20
+    per = (math.pi - 2 * math.asin(a)) / (2 * math.pi)
+    assert m["lift_off_time"] == pytest.approx(20 * per, abs=20 * 2 / FS)
 
 
 def test_max_tyre_load_ratio_counts_unloading_only():
@@ -178,3 +186,14 @@ def test_time_grid_rounding_is_tolerated():
     t, acc, travel, defl = _record(duration=5.0)
     m = compute_metrics(t.astype(np.float32), acc, travel, defl, kt=KT, ms=MS, mu=MU)
     assert m["rms_body_acc"] == pytest.approx(2.0 / math.sqrt(2.0), rel=1e-9)
+
+
+def test_tyre_load_is_never_negative_with_lift_off():
+    from semiactive.metrics import lift_offs, tyre_load
+
+    defl = np.array([0.0, 0.01, 0.02, 0.03, 0.0, 0.025, -0.01])
+    lin = tyre_load(defl, KT, MS, MU, unilateral=False)
+    np.testing.assert_allclose(lin, F_STATIC - KT * defl)
+    uni = tyre_load(defl, KT, MS, MU)
+    assert uni.min() == 0.0 and np.all(uni == np.maximum(lin, 0.0))
+    assert lift_offs(uni, 1000.0) == (2, 0.003)

@@ -25,7 +25,9 @@ from semiactive.metrics.performance import (
     compute_metrics,
     dynamic_tyre_load,
     improvement,
+    lift_offs,
     static_tyre_load,
+    tyre_load,
 )
 from semiactive.metrics.spectral import psd
 
@@ -44,6 +46,8 @@ __all__ = [
     "crest_factor",
     "dynamic_tyre_load",
     "improvement",
+    "lift_offs",
+    "tyre_load",
     "mtvv",
     "psd",
     "rms",

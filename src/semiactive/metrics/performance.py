@@ -58,6 +58,8 @@ METRIC_UNITS = MappingProxyType(
         "rms_tyre_load": "N",
         "tyre_load_ratio": "-",
         "max_tyre_load_ratio": "-",
+        "lift_off_count": "-",
+        "lift_off_time": "s",
         "stroke_exceeded": "bool",
     }
 )
@@ -81,6 +83,44 @@ def dynamic_tyre_load(tyre_defl: ArrayLike, kt: float) -> NDArray[np.float64]:
     """
     kt = check_positive("kt", kt, "N/m")
     return kt * _finite_array("tyre_defl", tyre_defl)
+
+
+def tyre_load(
+    tyre_defl: ArrayLike, kt: float, ms: float, mu: float, *, unilateral: bool = True
+) -> NDArray[np.float64]:
+    """Total tyre contact force (ms + mu) g - kt*(zu - zr) [N].
+
+    Parameters
+    ----------
+    tyre_defl : array_like
+        Tyre deflection zu - zr from static equilibrium [m].
+    kt : float
+        Tyre stiffness [N/m].
+    ms, mu : float
+        Sprung and unsprung mass [kg].
+    unilateral : bool
+        Clip at zero (a tyre cannot pull: the wheel has lifted off).  ``False`` gives the
+        linear tyre's force, negative where it would pull.
+    """
+    f = static_tyre_load(ms, mu) - float(kt) * np.asarray(tyre_defl, dtype=float)
+    return np.maximum(f, 0.0) if unilateral else f
+
+
+def lift_offs(load: ArrayLike, fs: float) -> tuple[int, float]:
+    """Number and total duration [s] of the intervals where the tyre load is <= 0.
+
+    Parameters
+    ----------
+    load : array_like
+        Total tyre load [N] on a uniform grid (:func:`tyre_load`).
+    fs : float
+        Sample rate [Hz].
+    """
+    off = np.asarray(load, dtype=float) <= 0.0
+    if off.size == 0:
+        return 0, 0.0
+    starts = int(off[0]) + int(np.count_nonzero(off[1:] & ~off[:-1]))
+    return starts, float(np.count_nonzero(off)) / float(fs)
 
 
 def static_tyre_load(ms: float, mu: float, g: float = G_STANDARD) -> float:
@@ -202,6 +242,8 @@ def compute_metrics(
         - ``tyre_load_ratio``: rms_tyre_load / ((ms + mu) g) [-]
         - ``max_tyre_load_ratio``: largest unloading max(kt*(zu - zr)) / ((ms + mu) g) [-];
           the wheel lifts off where it is >= 1 (compressive peaks do not count)
+        - ``lift_off_count``, ``lift_off_time``: number of lift-offs (a lift-off under way
+          at ``settle`` counts) and their total duration [s] (:func:`lift_offs`)
         - ``stroke_exceeded``: peak_susp_travel > stroke (only if ``stroke`` is given)
     """
     t, fs = _time_grid(t)
@@ -249,6 +291,9 @@ def compute_metrics(
         "tyre_load_ratio": rms(f_dyn) / f_static,
         "max_tyre_load_ratio": float(np.max(f_dyn)) / f_static,
     }
+    n_lift, t_lift = lift_offs(tyre_load(signals["tyre_defl"][keep], kt, ms, mu), fs)
+    out["lift_off_count"] = n_lift
+    out["lift_off_time"] = t_lift
     if stroke is not None:
         out["stroke_exceeded"] = bool(out["peak_susp_travel"] > stroke)
     return out

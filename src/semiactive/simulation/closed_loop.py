@@ -48,7 +48,7 @@ class Plant:
         v = self.vehicle
         mr = self.damper is not None
         c = self.parallel_damping if mr else v.cs
-        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp)
+        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp, **v.kernel_options())
         assert out.size == N_VP
         return out
 

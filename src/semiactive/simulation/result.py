@@ -65,8 +65,14 @@ class SimulationResult:
         """Assemble the result of :func:`semiactive.simulation.run` (internal)."""
         from semiactive.metrics import compute_metrics
 
+        from semiactive.metrics import tyre_load
+
         columns = {name: out[:, i] for i, name in enumerate(K.OUT_COLUMNS)}
         units = dict(K.OUT_UNITS)
+        veh = plant.vehicle  # total contact force, algebraic in the state (>= 0 with lift-off)
+        columns["tyre_load"] = tyre_load(columns["tyre_defl"], veh.kt, veh.ms, veh.mu,
+                                         unilateral=veh.contact == "unilateral")  # fmt: skip
+        units["tyre_load"] = "N"
         for q, name in enumerate(controller.log_names):
             columns[name] = np.ascontiguousarray(log_out[:, q])
             units[name] = controller.log_units.get(name, "-")
