@@ -2,15 +2,31 @@
 
 Simulation core (quarter car, Spencer MR damper), roads, ISO 2631-1 comfort metrics,
 controllers and studies.  All quantities are SI inside the package.
+
+The public names are imported lazily (PEP 562 ``__getattr__``): ``import semiactive`` and
+``semiactive --help`` load neither numba nor scipy; the first use of :func:`simulate` (or of
+any compiled module) does.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
 
 from semiactive import _numba_cache  # noqa: E402,F401  (first: keys numba's cache by source)
-from semiactive.models import QuarterCar, SpencerDamper  # noqa: E402
-from semiactive.simulation import SimulationConfig, SimulationResult, simulate  # noqa: E402
+
+if TYPE_CHECKING:  # pragma: no cover
+    from semiactive.models import QuarterCar, SpencerDamper
+    from semiactive.simulation import SimulationConfig, SimulationResult, simulate
+
+_LAZY = {
+    "QuarterCar": "semiactive.models",
+    "SpencerDamper": "semiactive.models",
+    "SimulationConfig": "semiactive.simulation",
+    "SimulationResult": "semiactive.simulation",
+    "simulate": "semiactive.simulation",
+}
 
 __all__ = [
     "QuarterCar",
@@ -20,3 +36,18 @@ __all__ = [
     "__version__",
     "simulate",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name on first use (keeps ``import semiactive`` light)."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'semiactive' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

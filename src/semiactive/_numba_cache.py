@@ -32,10 +32,17 @@ def source_hash() -> str:
 
 
 def configure() -> Path | None:
-    """Set ``numba.config.CACHE_DIR`` to ``<base>/semiactive-<hash>``; returns the folder."""
-    import numba
+    """Point numba's cache at ``<base>/semiactive-<hash>``; returns the folder.
 
-    base = os.environ.get("NUMBA_CACHE_DIR")
+    Cheap and import-free when numba is not loaded yet: the folder goes into the
+    ``NUMBA_CACHE_DIR`` environment variable, which numba reads when it is first imported
+    (lazily, by the first compiled module a command uses).  The user's own
+    ``NUMBA_CACHE_DIR`` is kept as the base in ``SEMIACTIVE_NUMBA_BASE`` so child processes
+    resolve the same folder.
+    """
+    import sys
+
+    base = os.environ.get("SEMIACTIVE_NUMBA_BASE") or os.environ.get("NUMBA_CACHE_DIR")
     if not base:
         xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
         base = str(Path(xdg) / "semiactive" / "numba")
@@ -44,8 +51,17 @@ def configure() -> Path | None:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None  # unwritable: numba falls back to its own locators
-    numba.config.CACHE_DIR = str(folder)
+    os.environ["SEMIACTIVE_NUMBA_BASE"] = base
+    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    if "numba" in sys.modules:  # already imported: its config has read the environment
+        sys.modules["numba"].config.CACHE_DIR = str(folder)
     return folder
+
+
+def cache_is_warm(folder: Path | None = None) -> bool:
+    """Whether the cache folder of this source version holds compiled kernels."""
+    folder = folder or CACHE_DIR
+    return folder is not None and any(folder.rglob("*.nbi"))
 
 
 CACHE_DIR = configure()

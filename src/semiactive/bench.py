@@ -29,18 +29,22 @@ def _best(fn: Callable[[], Any], repeat: int) -> float:
 
 
 def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
-    """MR quarter car, 10 s simulated at the default step: real-time factor and LSODA ratio."""
+    """MR quarter car, 10 s simulated, road and metrics included: real-time factor and the
+    speed-up over scipy's LSODA (rtol 1e-6) on the same model in the same invocation."""
     from scipy.integrate import solve_ivp
 
     from semiactive.models import QuarterCar, SpencerDamper
     from semiactive.models.kernels import vehicle_rhs
     from semiactive.simulation import simulate
+    from semiactive.simulation.closed_loop import Plant
 
     kw = dict(vehicle="paper-sim", damper="spencer1997", controller="constant:voltage=1.0",
               road="sine:amplitude=0.04,frequency=2", duration=10.0)  # fmt: skip
     r = simulate(**kw)  # compile / warm
     t_ours = _best(lambda: simulate(**kw), repeat)
-    from semiactive.simulation.closed_loop import Plant
+    iso = dict(kw, road="iso8608:class=C,speed=20")
+    simulate(**iso)
+    t_iso = _best(lambda: simulate(**iso, seed=1), repeat)  # a new seed: road synthesised
 
     car, d = QuarterCar.preset("paper-sim"), SpencerDamper.preset("spencer1997")
     plant = Plant(car, d, 0.0)
@@ -62,14 +66,19 @@ def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
     t_lsoda = _best(lsoda, max(1, repeat // 3))
     sol = sol_holder["sol"]
     err = float(np.sqrt(np.mean((sol.y[0] - r["body_disp"]) ** 2)) / np.std(r["body_disp"]))
+    acc_ref = np.array([rhs(t, sol.y[:, i])[2] for i, t in enumerate(t_eval)])
+    rms_ref = float(np.sqrt(np.mean(acc_ref**2)))
+    rms_err = abs(float(np.sqrt(np.mean(r["body_acc"] ** 2))) / rms_ref - 1.0)
     return {
         "simulated_s": 10.0,
         "wall_s": t_ours,
         "realtime_factor": 10.0 / t_ours,
+        "realtime_factor_iso_road": 10.0 / t_iso,
         "lsoda_wall_s": t_lsoda,
         "lsoda_nfev": int(sol.nfev),
         "speedup_vs_lsoda": t_lsoda / t_ours,
         "body_disp_nrmse_vs_lsoda": err,
+        "rms_body_acc_error_vs_lsoda": rms_err,
         "integration_step_s": r.config["integration"]["dt"],
     }
 
@@ -103,19 +112,22 @@ def bench_batch(n_runs: int = 64, repeat: int = 3) -> dict[str, Any]:
 
 
 def bench_startup() -> dict[str, Any]:
-    """Cold (empty numba cache) and warm start of ``semiactive simulate`` as a subprocess."""
-    args = [sys.executable, "-m", "semiactive", "simulate", "--controller", "constant:voltage=1",
-            "--duration", "2", "--json"]  # fmt: skip
+    """``semiactive --help``, cold (empty numba cache) and warm ``simulate --controller
+    passive`` as subprocesses, and ``semiactive warmup`` (compiles everything)."""
+    run = [sys.executable, "-m", "semiactive"]
+    args = [*run, "simulate", "--controller", "passive", "--duration", "2", "--json"]
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        env = {k: v for k, v in os.environ.items() if k != "SEMIACTIVE_NUMBA_BASE"}
+        env["NUMBA_CACHE_DIR"] = cache
         times = []
-        for _ in range(2):
+        for cmd in (args, args, [*run, "--help"], [*run, "--help"]):
             t0 = time.perf_counter()
-            subprocess.run(args, env=env, check=True, capture_output=True)
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
             times.append(time.perf_counter() - t0)
     return {
         "cold_start_s": times[0],
         "warm_start_s": times[1],
+        "help_s": min(times[2:]),
         "cold_over_warm": times[0] / times[1],
     }
 
@@ -212,6 +224,87 @@ BENCHMARKS: dict[str, Callable[[bool], dict[str, Any]]] = {
     "fuzzy_de_pid": lambda q: bench_fuzzy_de_pid(duration=3.0 if q else 10.0),
     "internal_model": lambda q: bench_internal_model(n_starts=50 if q else 200),
 }
+
+
+COMPILE_ESTIMATE_S = 20
+"""Rough duration of a first compilation on 2 cores [s] (printed, never asserted)."""
+
+
+def warmup(progress: bool = True) -> dict[str, float]:
+    """Compile every kernel a command can use, once, into the on-disk cache.
+
+    Runs one short simulation per built-in controller (the compiled closed loop), the damper
+    bench and a tiny identification batch; returns the wall time of each step [s].
+    """
+    from semiactive.control.registry import CONTROLLERS
+    from semiactive.identification.data import make_record
+    from semiactive.identification.fit import FitProblem, batch_loss
+    from semiactive.models import SpencerDamper
+    from semiactive.simulation import simulate
+    from semiactive.simulation.damper_bench import run_damper_test
+
+    times: dict[str, float] = {}
+
+    def step(name: str, fn: Callable[[], Any]) -> None:
+        if progress:
+            print(f"compiling {name} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        fn()
+        times[name] = time.perf_counter() - t0
+
+    for name in CONTROLLERS:
+        step(f"simulate --controller {name}",
+             lambda n=name: simulate(controller=n, duration=1.0))  # fmt: skip
+    step("damper", lambda: run_damper_test("spencer1997", "sine:amplitude=0.01,frequency=2",
+                                           1.0, 0.1))  # fmt: skip
+    t = np.arange(200) / 1000.0
+    rec = make_record(t, 0.01 * np.sin(20 * t), np.full(t.size, 1.0), np.sin(20 * t) * 100.0)
+    d = SpencerDamper.preset("spencer1997")
+    step("identify", lambda: batch_loss(FitProblem(rec), d.packed()[None, :], np.zeros(1)))
+    return times
+
+
+TARGETS: dict[tuple[str, str], tuple[str, float, str]] = {
+    ("mr_quarter_car", "realtime_factor"): (">=", 3000.0, "MR quarter car, 10 s, real-time factor"),
+    ("mr_quarter_car", "realtime_factor_iso_road"): (
+        ">=", 3000.0, "same, ISO 8608 road (synthesised)"),
+    ("mr_quarter_car", "speedup_vs_lsoda"): (">=", 150.0, "speed-up over LSODA rtol 1e-6"),
+    ("mr_quarter_car", "rms_body_acc_error_vs_lsoda"): (
+        "<=", 0.003, "RMS body acc. error vs LSODA [-]"),
+    ("startup", "cold_start_s"): ("<=", 8.0, "cold start, simulate --controller passive [s]"),
+    ("startup", "warm_start_s"): ("<=", 1.0, "warm start [s]"),
+    ("startup", "help_s"): ("<=", 0.5, "semiactive --help [s]"),
+}  # fmt: skip
+"""Targets shown by ``semiactive bench``: (benchmark, figure) -> (op, target, label).
+Other benchmarks register theirs with one line each."""
+
+
+def summary_rows(results: dict[str, Any]) -> list[tuple[str, str, str, str]]:
+    """(figure, value, target, met) rows of the figures with a target, then the others."""
+    rows: list[tuple[str, str, str, str]] = []
+    seen: set[tuple[str, str]] = set()
+    for (bench, key), (op, target, label) in TARGETS.items():
+        if bench not in results or key not in results[bench]:
+            continue
+        v = results[bench][key]
+        seen.add((bench, key))
+        met = v >= target if op == ">=" else v <= target
+        rows.append((label, f"{v:.4g}", f"{op} {target:g}", "yes" if met else "NO"))
+    for bench, figs in results.items():
+        for key, v in _flat(figs):
+            if (bench, key) not in seen:
+                val = f"{v:.4g}" if isinstance(v, float) else str(v)
+                rows.append((f"{bench}.{key}", val, "", ""))
+    return rows
+
+
+def _flat(d: Any, prefix: str = "") -> list[tuple[str, Any]]:
+    if not isinstance(d, dict):
+        return [(prefix, d)]
+    out: list[tuple[str, Any]] = []
+    for k, v in d.items():
+        out += _flat(v, f"{prefix}.{k}" if prefix else str(k))
+    return out
 
 
 def run_benchmarks(

@@ -158,6 +158,7 @@ def simulate(
     from semiactive.simulation import SimulationConfig, run
 
     _check_out_suffix(out)
+    _announce_compile()
     ctrl = parse_controller(controller, fis=fis) if fis is not None else controller
     cfg = SimulationConfig.build(
         vehicle=vehicle, damper=damper, controller=ctrl, road=road, duration=duration,
@@ -267,9 +268,41 @@ def bench_cmd(
     if json_:
         sys.stdout.write(json.dumps(figures, default=_json_default, indent=1) + "\n")
     else:
-        from rich.pretty import pprint
+        from rich.console import Console
+        from rich.table import Table
 
-        pprint(figures)
+        from semiactive.bench import summary_rows
+
+        table = Table(title="semiactive bench (ratios measured in this invocation)")
+        for col, justify in (("figure", "left"), ("value", "right"), ("target", "right"),
+                             ("met", "center")):  # fmt: skip
+            table.add_column(col, justify=justify)  # type: ignore[arg-type]
+        for row in summary_rows(figures):
+            table.add_row(*row)
+        Console().print(table)
+
+
+@app.command("warmup")
+@handle_errors
+def warmup_cmd() -> None:
+    """Compile every kernel ahead of time (once per installed source version)."""
+    from semiactive.bench import warmup
+
+    times = warmup(progress=True)
+    typer.echo(f"compiled in {sum(times.values()):.1f} s; later starts use the cache")
+
+
+def _announce_compile() -> None:
+    """Say so on the terminal when the kernels are not in the cache yet (no silent pause)."""
+    from semiactive import _numba_cache
+    from semiactive.bench import COMPILE_ESTIMATE_S
+
+    if not _numba_cache.cache_is_warm():
+        typer.echo(
+            f"compiling kernels, once, ~{COMPILE_ESTIMATE_S} s (semiactive warmup does it "
+            "ahead of time)",
+            err=True,
+        )
 
 
 @app.command("reproduce")

@@ -147,6 +147,7 @@ _THINNING = (
     FreeParameter("v_c", 0.01, 10.0, True, "m/s"),
     FreeParameter("q", 0.0, 1.0, False, "-"),
 )
+_DRIVER_DOWN = FreeParameter("eta_down", 19.0, 1900.0, True, "1/s")
 DELAY = FreeParameter("sensor_delay", 0.0, 1.5e-3, False, "s")
 """The record's motion-behind-force lag, fitted with every model when ``fit_delay``."""
 
@@ -180,7 +181,7 @@ class ModelSpec:
     @property
     def extended(self) -> bool:
         """Whether the model has terms beyond Spencer's 1997 model."""
-        return any(p.name in ("m_e", "v_c", "q") for p in self.free)
+        return any(p.name in ("m_e", "v_c", "q", "eta_down") for p in self.free)
 
     def with_delay(self) -> ModelSpec:
         """The same model with the record's :data:`DELAY` as one more free parameter."""
@@ -228,7 +229,7 @@ class ModelSpec:
         P = np.empty((S, DamperDp.size))
         base = _NOMINAL.packed()
         P[:] = base
-        for k, v in {"m_e": 0.0, "v_c": 1.0, "q": 0.0}.items():
+        for k, v in {"m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0}.items():
             P[:, _IDX[k]] = v
         for k, v in self.fixed.items():
             P[:, _IDX[k]] = v
@@ -268,6 +269,12 @@ MODELS: dict[str, ModelSpec] = {
         (*_SPENCER_FREE, _INERTIA, *_THINNING, _EXPONENT),
         {"A": _NOMINAL.A},
         "Spencer plus fluid inertia, shear thinning c0*(1 + |x'|/v_c)^-q and fitted n",
+    ),
+    "spencer-ext2": ModelSpec(
+        "spencer-ext2",
+        (*_SPENCER_FREE, _INERTIA, *_THINNING, _EXPONENT, _DRIVER_DOWN),
+        {"A": _NOMINAL.A},
+        "spencer-ext plus a driver that falls at its own rate eta_down",
     ),
 }
 """Models offered by ``semiactive identify --model``; all run in every command."""

@@ -10,6 +10,9 @@ held at the end).  Metrics use the valid (unsaturated) samples only:
 * ``nrmse``: RMS force error divided by the standard deviation of the measured force [-];
 * ``rmse_N``: RMS force error [N];
 * ``bias_N``: mean force error, model minus measured [N];
+* ``nrmse_free_offset``: the NRMSE once the bias is removed, std(error)/std(F) [-]: the
+  score with the preload as a free offset of the record (the accumulator's preload drifts
+  with temperature and mounting; one number per record, fitted in closed form);
 * ``peak_force_error_N``: max|F_model| - max|F_meas| [N]; ``peak_pos_error_N`` and
   ``peak_neg_error_N`` are the errors of the positive peak (max F) and of the negative peak
   (min F), model minus measured [N];
@@ -45,6 +48,7 @@ def error_metrics(model: np.ndarray, measured: np.ndarray) -> dict[str, float]:
         "nrmse": rmse / float(np.std(measured)),
         "rmse_N": rmse,
         "bias_N": float(np.mean(e)),
+        "nrmse_free_offset": float(np.std(e)) / float(np.std(measured)),
         "peak_force_error_N": float(np.max(np.abs(model)) - np.max(np.abs(measured))),
         "peak_pos_error_N": float(np.max(model) - np.max(measured)),
         "peak_neg_error_N": float(np.min(model) - np.min(measured)),

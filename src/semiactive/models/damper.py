@@ -9,9 +9,9 @@ Carlson & Sain, Eng. Struct. 24(3), 2002 (doi:10.1016/S0141-0296(01)00092-X)::
     z' = -gamma*|x' - y'|*z*|z|^(n-1) - beta*(x' - y')*|z|^n + A*(x' - y')
     alpha = alpha_a + alpha_b*u,  c1 = c1a + c1b*u
     c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q)               (shear thinning)
-    u' = -eta*(u - v)
+    u' = -eta*(u - v)      (eta_down instead while u falls, if eta_down > 0)
 
-With the defaults m_e = 0 and q = 0 this is exactly Spencer's model, so one parameter set,
+With the defaults m_e = 0, q = 0 and eta_down = 0 this is exactly Spencer's model, so one parameter set,
 one packed layout (:data:`DamperDp`) and one compiled kernel
 (:mod:`semiactive.models.kernels`) serve the literature presets, every identified model
 (``semiactive identify --model``), the simulation, the damper bench, the identification and
@@ -38,7 +38,7 @@ from semiactive.models.vehicle import _read_toml, check_keys
 
 DamperDp = layout(
     "DamperDp", c0a=1, c0b=1, k0=1, c1a=1, c1b=1, k1=1, x0=1, alpha_a=1, alpha_b=1, gamma=1,
-    beta=1, A=1, n=1, eta=1, v_max=1, m_e=1, v_c=1, q=1,
+    beta=1, A=1, n=1, eta=1, v_max=1, m_e=1, v_c=1, q=1, eta_down=1,
 )  # fmt: skip
 """Named layout of the packed damper vector read by the compiled kernels (SI)."""
 
@@ -48,7 +48,9 @@ PARAM_NAMES: tuple[str, ...] = names(DamperDp)
 CORE_NAMES: tuple[str, ...] = PARAM_NAMES[:15]
 """Spencer's 1997 parameters (the keys every damper table must have; v_max optional)."""
 
-EXTENSION_DEFAULTS: dict[str, float] = {"m_e": 0.0, "v_c": 1.0, "q": 0.0, "sensor_delay": 0.0}
+EXTENSION_DEFAULTS: dict[str, float] = {
+    "m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0, "sensor_delay": 0.0,
+}  # fmt: skip
 """No-op values of the optional keys: without them the model is Spencer's."""
 
 
@@ -86,6 +88,9 @@ class SpencerDamper:
         Reference speed of the shear thinning of c0 [m/s], > 0.
     q : float
         Shear-thinning exponent [-] in [0, 1]; 0 = none.
+    eta_down : float
+        Driver rate while the effective voltage falls [1/s]; 0 = the same as ``eta``
+        (the coil current of an MR damper decays at another rate than it builds up).
     sensor_delay : float
         Lag of the measured motion behind the measured force in the identification record
         [s], >= 0; used by identify/validate only, never by a simulation.
@@ -111,6 +116,7 @@ class SpencerDamper:
     m_e: float = 0.0
     v_c: float = 1.0
     q: float = 0.0
+    eta_down: float = 0.0
     sensor_delay: float = 0.0
     name: str = "custom"
 
@@ -118,7 +124,7 @@ class SpencerDamper:
         "c0a": "N s/m", "c0b": "N s/(m V)", "k0": "N/m", "c1a": "N s/m", "c1b": "N s/(m V)",
         "k1": "N/m", "x0": "m", "alpha_a": "N/m", "alpha_b": "N/(m V)", "gamma": "1/m^n",
         "beta": "1/m^n", "A": "-", "n": "-", "eta": "1/s", "v_max": "V", "m_e": "kg",
-        "v_c": "m/s", "q": "-", "sensor_delay": "s",
+        "v_c": "m/s", "q": "-", "eta_down": "1/s", "sensor_delay": "s",
     }  # fmt: skip
 
     def __post_init__(self) -> None:
@@ -146,6 +152,8 @@ class SpencerDamper:
     @property
     def model(self) -> str:
         """Model family: ``spencer``, ``spencer-inertia`` (m_e > 0) or ``spencer-ext`` (q > 0)."""
+        if self.eta_down > 0.0:
+            return "spencer-ext2"
         if self.q > 0.0:
             return "spencer-ext"
         return "spencer-inertia" if self.m_e > 0.0 else "spencer"
@@ -234,8 +242,9 @@ class SpencerDamper:
         check_keys("damper", data, allowed, required=CORE_NAMES[:-1])  # v_max optional
         kwargs = {k: data[k] for k in allowed if k in data}
         d = cls(**kwargs, name=str(data.get("name", source)))
-        if model is not None and str(model) not in ("spencer", "spencer-inertia", "spencer-ext"):
-            raise ConfigError("damper.model", model, "spencer, spencer-inertia or spencer-ext")
+        known = ("spencer", "spencer-inertia", "spencer-ext", "spencer-ext2")
+        if model is not None and str(model) not in known:
+            raise ConfigError("damper.model", model, ", ".join(known))
         return d
 
     @classmethod

@@ -51,11 +51,20 @@ C0A, C0B, K0, C1A, C1B, K1, X0 = (DamperDp.c0a, DamperDp.c0b, DamperDp.k0, Dampe
                                   DamperDp.c1b, DamperDp.k1, DamperDp.x0)  # fmt: skip
 ALPHA_A, ALPHA_B, GAMMA, BETA = DamperDp.alpha_a, DamperDp.alpha_b, DamperDp.gamma, DamperDp.beta
 A_, N_, ETA, VMAX = DamperDp.A, DamperDp.n, DamperDp.eta, DamperDp.v_max
-M_E, V_C, Q_ = DamperDp.m_e, DamperDp.v_c, DamperDp.q
+M_E, V_C, Q_, ETA_DOWN = DamperDp.m_e, DamperDp.v_c, DamperDp.q, DamperDp.eta_down
 MS, MU, KS, KT, CVISC, MR = (VehicleVp.ms, VehicleVp.mu, VehicleVp.ks, VehicleVp.kt,
                              VehicleVp.c_visc, VehicleVp.mr)  # fmt: skip
 INV_MS, INV_MU, DZ_LIM = VehicleVp.inv_ms, VehicleVp.inv_mu, VehicleVp.dz_lim
 ZS, ZU, VS, VU, Y, Z, U = State.zs, State.zu, State.vs, State.vu, State.y, State.z, State.u
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def driver_rate(u, v, dp):
+    """Rate of the current driver's first-order lag [1/s]: ``eta`` while the effective
+    voltage rises (v >= u), ``eta_down`` while it falls if given (> 0), else ``eta``."""
+    if v < u and dp[ETA_DOWN] > 0.0:
+        return dp[ETA_DOWN]
+    return dp[ETA]
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -115,7 +124,7 @@ def spencer_rates(x, xd, y, z, u, v, dp):
         zn1 = az ** (n - 1.0)
         zn = zn1 * az
     zd = -gamma * abs(w) * z * zn1 - beta * w * zn + amp * w
-    ud = -dp[ETA] * (u - v)
+    ud = -driver_rate(u, v, dp) * (u - v)
     # d zd / d z: direct part plus the part through w (dw/dz = -alpha/(c0+c1)).
     sz = 1.0 if z >= 0.0 else -1.0
     sw = 1.0 if w >= 0.0 else -1.0
@@ -304,7 +313,7 @@ def _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp):
     inv_ms = vp[INV_MS]
     inv_mu = vp[INV_MU]
     inv_den = 1.0 / (1.0 - gh * jzz + gh * gh * cz * fz * (inv_ms + inv_mu))
-    wu = 1.0 / (1.0 + gh * dp[ETA]) if vp[MR] != 0.0 else 1.0
+    wu = 1.0 / (1.0 + gh * driver_rate(s[U], v, dp)) if vp[MR] != 0.0 else 1.0
     _w_solve(k1, gh, inv_den, cz, fz, inv_ms, inv_mu, wu)
     for i in range(N_STATE):
         tmp[i] = s[i] + h * k1[i]
@@ -370,7 +379,7 @@ def _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz):
     if jzz > 0.0:
         jzz = 0.0
     wz = 1.0 / (1.0 - g * h * jzz)
-    wu = 1.0 / (1.0 + g * h * dp[ETA])
+    wu = 1.0 / (1.0 + g * h * driver_rate(u, v, dp))
     a1 = yd
     b1 = zd * wz
     c1_ = ud * wu

@@ -28,7 +28,8 @@ def spencer_rhs_reference(
     yd = (alpha * z + c0 * xd + d.k0 * (x - y)) / (c0 + c1)
     w = xd - yd
     zd = -d.gamma * abs(w) * z * abs(z) ** (d.n - 1) - d.beta * w * abs(z) ** d.n + d.A * w
-    ud = -d.eta * (u - v)
+    rate = d.eta_down if (v < u and d.eta_down > 0) else d.eta
+    ud = -rate * (u - v)
     return yd, zd, ud, c1 * yd + d.k1 * (x - d.x0)
 
 
