@@ -1,7 +1,30 @@
-"""Simulation: integrators, the closed loop, the damper test bench, result objects."""
+"""Simulation: integrators, the closed loop, the damper test bench, result objects.
 
-from semiactive.simulation.closed_loop import Plant, resolve, run, simulate
-from semiactive.simulation.config import SimulationConfig
-from semiactive.simulation.result import SimulationResult
+Names are imported on first use (PEP 562), so importing a light submodule such as
+``semiactive.simulation.clock`` (which compiled controllers do) does not pull in the closed
+loop and, through it, the controller registry (an import cycle otherwise).
+"""
+
+from typing import Any
+
+_LAZY = {
+    "Plant": "semiactive.simulation.closed_loop",
+    "resolve": "semiactive.simulation.closed_loop",
+    "run": "semiactive.simulation.closed_loop",
+    "simulate": "semiactive.simulation.closed_loop",
+    "SimulationConfig": "semiactive.simulation.config",
+    "SimulationResult": "semiactive.simulation.result",
+}
 
 __all__ = ["Plant", "SimulationConfig", "SimulationResult", "resolve", "run", "simulate"]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name on first use."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'semiactive.simulation' has no attribute {name!r}")
