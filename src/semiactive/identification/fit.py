@@ -36,7 +36,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +70,8 @@ __all__ = [
 ]
 
 LOSSES = ("soft_l1", "mse")
+TRIM_MARGIN = 16
+"""Samples kept after the fit window [-] (more than the largest sensor delay)."""
 # Loss value of a refused or diverging candidate (finite: DE ranks it last).
 _BAD = 1.0e30
 
@@ -340,6 +342,20 @@ class FitProblem:
 
     def __post_init__(self) -> None:
         r = self.record
+        used = r.valid.copy()
+        if self.t_start is not None:
+            used &= r.t >= self.t_start
+        if self.t_end is not None:
+            used &= r.t <= self.t_end
+        if used.any():
+            # The model runs from the first sample; after the window nothing enters the
+            # loss, so the record is cut TRIM_MARGIN samples after it (room for the delay).
+            keep = min(r.n_samples, int(np.flatnonzero(used)[-1]) + 1 + TRIM_MARGIN)
+            if keep < r.n_samples:
+                arrays = {k: getattr(r, k)[:keep] for k in
+                          ("t", "displacement", "velocity", "voltage", "force", "valid")}  # fmt: skip
+                r = self.record = replace(r, **arrays)
+                used = used[:keep]
         self.ts = float(np.mean(np.diff(r.t)))  # as simulate_damper computes it
         self.x = np.ascontiguousarray(r.displacement, dtype=float)
         self.xd = np.ascontiguousarray(r.velocity, dtype=float)
@@ -347,11 +363,6 @@ class FitProblem:
         self.v = np.ascontiguousarray(v)
         self.xdd = np.ascontiguousarray(acceleration(r.velocity, self.ts))
         self.force = np.ascontiguousarray(r.force, dtype=float)
-        used = r.valid.copy()
-        if self.t_start is not None:
-            used &= r.t >= self.t_start
-        if self.t_end is not None:
-            used &= r.t <= self.t_end
         self.n_used = int(np.count_nonzero(used))
         if self.n_used < 10:
             raise ConfigError(
