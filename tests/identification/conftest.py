@@ -27,6 +27,7 @@ def needs_shared_data():
             "beside the repository root, or set SEMIACTIVE_SHARED)"
         )
 
+
 # A "true" damper away from the literature start point of the search (Spencer 1997) but
 # inside the bounds; A = 301 and n = 2 as the identified model fixes them.
 TRUE_DAMPER = SpencerDamper.preset("spencer1997").replace(

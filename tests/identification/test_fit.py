@@ -6,11 +6,10 @@ import tomllib
 import numpy as np
 import pytest
 from conftest import TRUE_DAMPER, synthetic_motion, synthetic_record
-
-from semiactive.identification.data import make_record
 from scipy.integrate import solve_ivp
 
 from semiactive.errors import ConfigError
+from semiactive.identification.data import make_record
 from semiactive.identification.fit import (
     FitProblem,
     FitSettings,

@@ -145,4 +145,6 @@ def test_cli_prints_one_line_for_an_unwritable_output(tmp_path):
     )  # fmt: skip
     assert out.exit_code == 2, out.output
     lines = [ln for ln in out.output.splitlines() if ln.strip()]
-    assert lines == [f"error: cannot write {tmp_path / 'res.csv'}: is a directory (give a file name)"]
+    assert lines == [
+        f"error: cannot write {tmp_path / 'res.csv'}: is a directory (give a file name)"
+    ]

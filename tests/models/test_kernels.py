@@ -61,3 +61,21 @@ def test_vehicle_rhs_matches_reference(mr):
         vehicle_rhs(s, 0.01, 1.2, vp, d.packed(), out)
         # Reference gives the absolute Spencer force; the vehicle balances the preload.
         np.testing.assert_allclose(out, f(0.0, s), rtol=1e-11, atol=1e-9)
+
+
+@pytest.mark.parametrize("eta_down", [0.0, 60.0])
+def test_extensions_match_reference(eta_down):
+    # Shear thinning and the asymmetric driver against the plain reference; inertia is a
+    # force term (tests/models/test_contact_stops.py, tests/identification/test_fit.py).
+    d = SpencerDamper.preset("spencer1997").replace(q=0.4, v_c=0.15, eta_down=eta_down)
+    dp = d.packed()
+    rng = np.random.default_rng(7)
+    for _ in range(100):
+        x, xd, y = rng.normal(0, [0.02, 0.3, 0.02])
+        z = rng.uniform(-1, 1) * d.z_max
+        u, v = rng.uniform(0, d.v_max, 2)
+        out = spencer_rates(x, xd, y, z, u, v, dp)
+        ref = spencer_rhs_reference(d, x, xd, y, z, u, v)
+        np.testing.assert_allclose(out[:3], ref[:3], rtol=1e-12, atol=1e-12)
+        rate = eta_down if (v < u and eta_down > 0) else d.eta
+        assert out[2] == pytest.approx(-rate * (u - v), rel=1e-12)

@@ -61,8 +61,10 @@ def identify_command(
     seed: Annotated[int, Opt(help="Seed of differential evolution.")] = 0,
     max_evaluations: Annotated[
         int,
-        Opt(help="Budget in forward simulations (DE and polish) [-]; a seed gives the same fit "
-            "on any machine."),
+        Opt(
+            help="Budget in forward simulations (DE and polish) [-]; a seed gives the same fit "
+            "on any machine."
+        ),
     ] = 16_000,
     budget: Annotated[
         float | None,
@@ -86,8 +88,10 @@ def identify_command(
     ] = 60,
     fit_delay: Annotated[
         bool,
-        Opt(help="Identify the record's motion-behind-force lag sensor_delay [s] too "
-            "(applied by validate, never by a simulation)."),
+        Opt(
+            help="Identify the record's motion-behind-force lag sensor_delay [s] too "
+            "(applied by validate, never by a simulation)."
+        ),
     ] = True,
     json_: Annotated[bool, Opt("--json", help="Print the result as one JSON object.")] = False,
 ) -> None:
@@ -169,7 +173,8 @@ def _stderr_console():
 
 def validate_command(
     damper: Annotated[
-        str, Opt(help="Damper preset (dyke-fit, spencer1997, paper, vehicle-scale) or TOML file (SI).")
+        str,
+        Opt(help="Damper preset (dyke-fit, spencer1997, paper, vehicle-scale) or TOML file (SI)."),
     ],
     data: Annotated[
         Path, Opt(help="Measured record (Dyke CSV or plain CSV in SI, see `identify --help`).")

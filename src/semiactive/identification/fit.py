@@ -379,9 +379,7 @@ class FitProblem:
         return np.sqrt(np.asarray(loss) / self.n_used) / self.force_std
 
 
-def batch_loss(
-    problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = None
-) -> np.ndarray:
+def batch_loss(problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = None) -> np.ndarray:
     """Loss of packed parameter rows on a problem (compiled, parallel).
 
     Parameters

@@ -63,9 +63,7 @@ class SimulationResult:
         wall_time,
     ) -> SimulationResult:  # fmt: skip
         """Assemble the result of :func:`semiactive.simulation.run` (internal)."""
-        from semiactive.metrics import compute_metrics
-
-        from semiactive.metrics import tyre_load
+        from semiactive.metrics import compute_metrics, tyre_load
 
         columns = {name: out[:, i] for i, name in enumerate(K.OUT_COLUMNS)}
         units = dict(K.OUT_UNITS)
