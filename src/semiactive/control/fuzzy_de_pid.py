@@ -88,10 +88,11 @@ from semiactive.control.pid import (
 )
 from semiactive.control.rng import rng_seed
 from semiactive.errors import ConfigError, check_positive, check_range
-from semiactive.models.damper import PARAM_NAMES, SpencerDamper
+from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import (
     DZ_LIM,
     K1,
+    N_DP,
     N_STATE,
     N_VP,
     VS,
@@ -111,7 +112,6 @@ from semiactive.models.kernels import ETA as ETA_
 from semiactive.models.vehicle import QuarterCar
 from semiactive.simulation.clock import tick_seconds, ticks
 
-N_DP = len(PARAM_NAMES)
 # Slot of the *measured* damper force (a load cell; NaN without one).  Where the measurement
 # layout has a separate load-cell slot (``FORCE_MEAS``, sensor sets of issue 8) that is the
 # one; a force slot that carries a model prediction must not correct the model.
