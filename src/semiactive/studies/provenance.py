@@ -1,0 +1,101 @@
+"""Provenance of results: which source made them, with which full specification.
+
+Every saved run records :func:`source_hash` beside its full specification (duration
+included).  A saved run is reused only when both match (:func:`same_provenance`).
+
+* In a git checkout the source hash is ``git:<commit>`` for a clean package tree, or
+  ``git:<commit>+dirty.<digest>`` when files of the package differ from the commit, where
+  ``<digest>`` hashes the differences (``git diff HEAD`` and untracked files of the
+  package), so two different uncommitted states never share a hash.
+* Otherwise (an installed package) it is ``pkg:<digest>``, a hash over the package's
+  ``.py`` files.
+
+:func:`content_hash` is the ``pkg:`` form, computable everywhere; a Dask worker compares it
+with the client's to refuse running different code under the client's name.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import subprocess
+from pathlib import Path
+from typing import Any
+
+__all__ = ["content_hash", "package_root", "same_provenance", "source_hash", "spec_hash"]
+
+
+def package_root() -> Path:
+    """Folder of the installed or checked-out ``semiactive`` package."""
+    import semiactive
+
+    return Path(semiactive.__file__).resolve().parent
+
+
+@functools.lru_cache(maxsize=1)
+def content_hash() -> str:
+    """``pkg:`` + SHA-256 (16 hex digits) over the package's ``.py`` files and their paths."""
+    root = package_root()
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root).as_posix()).encode())
+        h.update(b"\0")
+        h.update(p.read_bytes())
+    return "pkg:" + h.hexdigest()[:16]
+
+
+def _git(root: Path, *args: str) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, timeout=20, check=True
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.decode("utf-8", "replace")
+
+
+@functools.lru_cache(maxsize=1)
+def source_hash() -> str:
+    """Hash of the source that produces results (module docstring).
+
+    Returns
+    -------
+    str
+        ``git:<commit12>``, ``git:<commit12>+dirty.<digest8>`` or ``pkg:<digest16>``.
+    """
+    root = package_root()
+    commit = _git(root, "rev-parse", "HEAD")
+    # The package must be tracked by that repository (not a venv inside some other checkout).
+    tracked = _git(root, "ls-files", "--", "__init__.py")
+    if not commit or not tracked or not tracked.strip():
+        return content_hash()
+    commit = commit.strip()[:12]
+    diff = _git(root, "diff", "HEAD", "--", ".") or ""
+    untracked = _git(root, "ls-files", "--others", "--exclude-standard", "--", ".") or ""
+    if not diff and not untracked.strip():
+        return f"git:{commit}"
+    h = hashlib.sha256(diff.encode())
+    for name in sorted(untracked.split()):
+        p = root / name
+        if p.is_file():
+            h.update(name.encode())
+            h.update(p.read_bytes())
+    return f"git:{commit}+dirty.{h.hexdigest()[:8]}"
+
+
+def canonical_json(obj: Any) -> str:
+    """JSON with sorted keys and no whitespace: equal specs give equal text."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def spec_hash(spec: dict[str, Any], source: str | None = None, n: int = 16) -> str:
+    """Hash (``n`` hex digits) of a full run specification and the source hash."""
+    src = source_hash() if source is None else source
+    return hashlib.sha256((canonical_json(spec) + "|" + src).encode()).hexdigest()[:n]
+
+
+def same_provenance(meta: dict[str, Any], spec: dict[str, Any], source: str | None = None) -> bool:
+    """True when saved metadata holds exactly ``spec`` made by the current source."""
+    src = source_hash() if source is None else source
+    return meta.get("study_run") == spec and meta.get("source_hash") == src
