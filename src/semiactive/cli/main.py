@@ -332,6 +332,15 @@ def _register_identification() -> None:
 
 _register_identification()
 
+
+def _register_sweep() -> None:
+    from semiactive.cli.sweep_cmd import register
+
+    register(app, handle_errors)
+
+
+_register_sweep()
+
 fuzzy_app = typer.Typer(
     help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
 )

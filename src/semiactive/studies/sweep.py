@@ -588,6 +588,8 @@ def read_chunks(out: Path) -> list[dict[str, Any]]:
     folder = out / CHUNKS
     if folder.is_dir():
         for p in sorted(folder.glob("*.parquet")):
+            if p.name.startswith("."):
+                continue  # a temporary file of an interrupted atomic write
             rows.extend(pq.read_table(p).to_pylist())
     return rows
 
@@ -673,8 +675,7 @@ def slurm_job_script(study: Study, workers: int = 1, scheduler: str = "tcp://SCH
 
 def _slurm_kwargs(study: Study) -> dict[str, Any]:
     kw: dict[str, Any] = {"cores": 1, "processes": 1, "memory": "2GB", "walltime": "01:00:00",
-                          "name": "semiactive-sweep", "python": "python3",
-                          "worker_extra_args": ["--nthreads", "1"]}  # fmt: skip
+                          "name": "semiactive-sweep", "python": "python3"}  # fmt: skip
     kw.update(study.slurm)
     return kw
 
@@ -749,7 +750,9 @@ def run_sweep(
     src = source_hash()
     runs = study.runs(src)
     man_old = _manifest(out)
-    has_rows = (out / CHUNKS).is_dir() and any((out / CHUNKS).glob("*.parquet"))
+    has_rows = (out / CHUNKS).is_dir() and any(
+        not p.name.startswith(".") for p in (out / CHUNKS).glob("*.parquet")
+    )
     if (man_old is not None or has_rows) and not resume:
         raise ConfigError("out", str(out), "an empty or new folder, or --resume to continue")
     manifest = {"study": study.raw, "source_hash": src, "versions": versions(),

@@ -1,0 +1,84 @@
+"""``semiactive sweep`` and ``semiactive compare``: studies at scale on Dask, paired comparisons."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+Opt = typer.Option
+
+
+def sweep_command(
+    study: Annotated[Path, typer.Argument(help="Study file (TOML: [base], [grid], [sample], ...).")],
+    out: Annotated[Path, Opt(help="Sweep folder: sweep.json, chunks/, runs.parquet.")],
+    scheduler: Annotated[
+        str, Opt(help="local (LocalCluster on 127.0.0.1), tcp://HOST:PORT or slurm.")
+    ] = "local",
+    workers: Annotated[
+        int | None, Opt(help="Worker processes (local) or SLURM jobs (default: CPU cores / 1).")
+    ] = None,
+    resume: Annotated[bool, Opt(help="Continue a sweep folder: run only the missing runs.")] = False,
+    dry_run: Annotated[
+        bool, Opt(help="Print the run and task counts (and the SLURM job script); run nothing.")
+    ] = False,
+    task_seconds: Annotated[
+        float | None, Opt(help="Target compute time of one Dask task [s] (default: study's, 2).")
+    ] = None,
+    json_: Annotated[bool, Opt("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Run a study (full factorial grid, optional Monte Carlo) on Dask; one row per run."""
+    from semiactive.errors import ConfigError
+    from semiactive.studies.sweep import load_study, make_tasks, run_sweep, slurm_job_script
+
+    if workers is not None and workers < 1:
+        raise ConfigError("workers", workers, ">= 1")
+    if task_seconds is not None and not 0.05 <= task_seconds <= 600:
+        raise ConfigError("task_seconds", task_seconds, "[0.05, 600] [s]")
+    if not (scheduler in ("local", "slurm") or scheduler.startswith("tcp://")):
+        raise ConfigError("scheduler", scheduler, "local, tcp://HOST:PORT or slurm")
+    st = load_study(study)
+    if dry_run:
+        runs = st.runs()
+        tasks = make_tasks(runs, task_seconds or st.task_seconds)
+        if scheduler == "slurm":
+            sys.stdout.write(slurm_job_script(st, workers or 1))
+        info = {"runs": len(runs), "tasks": len(tasks)}
+        typer.echo(json.dumps(info) if json_ else f"{len(runs)} runs in {len(tasks)} tasks")
+        return
+    info = run_sweep(st, out, scheduler=scheduler, workers=workers, resume=resume,
+                     progress=not json_, task_seconds=task_seconds)  # fmt: skip
+    if json_:
+        sys.stdout.write(json.dumps(info) + "\n")
+    else:
+        typer.echo(f"{info['simulated']} runs simulated, {info['reused']} reused, "
+                   f"{info['failed']} failed; rows: {info['runs_file']}")  # fmt: skip
+
+
+def compare_command(
+    folder: Annotated[Path, typer.Argument(help="Sweep folder (with runs.parquet).")],
+    baseline: Annotated[str, Opt(help="Baseline arm, e.g. a controller name of the study.")] = "passive",
+    metric: Annotated[
+        list[str] | None, Opt(help="Metric column (repeatable; default the four RMS metrics).")
+    ] = None,
+    by: Annotated[
+        list[str] | None, Opt(help="Columns that define the arms (default: controller, model_*).")
+    ] = None,
+    seed: Annotated[int, Opt(help="Seed of the bootstrap.")] = 0,
+    out: Annotated[Path | None, Opt(help="Output folder (default FOLDER/compare).")] = None,
+) -> None:
+    """Paired differences against a baseline: bootstrap CIs, t and Wilcoxon with Holm, effect sizes."""
+    from semiactive.studies.compare import write_compare
+
+    res = write_compare(folder, baseline, metric, by=by, seed=seed, out=out)
+    for f in res["files"]:
+        typer.echo(str(f))
+
+
+def register(app: typer.Typer, handle_errors) -> None:
+    """Add the commands to the main app (one call from ``cli/main.py``)."""
+    app.command("sweep")(handle_errors(sweep_command))
+    app.command("compare")(handle_errors(compare_command))
