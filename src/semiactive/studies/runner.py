@@ -1,5 +1,11 @@
 """Run a study: every run saved atomically under ``runs/``, missing runs only, in parallel.
 
+Provenance: every run file records its full spec (``study_run``, duration included) and the
+source hash (:func:`semiactive.studies.provenance.source_hash`); a saved run is reused only
+when both match.  ``study.json`` is the study's manifest: its tables use only the runs it
+lists (:func:`semiactive.studies.tables.load_runs`), so a full study followed by
+``--quick`` in the same folder reports the quick study alone.
+
 A run interrupted half way (Ctrl-C, a crash) leaves no partial file, because every result is
 written to a temporary file and renamed; rerunning the study simulates only the runs whose
 complete result file is missing.  Any table or figure is rebuilt from the saved runs without
@@ -17,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from semiactive.io.atomic import atomic_write_text
-from semiactive.io.results import read_table, versions
+from semiactive.io.results import read_metadata, versions
 from semiactive.studies.paper import RunSpec, StudySettings, paper_study
+from semiactive.studies.provenance import same_provenance, source_hash
 
 RUNS = "runs"
 STUDY_FILE = "study.json"
@@ -30,23 +37,23 @@ def run_path(out: Path, spec: RunSpec) -> Path:
 
 
 def is_complete(path: Path, spec: RunSpec) -> bool:
-    """True when ``path`` holds a complete result of exactly this run."""
+    """True when ``path`` holds a complete result of exactly this run made by this source."""
     if not path.is_file():
         return False
     try:
-        meta = read_table(path).metadata
+        meta = read_metadata(path)
     except Exception:  # noqa: BLE001 - any unreadable file counts as missing
         return False
-    return meta.get("study_run") == spec.to_dict()
+    return same_provenance(meta, spec.to_dict())
 
 
-def _run_one(spec_dict: dict[str, Any], path: str) -> tuple[str, float]:
+def _run_one(spec_dict: dict[str, Any], path: str, source: str) -> tuple[str, float]:
     from semiactive.simulation import run
 
     spec = RunSpec(**spec_dict)
     t0 = time.perf_counter()
     result = run(spec.config())
-    result.save(path, extra_metadata={"study_run": spec_dict})
+    result.save(path, extra_metadata={"study_run": spec_dict, "source_hash": source})
     return spec.run_id, time.perf_counter() - t0
 
 
@@ -92,7 +99,7 @@ def run_study(
     specs = runs if runs is not None else paper_study(settings)
     (out / RUNS).mkdir(parents=True, exist_ok=True)
     study = {"settings": settings.__dict__, "quick": quick, "runs": [s.to_dict() for s in specs],
-             "versions": versions()}  # fmt: skip
+             "source_hash": source_hash(), "versions": versions()}  # fmt: skip
     atomic_write_text(out / STUDY_FILE, json.dumps(study, indent=1))
     todo = [s for s in specs if not is_complete(run_path(out, s), s)]
     # Longest first (online DE) for load balance.
@@ -109,19 +116,20 @@ def run_study(
 def _execute(out: Path, todo: list[RunSpec], n_jobs: int, progress: bool) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
+    src = source_hash()
     bar = Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), transient=False, disable=not progress)  # fmt: skip
     with bar:
         task = bar.add_task("simulating", total=len(todo))
         if n_jobs == 1:
             for s in todo:
-                _run_one(s.to_dict(), str(run_path(out, s)))
+                _run_one(s.to_dict(), str(run_path(out, s)), src)
                 bar.advance(task)
             return
         ctx = mp.get_context("spawn")
         ex = ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx)
         try:
-            pending = {ex.submit(_run_one, s.to_dict(), str(run_path(out, s))) for s in todo}
+            pending = {ex.submit(_run_one, s.to_dict(), str(run_path(out, s)), src) for s in todo}
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:

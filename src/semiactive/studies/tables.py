@@ -23,13 +23,30 @@ METRIC_COLUMNS = ("rms_body_acc", "rms_body_acc_wk", "vdv_wk", "rms_susp_travel"
                   "peak_susp_travel", "rms_tyre_load", "tyre_load_ratio", "max_tyre_load_ratio")  # fmt: skip
 
 
+def _manifest_runs(out: Path) -> list[dict] | None:
+    # study.json lists the runs of the study last started in this folder (its manifest).
+    import json
+
+    p = out / "study.json"
+    if not p.is_file():
+        return None
+    return json.loads(p.read_text(encoding="utf-8")).get("runs")
+
+
 def load_runs(out: str | Path) -> pd.DataFrame:
-    """One row per saved run: the run spec and its scalar metrics."""
+    """One row per saved run the folder's manifest lists: the run spec and its metrics.
+
+    When ``study.json`` exists, runs whose saved spec is not in its ``runs`` list (for
+    example a full study's seeds left over in the folder of a later ``--quick`` study) are
+    ignored, so tables never mix two studies.
+    """
     rows = []
+    planned = _manifest_runs(Path(out))
+    wanted = None if planned is None else {json_key(r) for r in planned}
     for p in sorted((Path(out) / "runs").glob("*.h5")):
         meta = read_metadata(p)
         spec = meta.get("study_run")
-        if spec is None:
+        if spec is None or (wanted is not None and json_key(spec) not in wanted):
             continue
         m = meta["metrics"]
         row: dict[str, Any] = {**RunSpec(**spec).to_dict(), "file": p.name}
@@ -46,6 +63,13 @@ def load_runs(out: str | Path) -> pd.DataFrame:
     if not rows:
         raise FileNotFoundError(f"no run results under {Path(out) / 'runs'}")
     return pd.DataFrame(rows)
+
+
+def json_key(spec: dict) -> str:
+    """Canonical text of a run spec (dict equality as a hashable key)."""
+    import json
+
+    return json.dumps(spec, sort_keys=True)
 
 
 def _ci(values: np.ndarray) -> tuple[float, float, float]:
