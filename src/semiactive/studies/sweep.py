@@ -398,7 +398,9 @@ def _validate_runs(study: Study) -> None:
         if key in seen:
             continue
         seen.add(key)
-        build_config(run.fields)
+        from semiactive.simulation.closed_loop import resolve
+
+        resolve(build_config(run.fields))  # plant, controller and road objects
 
 
 def load_study(path: str | os.PathLike[str]) -> Study:

@@ -1,0 +1,173 @@
+"""Study files: validation with one-line errors, grid and Monte Carlo expansion, tasks, rows."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from semiactive.errors import ConfigError
+from semiactive.models.damper import SpencerDamper
+from semiactive.models.vehicle import QuarterCar
+from semiactive.simulation import SimulationConfig, run
+from semiactive.studies import sweep as S
+
+BASE = {"vehicle": "paper-sim", "damper": "paper", "duration": 2.0, "settle": 1.0}
+
+
+def study(**tables):
+    data = {"base": dict(BASE)}
+    data.update(tables)
+    return S.parse_study(data)
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        ({"bogus": {}}, "study.bogus"),
+        ({"base": {"durration": 2.0}}, "base.durration"),
+        ({"base": {**BASE, "vehicle.mass": 3.0}}, "base.vehicle.mass"),
+        ({"base": BASE, "grid": {"seed": []}}, "grid.seed"),
+        ({"base": BASE, "grid": {"duration": [2.0]}}, "grid.duration"),
+        ({"base": BASE, "grid": {"road": ["nonsense:x=1"]}}, None),
+        ({"base": BASE, "sample": {"n": 0, "seed": 1, "vehicle.ms": {"relative": 0.1}}}, "sample.n"),
+        ({"base": BASE, "sample": {"n": 2, "seed": 1, "vehicle.ms": {"relative": 1.5}}},
+         "sample.vehicle.ms.relative"),
+        ({"base": BASE, "sample": {"n": 2, "seed": 1, "vehicle.ms": {"relative": 0.1, "dist": "cauchy"}}},
+         "sample.vehicle.ms.dist"),
+        ({"base": BASE, "sweep": {"task_seconds": -1}}, "sweep.task_seconds"),
+        ({"base": BASE, "slurm": {"gpus": 1}}, "slurm.gpus"),
+        ({"base": {**BASE, "duration": -1.0}}, "duration"),
+    ],
+)
+def test_bad_study_files_give_one_line_errors_naming_the_key(data, field):
+    from semiactive.errors import SemiactiveError
+
+    with pytest.raises(SemiactiveError) as exc:
+        S.parse_study(data)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    if field is not None:
+        assert isinstance(exc.value, ConfigError) and exc.value.field == field, msg
+
+
+def test_load_study_reads_toml_and_rejects_missing_files(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('[base]\nduration = 2.0\nsettle = 1.0\n[grid]\nseed = [1, 2]\n')
+    assert len(S.load_study(p).runs()) == 2
+    with pytest.raises(ConfigError, match="study"):
+        S.load_study(tmp_path / "missing.toml")
+    (tmp_path / "bad.toml").write_text("[base\n")
+    with pytest.raises(ConfigError, match="valid TOML"):
+        S.load_study(tmp_path / "bad.toml")
+
+
+def test_grid_is_full_factorial_with_named_controllers():
+    st = study(grid={"controller": ["passive", "sky"], "seed": [1, 2, 3],
+                     "road": ["iso8608:class=C,speed=20", "iso8608:class=D,speed=15"]},
+               controllers={"sky": "skyhook:c_sky=3000"})  # fmt: skip
+    runs = st.runs()
+    assert len(runs) == 2 * 3 * 2 == len({r.run_id for r in runs})
+    sky = [r for r in runs if r.fields["controller"] == "sky"]
+    assert {r.fields["controller_spec"] for r in sky} == {"skyhook:c_sky=3000"}
+    assert {(r.fields["seed"], r.fields["road"]) for r in sky} == {
+        (s, rd) for s in (1, 2, 3) for rd in st.grid["road"]}  # fmt: skip
+
+
+def test_monte_carlo_draws_are_seeded_shared_across_the_grid_and_build_real_objects():
+    spl = {"n": 4, "seed": 7, "vehicle.ms": {"relative": 0.3},
+           "damper.c0a": {"relative": 0.2, "dist": "normal"}}  # fmt: skip
+    st = study(grid={"controller": ["passive", "skyhook"]}, sample=spl)
+    runs = st.runs()
+    assert len(runs) == 8
+    again = study(grid={"controller": ["passive", "skyhook"]}, sample=spl).runs()
+    assert [r.run_id for r in runs] == [r.run_id for r in again]
+    other = study(grid={"controller": ["passive", "skyhook"]}, sample={**spl, "seed": 8}).runs()
+    assert {r.run_id for r in runs}.isdisjoint(r.run_id for r in other)
+    ms0 = QuarterCar.preset("paper-sim").ms
+    by_ctrl = {c: [r for r in runs if r.fields["controller"] == c] for c in ("passive", "skyhook")}
+    for a, b in zip(by_ctrl["passive"], by_ctrl["skyhook"], strict=True):
+        assert a.fields["vehicle.ms"] == b.fields["vehicle.ms"]  # paired draws
+        assert a.fields["sample"] == b.fields["sample"]
+    r = by_ctrl["skyhook"][1]
+    assert r.fields["vehicle.ms"] == pytest.approx(ms0 * (1 + r.fields["vehicle.ms:rel"]))
+    cfg = S.build_config(r.fields)
+    assert isinstance(cfg.vehicle, QuarterCar) and cfg.vehicle.ms == r.fields["vehicle.ms"]
+    assert cfg.vehicle.ks == QuarterCar.preset("paper-sim").ks
+    assert isinstance(cfg.damper, SpencerDamper) and cfg.damper.c0a == r.fields["damper.c0a"]
+    assert dataclasses.is_dataclass(cfg.vehicle)
+
+
+def test_sample_distributions():
+    # Uniform within +-r; normal with standard deviation r (many draws, no simulation).
+    u = S.SampleSpec(4000, 1, (("vehicle.ms", 0.3, "uniform"),)).draws()
+    x = np.array([d["vehicle.ms"] for d in u])
+    assert x.min() >= -0.3 and x.max() <= 0.3
+    assert x.std() == pytest.approx(0.3 / math.sqrt(3), rel=0.05)
+    g = S.SampleSpec(4000, 1, (("damper.c0a", 0.1, "normal"),)).draws()
+    y = np.array([d["damper.c0a"] for d in g])
+    assert abs(y.mean()) < 0.01 and y.std() == pytest.approx(0.1, rel=0.05)
+
+
+def test_relative_grid_of_internal_model_and_its_use():
+    st = study(grid={"controller": ["passive", "fuzzy-de-pid:budget=1"],
+                     "model_vehicle.ms": {"relative": [-0.3, 0.3]}})  # fmt: skip
+    runs = st.runs()
+    # Passive has no internal model: its two grid points are one run.
+    assert len(runs) == 3
+    de = [r for r in runs if r.fields["controller"].startswith("fuzzy-de-pid")]
+    ms0 = QuarterCar.preset("paper-sim").ms
+    assert sorted(r.fields["model_vehicle.ms"] for r in de) == pytest.approx([0.7 * ms0, 1.3 * ms0])
+    cfg = S.build_config(de[0].fields)
+    assert cfg.controller.model_vehicle.ms == de[0].fields["model_vehicle.ms"]
+    assert isinstance(cfg.vehicle, str)  # the plant stays the preset
+
+
+def test_run_task_rows_equal_single_runs_and_failures_are_rows():
+    st = study(grid={"controller": ["skyhook", "fuzzy-pid"], "seed": [1, 2],
+                     "road": ["iso8608:class=C,speed=20", "sine:amplitude=20,frequency=8"]})  # fmt: skip
+    runs = st.runs()
+    items = [(r.run_id, r.fields) for r in runs]
+    bad = ("bad", {**runs[0].fields, "controller_spec": "nonsense"})
+    rows = S.run_task([*items, bad], "git:test", S.content_hash())
+    assert [r["run_id"] for r in rows] == [*[r.run_id for r in runs], "bad"]
+    assert "nonsense" in rows[-1]["error"]
+    for r, row in zip(runs, rows, strict=False):
+        assert row["source_hash"] == "git:test"
+        if r.fields["road"].startswith("sine"):
+            assert "diverged" in row["error"] and "rms_body_acc" not in row
+            continue
+        assert row["error"] is None
+        ref = run(SimulationConfig.build(vehicle="paper-sim", damper="paper", duration=2.0,
+                                         settle=1.0, seed=r.fields["seed"], road=r.fields["road"],
+                                         controller=r.fields["controller_spec"]))  # fmt: skip
+        assert row["rms_body_acc"] == ref.metrics["rms_body_acc"]
+        assert row["rms_tyre_load"] == ref.metrics["rms_tyre_load"]
+
+
+def test_worker_with_other_source_refuses():
+    st = study(grid={"seed": [1]})
+    rows = S.run_task([(r.run_id, r.fields) for r in st.runs()], "git:x", "pkg:other")
+    assert "differs" in rows[0]["error"]
+
+
+def test_tasks_group_runs_and_keep_every_run_once():
+    st = study(grid={"controller": ["passive", "fuzzy-pid", "fuzzy-de-pid:budget=1"],
+                     "seed": list(range(10))})  # fmt: skip
+    runs = st.runs()
+    tasks = S.make_tasks(runs, task_seconds=0.5)
+    flat = [r.run_id for t in tasks for r in t]
+    assert sorted(flat) == sorted(r.run_id for r in runs)
+    assert all(len({str(r.fields["controller_spec"]).split(":")[0] for r in t}) == 1 for t in tasks)
+    assert max(len(t) for t in tasks) > 1  # cheap runs share tasks
+    assert tasks[0][0].fields["controller_spec"].startswith("fuzzy-de-pid")  # costly first
+
+
+def test_slurm_job_script_matches_golden_file():
+    pytest.importorskip("dask_jobqueue")
+    from pathlib import Path
+
+    st = study(slurm={"queue": "normal", "account": "suspension", "walltime": "02:00:00",
+                      "memory": "4GB", "job_extra_directives": ["--exclusive"]})  # fmt: skip
+    golden = Path(__file__).parent / "data" / "slurm_job.sh"
+    assert S.slurm_job_script(st) == golden.read_text()
