@@ -64,7 +64,7 @@ def _wait_workers(address: str, n: int, timeout: float = 60.0) -> None:
 def scheduler():
     port = _free_port()
     sched = _spawn("distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
-                   "--no-dashboard")  # fmt: skip
+                   "--no-dashboard", "--dashboard-address", "127.0.0.1:0")  # fmt: skip
     address = f"tcp://127.0.0.1:{port}"
     workers = [_spawn("distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
                       "--no-dashboard", "--name", f"w{i}") for i in range(2)]  # fmt: skip

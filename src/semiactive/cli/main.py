@@ -312,17 +312,6 @@ def report_cmd(
     typer.echo(f"{md}\n{html}")
 
 
-@app.command("tune")
-@handle_errors
-def tune_cmd(
-    json_: Annotated[bool, Opt("--json", help="Print the result as JSON.")] = False,
-) -> None:
-    """Rerun the one documented tuning of the Fuzzy-PID gain ranges (ISO 8608 class D, 15 m/s)."""
-    from semiactive.studies.tuning import tune_fuzzy_pid
-
-    print_metrics(tune_fuzzy_pid(), json_)
-
-
 def _register_identification() -> None:
     from semiactive.cli.identify_cmd import identify_command, validate_command
 

@@ -78,7 +78,47 @@ def compare_command(
         typer.echo(str(f))
 
 
+def tune_command(
+    out: Annotated[
+        Path | None, Opt(help="Write the result as TOML with provenance (load: fuzzy-pid:tuned=PATH).")
+    ] = None,
+    scheduler: Annotated[
+        str | None, Opt(help="Evaluate populations on Dask: local, tcp://HOST:PORT or slurm.")
+    ] = None,
+    workers: Annotated[int | None, Opt(help="Workers of --scheduler local (default CPU cores).")] = None,
+    maxiter: Annotated[int, Opt(help="DE generations.")] = 12,
+    popsize: Annotated[int, Opt(help="DE population size multiplier (scipy's popsize).")] = 8,
+    seed: Annotated[int, Opt(help="Seed of the optimiser.")] = 0,
+    json_: Annotated[bool, Opt("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Tune the Fuzzy-PID gain ranges offline (ISO 8608 class D, 15 m/s; semiactive.studies.tuning)."""
+    from semiactive.errors import ConfigError
+    from semiactive.studies.tuning import save_tuned, tune_fuzzy_pid
+
+    if maxiter < 1:
+        raise ConfigError("maxiter", maxiter, ">= 1")
+    if popsize < 1:
+        raise ConfigError("popsize", popsize, ">= 1")
+    if out is not None and out.suffix.lower() != ".toml":
+        raise ConfigError("out", str(out), "a file ending in .toml")
+    if scheduler is None:
+        res = tune_fuzzy_pid(maxiter=maxiter, popsize=popsize, seed=seed)
+    else:
+        from semiactive.studies.sweep import Study, _client
+
+        if not (scheduler in ("local", "slurm") or scheduler.startswith("tcp://")):
+            raise ConfigError("scheduler", scheduler, "local, tcp://HOST:PORT or slurm")
+        with _client(scheduler, workers, Study({}, {})) as client:
+            res = tune_fuzzy_pid(maxiter=maxiter, popsize=popsize, seed=seed, client=client)
+    if out is not None:
+        res["file"] = str(save_tuned(res, out))
+    from semiactive.cli.main import print_metrics
+
+    print_metrics(res, json_)
+
+
 def register(app: typer.Typer, handle_errors) -> None:
     """Add the commands to the main app (one call from ``cli/main.py``)."""
     app.command("sweep")(handle_errors(sweep_command))
     app.command("compare")(handle_errors(compare_command))
+    app.command("tune")(handle_errors(tune_command))

@@ -11,7 +11,8 @@ hybrid             alpha [-] (1 = skyhook), mode, c_sky, c_gnd [N s/m], f_gain [
 pid                kp [N/m], ki [N/(m s)], kd [N s/m], tf [s], i_limit [N],
                    mode=clipped|direct, f_gain [N/V]
 fuzzy-pid          kp_min, kp_max, ki_min, ki_max, kd_min, kd_max (gain ranges), tf,
-                   i_limit, mode, f_gain, fis=PATH (JSON fuzzy system)
+                   i_limit, mode, f_gain, fis=PATH (JSON fuzzy system),
+                   tuned=NAME|PATH (ranges of a saved tuning; explicit ones override)
 fuzzy-de-pid       the fuzzy-pid options and pop, f, cr, max_gen, every, horizon [s],
                    model_dt [s], budget [s], spread [-], preview=true|false,
                    model_vehicle, model_damper (presets or TOML files),
@@ -70,15 +71,21 @@ def _pid(spec: Spec, fis: Any) -> Controller:
 
 
 FUZZY_KEYS = {"kp_min", "kp_max", "ki_min", "ki_max", "kd_min", "kd_max", "tf", "i_limit", "mode",
-              "f_gain", "fis"}  # fmt: skip
+              "f_gain", "fis", "tuned"}  # fmt: skip
 DE_KEYS = {"pop", "f", "cr", "max_gen", "every", "horizon", "model_dt", "budget", "spread",
            "preview", "model_vehicle", "model_damper", "objective"}  # fmt: skip
 
 
 def _fuzzy_kwargs(spec: Spec, fis: Any) -> dict[str, Any]:
     ranges = {}
+    # tuned=NAME|PATH: gain ranges of a saved tuning (semiactive.studies.tuning.load_tuned).
+    base = DEFAULT_RANGES
+    if "tuned" in spec.options:
+        from semiactive.studies.tuning import load_tuned
+
+        base = load_tuned(spec.options["tuned"])["ranges"]
     for g in ("kp", "ki", "kd"):
-        lo, hi = DEFAULT_RANGES[g]
+        lo, hi = base[g]
         ranges[f"{g}_range"] = (spec.float(f"{g}_min", lo), spec.float(f"{g}_max", hi))
     fis_src = spec.options.get("fis", fis)
     return dict(fis=Path(fis_src) if isinstance(fis_src, str) else fis_src, **ranges,

@@ -230,6 +230,14 @@ def _has_internal_model(controller_spec: str) -> bool:
     return str(controller_spec).split(":", 1)[0].strip() == "fuzzy-de-pid"
 
 
+def _tuned_option(spec: str) -> str | None:
+    from semiactive._spec import parse_spec
+
+    if "tuned=" not in str(spec):
+        return None
+    return parse_spec(str(spec)).options.get("tuned")
+
+
 def _resolve_fields(point: dict[str, Any], draw: dict[str, float] | None, index: int,
                     named: dict[str, str]) -> dict[str, Any]:  # fmt: skip
     """Row fields of one grid point and draw: names resolved, parameters absolute."""
@@ -245,6 +253,12 @@ def _resolve_fields(point: dict[str, Any], draw: dict[str, float] | None, index:
         fields[k] = v
     fields["controller"] = ctrl
     fields["controller_spec"] = spec
+    tuned = _tuned_option(spec)
+    if tuned is not None:
+        # The spec names a file: its content is part of the run's specification.
+        from semiactive.studies.tuning import load_tuned
+
+        fields["tuned_sha256"] = hashlib.sha256(Path(load_tuned(tuned)["path"]).read_bytes()).hexdigest()[:16]
     params = {k: v for k, v in point.items() if "." in k}
     if draw:
         for k, off in draw.items():
@@ -689,8 +703,11 @@ def _client(scheduler: str, workers: int | None, study: Study) -> Iterator[Any]:
     if scheduler == "local":
         n = max(1, int(workers or os.cpu_count() or 1))
         # Processes with one thread each: the kernels hold the GIL; loopback only.
+        # The scheduler's HTTP routes (health, metrics) also stay on loopback, random port.
+        loop = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                          dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+                          dashboard_address=None, scheduler_kwargs=loop,
+                          worker_dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:  # fmt: skip
             yield client
     elif scheduler.startswith("tcp://"):
         with Client(scheduler, timeout=30) as client:
