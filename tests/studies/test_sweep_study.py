@@ -171,3 +171,22 @@ def test_slurm_job_script_matches_golden_file():
                       "memory": "4GB", "job_extra_directives": ["--exclusive"]})  # fmt: skip
     golden = Path(__file__).parent / "data" / "slurm_job.sh"
     assert S.slurm_job_script(st) == golden.read_text()
+
+
+def test_grid_blocks_are_a_union_and_model_draws_skip_controllers_without_model():
+    st = S.parse_study({
+        "base": dict(BASE),
+        "grid": [{"controller": ["passive", "fuzzy-de-pid:budget=1"], "seed": [1, 2]},
+                 {"controller": ["fuzzy-de-pid:budget=1"], "seed": [1],
+                  "model_damper": ["spencer1997"]}],
+        "sample": {"n": 3, "seed": 1, "model_vehicle.ks": {"relative": 0.3}},
+    })  # fmt: skip
+    runs = st.runs()
+    passive = [r for r in runs if r.fields["controller"] == "passive"]
+    de = [r for r in runs if r.fields["controller"] != "passive"]
+    assert len(passive) == 2 and all("sample" not in r.fields for r in passive)
+    assert len(de) == 2 * 3 + 3 and all("sample" in r.fields for r in de)
+    assert sum(r.fields.get("model_damper") == "spencer1997" for r in de) == 3
+    with pytest.raises(ConfigError) as exc:
+        S.parse_study({"base": BASE, "grid": [{"seed": [1]}, {"sede": [2]}]})
+    assert exc.value.field == "grid[1].sede"

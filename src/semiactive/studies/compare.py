@@ -163,6 +163,9 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
                 and not c.startswith("model_")]  # fmt: skip
     ok = df["error"].isna() if "error" in df.columns else pd.Series(True, index=df.index)
     base = df[ok & (df["_arm"] == baseline)]
+    # Columns the baseline leaves empty (e.g. the draw index of internal-model draws that
+    # a baseline without internal model ignores) do not identify its pairs.
+    key_cols = [c for c in key_cols if base[c].notna().any()]
     key = base[key_cols].astype(str).agg("|".join, axis=1) if key_cols else pd.Series("", index=base.index)
     if key.duplicated().any():
         raise ConfigError("baseline", baseline,
@@ -174,11 +177,13 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
         n_failed = int((~ok[sub.index]).sum())
         sub = sub[ok[sub.index]]
         k = sub[key_cols].astype(str).agg("|".join, axis=1) if key_cols else pd.Series("", index=sub.index)
-        sub = sub.assign(_key=k.values).drop_duplicates("_key").set_index("_key")
-        common = sub.index.intersection(base.index)
+        # Every arm run is paired with the baseline run of its key (several arm runs, e.g.
+        # draws of the internal model, may share one baseline run).
+        sub = sub.assign(_key=k.values)
+        sub = sub[sub["_key"].isin(base.index)]
         for m in metrics:
-            a = sub.loc[common, m].to_numpy(dtype=float)
-            b = base.loc[common, m].to_numpy(dtype=float)
+            a = sub[m].to_numpy(dtype=float)
+            b = base.loc[sub["_key"], m].to_numpy(dtype=float)
             rows.append({"arm": arm, "baseline": baseline, "metric": m, "failed": n_failed,
                          **paired_stats(a, b, seed=seed)})  # fmt: skip
     out = pd.DataFrame(rows)

@@ -8,7 +8,9 @@ A study file (TOML) has these tables:
     ``model_vehicle`` / ``model_damper`` (internal model of ``fuzzy-de-pid``: a preset or
     TOML path) and parameter keys (below).
 ``[grid]``
-    Lists of values for any of those keys; the runs are the full factorial.
+    Lists of values for any of those keys; the runs are the full factorial.  Several
+    ``[[grid]]`` blocks give the union of their full factorials (e.g. one factor at a
+    time); duplicate runs are kept once.
 ``[controllers]`` (optional)
     ``name = "spec"``: controller names the grid and base may use; rows show the name
     (column ``controller``) and the spec (column ``controller_spec``).
@@ -95,8 +97,8 @@ DEFAULT_TASK_SECONDS = 2.0
 # Rough compute cost of 1 s of simulated time per controller family [s] on one core, used
 # only to size tasks (measured on the development machine; a wrong value only changes how
 # many runs share a task, never a result).
-_COST_PER_SIM_S = {"fuzzy-de-pid": 0.35, "fuzzy-pid": 0.01, "pid": 0.006}
-_COST_DEFAULT = 0.004
+_COST_PER_SIM_S = {"fuzzy-de-pid": 0.4, "fuzzy-pid": 0.02, "pid": 0.012}
+_COST_DEFAULT = 0.01
 
 
 def _sim_fields() -> tuple[str, ...]:
@@ -170,7 +172,7 @@ class Study:
     """A parsed, validated study file (module docstring)."""
 
     base: dict[str, Any]
-    grid: dict[str, list[Any]]
+    grid: dict[str, list[Any]] | tuple[dict[str, list[Any]], ...]
     controllers: dict[str, str] = field(default_factory=dict)
     sample: SampleSpec | None = None
     options: dict[str, Any] = field(default_factory=dict)
@@ -190,21 +192,27 @@ class Study:
     def runs(self, source: str | None = None) -> list[SweepRun]:
         """Every run of the study, in a fixed order, deduplicated by id."""
         src = source_hash() if source is None else source
-        keys = list(self.grid)
-        combos = itertools.product(*(self.grid[k] for k in keys)) if keys else [()]
         draws: list[dict[str, float] | None] = self.sample.draws() if self.sample else [None]
         runs: list[SweepRun] = []
         seen: set[str] = set()
-        for combo in combos:
-            point = dict(self.base)
-            point.update(zip(keys, combo, strict=True))
-            for i, draw in enumerate(draws):
-                fields = _resolve_fields(point, draw, i, self.controllers)
-                rid = spec_hash(fields, src)
-                if rid not in seen:
-                    seen.add(rid)
-                    runs.append(SweepRun(fields, rid))
+        for grid in self.grids:
+            keys = list(grid)
+            combos = itertools.product(*(grid[k] for k in keys)) if keys else [()]
+            for combo in combos:
+                point = dict(self.base)
+                point.update(zip(keys, combo, strict=True))
+                for i, draw in enumerate(draws):
+                    fields = _resolve_fields(point, draw, i, self.controllers)
+                    rid = spec_hash(fields, src)
+                    if rid not in seen:
+                        seen.add(rid)
+                        runs.append(SweepRun(fields, rid))
         return runs
+
+    @property
+    def grids(self) -> tuple[dict[str, list[Any]], ...]:
+        """The grids: one ``[grid]`` table, or the blocks of ``[[grid]]`` (runs = union)."""
+        return (self.grid,) if isinstance(self.grid, dict) else tuple(self.grid)
 
 
 def _relative(v: Any) -> float | None:
@@ -263,10 +271,13 @@ def _resolve_fields(point: dict[str, Any], draw: dict[str, float] | None, index:
     if draw:
         for k, off in draw.items():
             params[k] = {"relative": off, "sampled": True}
+    applied = False
     for k in sorted(params):
         group, _, name = k.partition(".")
         if group.startswith("model_") and not internal:
             continue
+        if isinstance(params[k], dict) and params[k].get("sampled"):
+            applied = True
         v = params[k]
         rel = _relative(v)
         if rel is None:
@@ -275,7 +286,9 @@ def _resolve_fields(point: dict[str, Any], draw: dict[str, float] | None, index:
             base = float(getattr(_nominal(group, point), name))
             fields[k] = base * (1.0 + rel)
             fields[f"{k}:rel"] = rel
-    if draw is not None:
+    if draw is not None and applied:
+        # Only runs a draw changes carry its index (a controller without internal model
+        # ignores draws of model_* parameters: one run, not n equal ones).
         fields["sample"] = index
     return fields
 
@@ -322,6 +335,24 @@ def build_config(fields: dict[str, Any]) -> Any:
     return SimulationConfig.build(**sim)
 
 
+def _parse_grid(grid_raw: dict[str, Any], base: dict[str, Any], name: str) -> dict[str, list[Any]]:
+    grid: dict[str, list[Any]] = {}
+    for k, v in grid_raw.items():
+        _check_key(k, name)
+        if isinstance(v, dict) and "." in k:
+            if set(v) != {"relative"} or not isinstance(v["relative"], list) or not v["relative"]:
+                raise ConfigError(f"{name}.{k}", v, "{ relative = [offsets...] }")
+            vals = [{"relative": float(x)} for x in v["relative"]]
+        elif isinstance(v, list) and v and all(_scalar_ok(x) for x in v):
+            vals = list(v)
+        else:
+            raise ConfigError(f"{name}.{k}", v, "a non-empty list of strings or numbers")
+        if k in base:
+            raise ConfigError(f"{name}.{k}", k, "a key not also in [base]")
+        grid[k] = vals
+    return grid
+
+
 def _load_toml(path: Path) -> dict[str, Any]:
     try:
         with open(path, "rb") as f:
@@ -335,10 +366,14 @@ def parse_study(data: dict[str, Any]) -> Study:
     for t in data:
         if t not in TABLES:
             raise ConfigError(f"study.{t}", t, "tables " + ", ".join(TABLES))
-        if not isinstance(data[t], dict):
-            raise ConfigError(f"study.{t}", data[t], "a table")
+        ok = isinstance(data[t], dict) or (
+            t == "grid" and isinstance(data[t], list) and data[t]
+            and all(isinstance(g, dict) for g in data[t])
+        )  # fmt: skip
+        if not ok:
+            raise ConfigError(f"study.{t}", data[t], "a table" + (" or [[grid]] blocks" if t == "grid" else ""))
     base = dict(data.get("base", {}))
-    grid_raw = dict(data.get("grid", {}))
+    grid_raw = data.get("grid", {})
     named = {str(k): v for k, v in data.get("controllers", {}).items()}
     for k, v in named.items():
         if not isinstance(v, str):
@@ -347,20 +382,10 @@ def parse_study(data: dict[str, Any]) -> Study:
         _check_key(k, "base")
         if not (_scalar_ok(v) or ("." in k and isinstance(v, dict) and "relative" in v)):
             raise ConfigError(f"base.{k}", v, "a string or number")
-    grid: dict[str, list[Any]] = {}
-    for k, v in grid_raw.items():
-        _check_key(k, "grid")
-        if isinstance(v, dict) and "." in k:
-            if set(v) != {"relative"} or not isinstance(v["relative"], list) or not v["relative"]:
-                raise ConfigError(f"grid.{k}", v, "{ relative = [offsets...] }")
-            vals = [{"relative": float(x)} for x in v["relative"]]
-        elif isinstance(v, list) and v and all(_scalar_ok(x) for x in v):
-            vals = list(v)
-        else:
-            raise ConfigError(f"grid.{k}", v, "a non-empty list of strings or numbers")
-        if k in base:
-            raise ConfigError(f"grid.{k}", k, "a key not also in [base]")
-        grid[k] = vals
+    blocks = [grid_raw] if isinstance(grid_raw, dict) else list(grid_raw)
+    grids = tuple(_parse_grid(g, base, "grid" if len(blocks) == 1 else f"grid[{i}]")
+                  for i, g in enumerate(blocks))  # fmt: skip
+    grid_keys = {k for g in grids for k in g}
     sample = None
     if "sample" in data:
         s = dict(data["sample"])
@@ -381,7 +406,7 @@ def parse_study(data: dict[str, Any]) -> Study:
                 raise ConfigError(f"sample.{k}.relative", rel, "a number in (0, 1)")
             if dist not in ("uniform", "normal"):
                 raise ConfigError(f"sample.{k}.dist", dist, "uniform or normal")
-            if k in grid or k in base:
+            if k in grid_keys or k in base:
                 raise ConfigError(f"sample.{k}", k, "a key not also in [base] or [grid]")
             params.append((k, float(rel), dist))
         if not params:
@@ -398,7 +423,7 @@ def parse_study(data: dict[str, Any]) -> Study:
     for k in slurm:
         if k not in SLURM_KEYS:
             raise ConfigError(f"slurm.{k}", k, "one of " + ", ".join(SLURM_KEYS))
-    study = Study(base, grid, named, sample, opts, slurm, data)
+    study = Study(base, grids[0] if len(grids) == 1 else grids, named, sample, opts, slurm, data)
     _validate_runs(study)
     return study
 

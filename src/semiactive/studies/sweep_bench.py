@@ -39,7 +39,8 @@ def timed_task(items: list[tuple[str, dict[str, Any]]], source: str, content: st
     """:func:`semiactive.studies.sweep.run_task` plus its compute time on the worker [s]."""
     t0 = time.perf_counter()
     rows = S.run_task(items, source, content)
-    return len(rows), time.perf_counter() - t0
+    errors = [r["error"] for r in rows if r["error"]]
+    return len(rows), time.perf_counter() - t0, errors
 
 
 def _noop(i: int) -> int:
@@ -63,10 +64,12 @@ def _measure(n_workers: int, tasks: list, src: str, specs: list[str]) -> dict[st
         wall = time.perf_counter() - t0
         compute = sum(r[1] for r in res)
         n = sum(r[0] for r in res)
+        errors = [e for r in res for e in r[2]]
         out = {"workers": n_workers, "runs": n, "tasks": len(tasks), "wall_s": wall,
                "throughput_runs_per_s": n / wall, "task_compute_s": compute,
                "mean_task_s": compute / len(tasks),
-               "overhead_fraction": 1.0 - compute / (n_workers * wall)}  # fmt: skip
+               "overhead_fraction": 1.0 - compute / (n_workers * wall),
+               "failed_runs": len(errors), "first_error": errors[0] if errors else None}  # fmt: skip
         if n_workers == 1:
             # Scheduler cost per task: a burst of no-op tasks (round trip through the
             # scheduler, serialisation, one worker), after a first burst to warm up.
