@@ -119,7 +119,10 @@ def tune_fuzzy_pid(*, road: str = TUNING_ROAD, seeds: tuple[int, ...] = TUNING_S
         DE's population update (default: ``deferred`` with a client, else ``immediate``,
         the setting of the documented tuning).
     """
+    from semiactive.studies.provenance import source_hash
+
     t0 = time.perf_counter()
+    src = source_hash()  # the code that runs the tuning, taken before it starts
     ref = passive_reference(road, seeds, duration)
     base = objective(np.log10([40_000.0, 4_000.0, 6_000.0]), ref, road, seeds, duration)
     extra: dict[str, Any] = {"updating": updating or ("deferred" if client else "immediate")}
@@ -147,6 +150,7 @@ def tune_fuzzy_pid(*, road: str = TUNING_ROAD, seeds: tuple[int, ...] = TUNING_S
         "optimizer": {"method": "scipy.optimize.differential_evolution", "seed": seed,
                       "popsize": popsize, "maxiter": maxiter, "polish": False, "tol": 1e-3,
                       "updating": extra["updating"]},  # fmt: skip
+        "source_hash": src,
         "wall_s": time.perf_counter() - t0,
     }
 
@@ -178,7 +182,7 @@ def save_tuned(result: dict[str, Any], path: str | os.PathLike[str], name: str |
             "objective_tuned": float(result["objective_tuned"]),
             "evaluations": int(result["evaluations"]),
             "optimizer": result.get("optimizer", {}),
-            "source_hash": source_hash(),
+            "source_hash": result.get("source_hash") or source_hash(),
             "versions": {k: v for k, v in versions().items() if v is not None},
         },
     }  # fmt: skip
