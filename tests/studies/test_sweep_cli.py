@@ -20,7 +20,10 @@ def invoke(*args):
     [
         ("[base]\ndurration = 2.0\n", "base.durration"),
         ("[grid]\nseed = 3\n", "grid.seed"),
-        ("[sample]\nn = 2\nseed = 1\n'vehicle.ms' = { relative = 2 }\n", "sample.vehicle.ms.relative"),
+        (
+            "[sample]\nn = 2\nseed = 1\n'vehicle.ms' = { relative = 2 }\n",
+            "sample.vehicle.ms.relative",
+        ),
     ],
 )
 def test_bad_study_is_one_line_error_exit_2(tmp_path, toml, needle):

@@ -122,10 +122,13 @@ def _wait_chunks(folder: Path, n: int, proc=None, timeout: float = 60.0) -> None
     raise AssertionError("no chunk written in time")
 
 
-SLOW = STUDY.replace('seed = [1, 2]', 'seed = [1, 2, 3, 4, 5, 6]').replace(
-    'controller = ["passive", "skyhook", "fuzzy-pid", "de"]', 'controller = ["de", "skyhook"]'
-).replace('"sine:amplitude=20,frequency=8"', '"iso8608:class=D,speed=15"').replace(
-    "task_seconds = 0.3", "task_seconds = 0.05"
+SLOW = (
+    STUDY.replace("seed = [1, 2]", "seed = [1, 2, 3, 4, 5, 6]")
+    .replace(
+        'controller = ["passive", "skyhook", "fuzzy-pid", "de"]', 'controller = ["de", "skyhook"]'
+    )
+    .replace('"sine:amplitude=20,frequency=8"', '"iso8608:class=D,speed=15"')
+    .replace("task_seconds = 0.3", "task_seconds = 0.05")
 )
 
 

@@ -30,11 +30,21 @@ def study(**tables):
         ({"base": BASE, "grid": {"seed": []}}, "grid.seed"),
         ({"base": BASE, "grid": {"duration": [2.0]}}, "grid.duration"),
         ({"base": BASE, "grid": {"road": ["nonsense:x=1"]}}, None),
-        ({"base": BASE, "sample": {"n": 0, "seed": 1, "vehicle.ms": {"relative": 0.1}}}, "sample.n"),
-        ({"base": BASE, "sample": {"n": 2, "seed": 1, "vehicle.ms": {"relative": 1.5}}},
-         "sample.vehicle.ms.relative"),
-        ({"base": BASE, "sample": {"n": 2, "seed": 1, "vehicle.ms": {"relative": 0.1, "dist": "cauchy"}}},
-         "sample.vehicle.ms.dist"),
+        (
+            {"base": BASE, "sample": {"n": 0, "seed": 1, "vehicle.ms": {"relative": 0.1}}},
+            "sample.n",
+        ),
+        (
+            {"base": BASE, "sample": {"n": 2, "seed": 1, "vehicle.ms": {"relative": 1.5}}},
+            "sample.vehicle.ms.relative",
+        ),
+        (
+            {
+                "base": BASE,
+                "sample": {"n": 2, "seed": 1, "vehicle.ms": {"relative": 0.1, "dist": "cauchy"}},
+            },
+            "sample.vehicle.ms.dist",
+        ),
         ({"base": BASE, "sweep": {"task_seconds": -1}}, "sweep.task_seconds"),
         ({"base": BASE, "slurm": {"gpus": 1}}, "slurm.gpus"),
         ({"base": {**BASE, "duration": -1.0}}, "duration"),
@@ -53,7 +63,7 @@ def test_bad_study_files_give_one_line_errors_naming_the_key(data, field):
 
 def test_load_study_reads_toml_and_rejects_missing_files(tmp_path):
     p = tmp_path / "s.toml"
-    p.write_text('[base]\nduration = 2.0\nsettle = 1.0\n[grid]\nseed = [1, 2]\n')
+    p.write_text("[base]\nduration = 2.0\nsettle = 1.0\n[grid]\nseed = [1, 2]\n")
     assert len(S.load_study(p).runs()) == 2
     with pytest.raises(ConfigError, match="study"):
         S.load_study(tmp_path / "missing.toml")

@@ -13,7 +13,9 @@ Opt = typer.Option
 
 
 def sweep_command(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML: [base], [grid], [sample], ...).")],
+    study: Annotated[
+        Path, typer.Argument(help="Study file (TOML: [base], [grid], [sample], ...).")
+    ],
     out: Annotated[Path, Opt(help="Sweep folder: sweep.json, chunks/, runs.parquet.")],
     scheduler: Annotated[
         str, Opt(help="local (LocalCluster on 127.0.0.1), tcp://HOST:PORT or slurm.")
@@ -21,7 +23,9 @@ def sweep_command(
     workers: Annotated[
         int | None, Opt(help="Worker processes (local) or SLURM jobs (default: CPU cores / 1).")
     ] = None,
-    resume: Annotated[bool, Opt(help="Continue a sweep folder: run only the missing runs.")] = False,
+    resume: Annotated[
+        bool, Opt(help="Continue a sweep folder: run only the missing runs.")
+    ] = False,
     dry_run: Annotated[
         bool, Opt(help="Print the run and task counts (and the SLURM job script); run nothing.")
     ] = False,
@@ -60,7 +64,9 @@ def sweep_command(
 
 def compare_command(
     folder: Annotated[Path, typer.Argument(help="Sweep folder (with runs.parquet).")],
-    baseline: Annotated[str, Opt(help="Baseline arm, e.g. a controller name of the study.")] = "passive",
+    baseline: Annotated[
+        str, Opt(help="Baseline arm, e.g. a controller name of the study.")
+    ] = "passive",
     metric: Annotated[
         list[str] | None, Opt(help="Metric column (repeatable; default the four RMS metrics).")
     ] = None,
@@ -80,12 +86,15 @@ def compare_command(
 
 def tune_command(
     out: Annotated[
-        Path | None, Opt(help="Write the result as TOML with provenance (load: fuzzy-pid:tuned=PATH).")
+        Path | None,
+        Opt(help="Write the result as TOML with provenance (load: fuzzy-pid:tuned=PATH)."),
     ] = None,
     scheduler: Annotated[
         str | None, Opt(help="Evaluate populations on Dask: local, tcp://HOST:PORT or slurm.")
     ] = None,
-    workers: Annotated[int | None, Opt(help="Workers of --scheduler local (default CPU cores).")] = None,
+    workers: Annotated[
+        int | None, Opt(help="Workers of --scheduler local (default CPU cores).")
+    ] = None,
     maxiter: Annotated[int, Opt(help="DE generations.")] = 12,
     popsize: Annotated[int, Opt(help="DE population size multiplier (scipy's popsize).")] = 8,
     seed: Annotated[int, Opt(help="Seed of the optimiser.")] = 0,

@@ -81,7 +81,9 @@ def paired_stats(a: np.ndarray, b: np.ndarray, *, seed: int = 0,
     n = d.size
     res = {"n": n, "mean_base": float(np.mean(b)) if n else np.nan,
            "mean_diff": float(np.mean(d)) if n else np.nan}  # fmt: skip
-    res["rel_diff_pct"] = 100.0 * res["mean_diff"] / res["mean_base"] if n and res["mean_base"] else np.nan
+    res["rel_diff_pct"] = (
+        100.0 * res["mean_diff"] / res["mean_base"] if n and res["mean_base"] else np.nan
+    )
     nan = dict(ci_low=np.nan, ci_high=np.nan, p_t=np.nan, p_wilcoxon=np.nan, cohen_dz=np.nan,
                rank_biserial=np.nan)  # fmt: skip
     if n < 2:
@@ -166,7 +168,11 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
     # Columns the baseline leaves empty (e.g. the draw index of internal-model draws that
     # a baseline without internal model ignores) do not identify its pairs.
     key_cols = [c for c in key_cols if base[c].notna().any()]
-    key = base[key_cols].astype(str).agg("|".join, axis=1) if key_cols else pd.Series("", index=base.index)
+    key = (
+        base[key_cols].astype(str).agg("|".join, axis=1)
+        if key_cols
+        else pd.Series("", index=base.index)
+    )
     if key.duplicated().any():
         raise ConfigError("baseline", baseline,
                           "an arm with one run per pair (add a column to --by)")  # fmt: skip
@@ -176,7 +182,11 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
         sub = df[df["_arm"] == arm]
         n_failed = int((~ok[sub.index]).sum())
         sub = sub[ok[sub.index]]
-        k = sub[key_cols].astype(str).agg("|".join, axis=1) if key_cols else pd.Series("", index=sub.index)
+        k = (
+            sub[key_cols].astype(str).agg("|".join, axis=1)
+            if key_cols
+            else pd.Series("", index=sub.index)
+        )
         # Every arm run is paired with the baseline run of its key (several arm runs, e.g.
         # draws of the internal model, may share one baseline run).
         sub = sub.assign(_key=k.values)

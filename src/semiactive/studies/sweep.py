@@ -119,7 +119,9 @@ def _check_key(key: str, table: str) -> None:
     if "." in key:
         group, _, name = key.partition(".")
         if group not in GROUPS:
-            raise ConfigError(f"{table}.{key}", key, "GROUP.FIELD with GROUP in " + ", ".join(GROUPS))
+            raise ConfigError(
+                f"{table}.{key}", key, "GROUP.FIELD with GROUP in " + ", ".join(GROUPS)
+            )
         if name not in _group_fields(group):
             raise ConfigError(
                 f"{table}.{key}", name, f"a field of {group}: " + ", ".join(_group_fields(group))
@@ -131,7 +133,9 @@ def _check_key(key: str, table: str) -> None:
 
 
 def _scalar_ok(v: Any) -> bool:
-    return isinstance(v, str | int | float | bool) and not (isinstance(v, float) and not math.isfinite(v))
+    return isinstance(v, str | int | float | bool) and not (
+        isinstance(v, float) and not math.isfinite(v)
+    )
 
 
 @dataclass(frozen=True)
@@ -149,7 +153,9 @@ class SampleSpec:
         for _ in range(self.n):
             d = {}
             for key, rel, dist in self.params:
-                d[key] = float(rng.uniform(-rel, rel) if dist == "uniform" else rng.normal(0.0, rel))
+                d[key] = float(
+                    rng.uniform(-rel, rel) if dist == "uniform" else rng.normal(0.0, rel)
+                )
             out.append(d)
         return out
 
@@ -266,7 +272,9 @@ def _resolve_fields(point: dict[str, Any], draw: dict[str, float] | None, index:
         # The spec names a file: its content is part of the run's specification.
         from semiactive.studies.tuning import load_tuned
 
-        fields["tuned_sha256"] = hashlib.sha256(Path(load_tuned(tuned)["path"]).read_bytes()).hexdigest()[:16]
+        fields["tuned_sha256"] = hashlib.sha256(
+            Path(load_tuned(tuned)["path"]).read_bytes()
+        ).hexdigest()[:16]
     params = {k: v for k, v in point.items() if "." in k}
     if draw:
         for k, off in draw.items():
@@ -371,7 +379,9 @@ def parse_study(data: dict[str, Any]) -> Study:
             and all(isinstance(g, dict) for g in data[t])
         )  # fmt: skip
         if not ok:
-            raise ConfigError(f"study.{t}", data[t], "a table" + (" or [[grid]] blocks" if t == "grid" else ""))
+            raise ConfigError(
+                f"study.{t}", data[t], "a table" + (" or [[grid]] blocks" if t == "grid" else "")
+            )
     base = dict(data.get("base", {}))
     grid_raw = data.get("grid", {})
     named = {str(k): v for k, v in data.get("controllers", {}).items()}
@@ -598,7 +608,9 @@ def _cost(fields: dict[str, Any]) -> float:
     return dur * _COST_PER_SIM_S.get(name, _COST_DEFAULT)
 
 
-def make_tasks(runs: list[SweepRun], task_seconds: float = DEFAULT_TASK_SECONDS) -> list[list[SweepRun]]:
+def make_tasks(
+    runs: list[SweepRun], task_seconds: float = DEFAULT_TASK_SECONDS
+) -> list[list[SweepRun]]:
     """Group runs into tasks of about ``task_seconds`` of compute each.
 
     Runs of one controller family and duration go together (they batch); the grouping
@@ -606,7 +618,10 @@ def make_tasks(runs: list[SweepRun], task_seconds: float = DEFAULT_TASK_SECONDS)
     """
     fam: dict[tuple, list[SweepRun]] = {}
     for r in runs:
-        key = (str(r.fields["controller_spec"]).split(":", 1)[0], float(r.fields.get("duration", 10.0)))
+        key = (
+            str(r.fields["controller_spec"]).split(":", 1)[0],
+            float(r.fields.get("duration", 10.0)),
+        )
         fam.setdefault(key, []).append(r)
     tasks: list[list[SweepRun]] = []
     # Costliest families first, for load balance at the end of the sweep.
@@ -636,12 +651,11 @@ def read_chunks(out: Path) -> list[dict[str, Any]]:
 
 
 def _write_chunk(out: Path, key: str, rows: list[dict[str, Any]]) -> Path:
+    import pandas as pd
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from semiactive.io.atomic import atomic_path
-
-    import pandas as pd
 
     target = out / CHUNKS / f"{key}.parquet"
     # Through pandas: the columns are the union of the rows' keys (a failed run has no
@@ -705,12 +719,16 @@ def load_rows(out: str | os.PathLike[str]) -> Any:
     return pd.read_parquet(p)
 
 
-def slurm_job_script(study: Study, workers: int = 1, scheduler: str = "tcp://SCHEDULER:8786") -> str:
+def slurm_job_script(
+    study: Study, workers: int = 1, scheduler: str = "tcp://SCHEDULER:8786"
+) -> str:
     """The SLURM job script ``--scheduler slurm`` would submit (one Dask worker per job)."""
     try:
         from dask_jobqueue.slurm import SLURMJob
     except ImportError:
-        raise ConfigError("scheduler", "slurm", "install the extra: pip install 'semiactive[slurm]'") from None
+        raise ConfigError(
+            "scheduler", "slurm", "install the extra: pip install 'semiactive[slurm]'"
+        ) from None
     return SLURMJob(scheduler=scheduler, **_slurm_kwargs(study)).job_script()
 
 
@@ -741,7 +759,9 @@ def _client(scheduler: str, workers: int | None, study: Study) -> Iterator[Any]:
         try:
             from dask_jobqueue import SLURMCluster
         except ImportError:
-            raise ConfigError("scheduler", "slurm", "install the extra: pip install 'semiactive[slurm]'") from None
+            raise ConfigError(
+                "scheduler", "slurm", "install the extra: pip install 'semiactive[slurm]'"
+            ) from None
         with SLURMCluster(**_slurm_kwargs(study)) as cluster, Client(cluster) as client:
             cluster.scale(jobs=max(1, int(workers or 1)))
             yield client
@@ -823,8 +843,13 @@ def run_sweep(
 def _execute(client: Any, out: Path, tasks: list[list[SweepRun]], specs: list[str], src: str,
              retries: int, progress: bool) -> None:  # fmt: skip
     from distributed import as_completed
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn,
-                               TimeRemainingColumn)  # fmt: skip
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TimeElapsedColumn,
+        TimeRemainingColumn,  # fmt: skip
+    )
 
     plugin = WarmUp(specs)
     client.register_plugin(plugin, name=plugin.name)

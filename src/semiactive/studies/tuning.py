@@ -147,15 +147,23 @@ def tune_fuzzy_pid(*, road: str = TUNING_ROAD, seeds: tuple[int, ...] = TUNING_S
         "road": road,
         "seeds": list(seeds),
         "duration": duration,
-        "optimizer": {"method": "scipy.optimize.differential_evolution", "seed": seed,
-                      "popsize": popsize, "maxiter": maxiter, "polish": False, "tol": 1e-3,
-                      "updating": extra["updating"]},  # fmt: skip
+        "optimizer": {
+            "method": "scipy.optimize.differential_evolution",
+            "seed": seed,
+            "popsize": popsize,
+            "maxiter": maxiter,
+            "polish": False,
+            "tol": 1e-3,
+            "updating": extra["updating"],
+        },  # fmt: skip
         "source_hash": src,
         "wall_s": time.perf_counter() - t0,
     }
 
 
-def save_tuned(result: dict[str, Any], path: str | os.PathLike[str], name: str | None = None) -> Path:
+def save_tuned(
+    result: dict[str, Any], path: str | os.PathLike[str], name: str | None = None
+) -> Path:
     """Write a tuning result as TOML with its provenance (atomically).
 
     The file has ``[fuzzy_pid]`` (the gain ranges, SI: kp [N/m], ki [N/(m s)], kd [N s/m])
@@ -206,12 +214,16 @@ def load_tuned(name_or_path: str | os.PathLike[str]) -> dict[str, Any]:
     p = Path(text) if text.lower().endswith(".toml") else TUNED_DIR / f"{text}.toml"
     if not p.is_file():
         names = sorted(q.stem for q in TUNED_DIR.glob("*.toml"))
-        raise ConfigError("controller.tuned", text, "a tuning TOML file or one of " + ", ".join(names))
+        raise ConfigError(
+            "controller.tuned", text, "a tuning TOML file or one of " + ", ".join(names)
+        )
     with open(p, "rb") as f:
         doc = tomllib.load(f)
     fp = doc.get("fuzzy_pid", {})
     try:
         ranges = {g: (float(fp[f"{g}_min"]), float(fp[f"{g}_max"])) for g in ("kp", "ki", "kd")}
     except (KeyError, TypeError, ValueError):
-        raise ConfigError("controller.tuned", text, "a TOML with [fuzzy_pid] kp_min ... kd_max") from None
+        raise ConfigError(
+            "controller.tuned", text, "a TOML with [fuzzy_pid] kp_min ... kd_max"
+        ) from None
     return {"ranges": ranges, "provenance": doc.get("provenance", {}), "path": str(p)}
