@@ -105,3 +105,17 @@ def test_write_compare_files(tmp_path):
     assert "| good | rms_body_acc |" in (tmp_path / "compare" / "compare.md").read_text()
     back = pd.read_csv(tmp_path / "compare" / "compare.csv")
     assert set(back.arm) == {"good", "same"}
+
+
+def test_split_by_road_pairs_within_each_road():
+    df = _synthetic()
+    t = compare(df, "passive", ["rms_body_acc"], split="road")
+    assert sorted(set(t.split)) == ["road=C", "road=D"]
+    assert (t.n == 8).all() and len(t) == 4
+    c = t[(t.split == "road=C") & (t.arm == "good")].iloc[0]
+    sub = df[df.road == "C"]
+    base = sub[sub.controller == "passive"].set_index("seed").rms_body_acc
+    good = sub[sub.controller == "good"].set_index("seed").rms_body_acc
+    assert c.mean_diff == pytest.approx((good - base.loc[good.index]).mean())
+    with pytest.raises(ConfigError, match="split"):
+        compare(df, "passive", ["rms_body_acc"], split="rms_body_acc")

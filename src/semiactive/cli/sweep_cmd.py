@@ -73,13 +73,16 @@ def compare_command(
     by: Annotated[
         list[str] | None, Opt(help="Columns that define the arms (default: controller, model_*).")
     ] = None,
+    split: Annotated[
+        str | None, Opt(help="One comparison per value of this column (e.g. road).")
+    ] = None,
     seed: Annotated[int, Opt(help="Seed of the bootstrap.")] = 0,
     out: Annotated[Path | None, Opt(help="Output folder (default FOLDER/compare).")] = None,
 ) -> None:
     """Paired differences against a baseline: bootstrap CIs, t and Wilcoxon with Holm, effect sizes."""
     from semiactive.studies.compare import write_compare
 
-    res = write_compare(folder, baseline, metric, by=by, seed=seed, out=out)
+    res = write_compare(folder, baseline, metric, by=by, split=split, seed=seed, out=out)
     for f in res["files"]:
         typer.echo(str(f))
 

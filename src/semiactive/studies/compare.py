@@ -136,7 +136,8 @@ def _label(row: pd.Series, cols: list[str]) -> str:
 
 
 def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *,
-            by: list[str] | None = None, seed: int = 0) -> pd.DataFrame:  # fmt: skip
+            by: list[str] | None = None, split: str | None = None,
+            seed: int = 0) -> pd.DataFrame:  # fmt: skip
     """One row per (arm, metric): paired statistics against ``baseline`` (module docstring).
 
     Parameters
@@ -149,6 +150,9 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
         Metric columns (default :data:`DEFAULT_METRICS`).
     by : list of str, optional
         Columns defining arms (default ``controller`` and the ``model_*`` columns).
+    split : str, optional
+        A configuration column (e.g. ``road``): one comparison per value, in the column
+        ``split`` of the table (Holm's correction runs over all rows).
     seed : int
         Seed of the bootstrap.
     """
@@ -163,6 +167,22 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
         raise ConfigError("baseline", baseline, "one of " + ", ".join(sorted(set(df["_arm"]))))
     key_cols = [c for c in df.columns if _is_config(c) and c not in arm_cols
                 and not c.startswith("model_")]  # fmt: skip
+    if split is not None and split not in key_cols:
+        raise ConfigError("split", split, "a configuration column: " + ", ".join(key_cols))
+    rows = []
+    groups = [(None, df)] if split is None else list(df.groupby(split, sort=False))
+    for value, part in groups:
+        for r in _pairs(part, baseline, metrics, key_cols, seed):
+            rows.append(r if split is None else {"split": f"{split}={value}", **r})
+    out = pd.DataFrame(rows)
+    if not out.empty:
+        out["p_t_holm"] = holm(out["p_t"].to_numpy())
+        out["p_wilcoxon_holm"] = holm(out["p_wilcoxon"].to_numpy())
+    return out
+
+
+def _pairs(df: pd.DataFrame, baseline: str, metrics: list[str], key_cols: list[str],
+           seed: int) -> list[dict[str, Any]]:  # fmt: skip
     ok = df["error"].isna() if "error" in df.columns else pd.Series(True, index=df.index)
     base = df[ok & (df["_arm"] == baseline)]
     # Columns the baseline leaves empty (e.g. the draw index of internal-model draws that
@@ -196,15 +216,11 @@ def compare(df: pd.DataFrame, baseline: str, metrics: list[str] | None = None, *
             b = base.loc[sub["_key"], m].to_numpy(dtype=float)
             rows.append({"arm": arm, "baseline": baseline, "metric": m, "failed": n_failed,
                          **paired_stats(a, b, seed=seed)})  # fmt: skip
-    out = pd.DataFrame(rows)
-    if not out.empty:
-        out["p_t_holm"] = holm(out["p_t"].to_numpy())
-        out["p_wilcoxon_holm"] = holm(out["p_wilcoxon"].to_numpy())
-    return out
+    return rows
 
 
 def _md(table: pd.DataFrame) -> str:
-    cols = ["arm", "metric", "n", "mean_base", "mean_diff", "rel_diff_pct", "ci_low", "ci_high",
+    cols = (["split"] if "split" in table.columns else []) + ["arm", "metric", "n", "mean_base", "mean_diff", "rel_diff_pct", "ci_low", "ci_high",
             "p_t_holm", "p_wilcoxon_holm", "cohen_dz", "rank_biserial", "failed"]  # fmt: skip
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, r in table.iterrows():
@@ -223,6 +239,7 @@ def _figure(df: pd.DataFrame, table: pd.DataFrame, metric: str, path: Path) -> P
     import matplotlib.pyplot as plt
 
     t = table[table.metric == metric]
+    labels = t["arm"] if "split" not in t.columns else t["split"] + "  " + t["arm"]
     fig, ax = plt.subplots(figsize=(7, 0.45 * max(3, len(t)) + 1.2))
     y = np.arange(len(t))
     base = t["mean_base"].to_numpy()
@@ -231,7 +248,7 @@ def _figure(df: pd.DataFrame, table: pd.DataFrame, metric: str, path: Path) -> P
     hi = 100 * t["ci_high"].to_numpy() / base
     ax.errorbar(mid, y, xerr=[mid - lo, hi - mid], fmt="o", capsize=3)
     ax.axvline(0, color="k", lw=0.8)
-    ax.set_yticks(y, t["arm"].tolist())
+    ax.set_yticks(y, labels.tolist())
     ax.set_xlabel(f"{metric}: change vs {t['baseline'].iloc[0] if len(t) else ''} [%] (95 % CI)")
     ax.invert_yaxis()
     fig.tight_layout()
@@ -241,7 +258,7 @@ def _figure(df: pd.DataFrame, table: pd.DataFrame, metric: str, path: Path) -> P
 
 
 def write_compare(folder: str | os.PathLike[str], baseline: str, metrics: list[str] | None = None,
-                  *, by: list[str] | None = None, seed: int = 0,
+                  *, by: list[str] | None = None, split: str | None = None, seed: int = 0,
                   out: str | os.PathLike[str] | None = None) -> dict[str, Any]:  # fmt: skip
     """Compare a sweep folder's runs; write CSV, Markdown and a PNG per metric.
 
@@ -255,7 +272,7 @@ def write_compare(folder: str | os.PathLike[str], baseline: str, metrics: list[s
 
     folder = Path(folder)
     df = load_rows(folder)
-    table = compare(df, baseline, metrics, by=by, seed=seed)
+    table = compare(df, baseline, metrics, by=by, split=split, seed=seed)
     dest = Path(out) if out is not None else folder / "compare"
     dest.mkdir(parents=True, exist_ok=True)
     files = []
