@@ -255,7 +255,13 @@ def _tuned_option(spec: str) -> str | None:
 def _resolve_fields(point: dict[str, Any], draw: dict[str, float] | None, index: int,
                     named: dict[str, str]) -> dict[str, Any]:  # fmt: skip
     """Row fields of one grid point and draw: names resolved, parameters absolute."""
-    fields: dict[str, Any] = {}
+    from semiactive.simulation.config import SimulationConfig
+
+    # Every SimulationConfig field is a column, defaults included, so a row describes its
+    # run completely (and the id changes if a default ever does).
+    fields: dict[str, Any] = {
+        k: f.default for k, f in SimulationConfig.model_fields.items() if k != "controller"
+    }
     ctrl = point.get("controller", "passive")
     spec = named.get(ctrl, ctrl)
     internal = _has_internal_model(spec)
@@ -826,11 +832,14 @@ def run_sweep(
     todo = [r for r in runs if r.run_id not in done]
     tasks = make_tasks(todo, task_seconds or study.task_seconds)
     t0 = time.perf_counter()
-    if tasks:
-        specs = sorted({r.fields["controller_spec"] for r in todo})
-        with _client(scheduler, workers, study) as client:
-            _execute(client, out, tasks, specs, src, study.retries, progress)
-    path = consolidate(out)
+    try:
+        if tasks:
+            specs = sorted({r.fields["controller_spec"] for r in todo})
+            with _client(scheduler, workers, study) as client:
+                _execute(client, out, tasks, specs, src, study.retries, progress)
+    finally:
+        # Also on Ctrl-C: runs.parquet holds every run finished so far.
+        path = consolidate(out)
     n_err = 0
     if path is not None:
         df = load_rows(out)

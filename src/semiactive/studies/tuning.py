@@ -114,7 +114,7 @@ def tune_fuzzy_pid(*, road: str = TUNING_ROAD, seeds: tuple[int, ...] = TUNING_S
         Settings of :func:`scipy.optimize.differential_evolution`.
     client : distributed.Client, optional
         Evaluate each generation's population on this Dask cluster (one thread per
-        evaluation); default: serially in this process (numba threads per batch).
+        evaluation); default: serially in this process (all threads of the batch kernel).
     updating : {"immediate", "deferred"}, optional
         DE's population update (default: ``deferred`` with a client, else ``immediate``,
         the setting of the documented tuning).
