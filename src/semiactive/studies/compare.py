@@ -240,7 +240,7 @@ def _figure(df: pd.DataFrame, table: pd.DataFrame, metric: str, path: Path) -> P
 
     t = table[table.metric == metric]
     labels = t["arm"] if "split" not in t.columns else t["split"] + "  " + t["arm"]
-    fig, ax = plt.subplots(figsize=(7, 0.45 * max(3, len(t)) + 1.2))
+    fig, ax = plt.subplots(figsize=(9, 0.45 * max(3, len(t)) + 1.2))
     y = np.arange(len(t))
     base = t["mean_base"].to_numpy()
     mid = 100 * t["mean_diff"].to_numpy() / base
@@ -249,7 +249,7 @@ def _figure(df: pd.DataFrame, table: pd.DataFrame, metric: str, path: Path) -> P
     ax.errorbar(mid, y, xerr=[mid - lo, hi - mid], fmt="o", capsize=3)
     ax.axvline(0, color="k", lw=0.8)
     ax.set_yticks(y, labels.tolist())
-    ax.set_xlabel(f"{metric}: change vs {t['baseline'].iloc[0] if len(t) else ''} [%] (95 % CI)")
+    ax.set_xlabel(f"{metric} vs {t['baseline'].iloc[0] if len(t) else ''} [%], 95 % CI")
     ax.invert_yaxis()
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -7,6 +7,10 @@ Measured as ratios within one invocation (``benchmarks/sweep_scaling.py``):
   the speed-up is their ratio;
 * overhead: ``1 - sum(task compute time) / (workers * wall)``, i.e. the share of worker
   time not spent computing (scheduling, serialisation, transfer, idle tail);
+* the CPU time of the tasks (``task_cpu_s``) beside their wall time: on a machine shared
+  with other jobs, ``cpu_share`` = CPU / wall time of the tasks shows how much of a core
+  each worker actually got, and ``cpu_speedup`` = n x (CPU per run on 1 worker) / (CPU
+  per run on n workers) estimates the speed-up with a free core per worker;
 * the scheduler's cost per task, from a burst of no-op tasks on one worker, which gives
   the scaling estimate: with W workers and tasks of T seconds the scheduler handles W/T
   tasks per second and is busy ``c * W / T``; it stays under 10 % when
@@ -37,10 +41,10 @@ def bench_study(n_runs: int, duration: float = 10.0) -> S.Study:
 
 def timed_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str) -> tuple:
     """:func:`semiactive.studies.sweep.run_task` plus its compute time on the worker [s]."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rows = S.run_task(items, source, content)
     errors = [r["error"] for r in rows if r["error"]]
-    return len(rows), time.perf_counter() - t0, errors
+    return len(rows), time.perf_counter() - t0, errors, time.process_time() - c0
 
 
 def _noop(i: int) -> int:
@@ -65,10 +69,12 @@ def _measure(n_workers: int, tasks: list, src: str, specs: list[str]) -> dict[st
         compute = sum(r[1] for r in res)
         n = sum(r[0] for r in res)
         errors = [e for r in res for e in r[2]]
+        cpu = sum(r[3] for r in res)
         out = {"workers": n_workers, "runs": n, "tasks": len(tasks), "wall_s": wall,
                "throughput_runs_per_s": n / wall, "task_compute_s": compute,
                "mean_task_s": compute / len(tasks),
                "overhead_fraction": 1.0 - compute / (n_workers * wall),
+               "task_cpu_s": cpu, "cpu_share": cpu / compute,
                "failed_runs": len(errors), "first_error": errors[0] if errors else None}  # fmt: skip
         if n_workers == 1:
             # Scheduler cost per task: a burst of no-op tasks (round trip through the
@@ -94,10 +100,14 @@ def run(n_runs: int = 200, duration: float = 10.0, workers: int = 2,
     one = _measure(1, tasks, src, specs)
     many = _measure(workers, tasks, src, specs)
     c = one["scheduler_s_per_task"]
-    t = many["mean_task_s"]
+    t = one["mean_task_s"]  # the uncontended task size (one worker)
     est = {w: {"scheduler_busy_fraction": c * w / t,
                "min_task_s_for_10pct": 10.0 * c * w} for w in (10, 100)}  # fmt: skip
     load = os.getloadavg()
     return {"runs": len(runs), "duration_s": duration, "tasks": len(tasks), "one": one,
             "many": many, "speedup": many["throughput_runs_per_s"] / one["throughput_runs_per_s"],
+            # n x (CPU per run with 1 worker) / (CPU per run with n): the speed-up with a
+            # free core per worker, were wall time to follow CPU time (an estimate).
+            "cpu_speedup": workers * (one["task_cpu_s"] / one["runs"])
+            / (many["task_cpu_s"] / many["runs"]),
             "estimate": est, "loadavg_1_5_15": load, "cpus": os.cpu_count()}  # fmt: skip
