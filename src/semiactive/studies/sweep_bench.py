@@ -99,6 +99,10 @@ def run(n_runs: int = 200, duration: float = 10.0, workers: int = 2,
     specs = sorted({r.fields["controller_spec"] for r in runs})
     one = _measure(1, tasks, src, specs)
     many = _measure(workers, tasks, src, specs)
+    for case in (one, many):
+        if case["failed_runs"]:
+            # E.g. the package was edited during the benchmark: the workers refuse.
+            raise RuntimeError(f"{case['failed_runs']} runs failed: {case['first_error']}")
     c = one["scheduler_s_per_task"]
     t = one["mean_task_s"]  # the uncontended task size (one worker)
     est = {w: {"scheduler_busy_fraction": c * w / t,
