@@ -11,8 +11,8 @@ Measured as ratios within one invocation (``benchmarks/sweep_scaling.py``):
   with other jobs, ``cpu_share`` = CPU / wall time of the tasks shows how much of a core
   each worker actually got, and ``cpu_speedup`` = n x (CPU per run on 1 worker) / (CPU
   per run on n workers) estimates the speed-up with a free core per worker;
-* the scheduler's cost per task, from a burst of no-op tasks on one worker, which gives
-  the scaling estimate: with W workers and tasks of T seconds the scheduler handles W/T
+* the scheduler's cost per task, from a burst of no-op tasks on one worker (wall round
+  trip, and CPU time of the scheduler's process), which gives the scaling estimate: with W workers and tasks of T seconds the scheduler handles W/T
   tasks per second and is busy ``c * W / T``; it stays under 10 % when
   ``T >= 10 * c * W``.
 """
@@ -81,9 +81,13 @@ def _measure(n_workers: int, tasks: list, src: str, specs: list[str]) -> dict[st
             # scheduler, serialisation, one worker), after a first burst to warm up.
             wait(c.map(_noop, range(200), pure=False))
             m = 2000
+            # CPU time of the scheduler's process (in a LocalCluster the client's too, so
+            # an upper bound of the scheduler's own cost), beside the wall round trip.
+            cpu0 = c.run_on_scheduler(time.process_time)
             t1 = time.perf_counter()
             wait(c.map(_noop, range(m), pure=False))
             out["scheduler_s_per_task"] = (time.perf_counter() - t1) / m
+            out["scheduler_cpu_s_per_task"] = (c.run_on_scheduler(time.process_time) - cpu0) / m
         return out
 
 
@@ -103,9 +107,9 @@ def run(n_runs: int = 200, duration: float = 10.0, workers: int = 2,
         if case["failed_runs"]:
             # E.g. the package was edited during the benchmark: the workers refuse.
             raise RuntimeError(f"{case['failed_runs']} runs failed: {case['first_error']}")
-    c = one["scheduler_s_per_task"]
-    t = one["mean_task_s"]  # the uncontended task size (one worker)
-    est = {w: {"scheduler_busy_fraction": c * w / t,
+    c = one["scheduler_cpu_s_per_task"]
+    t = one["task_cpu_s"] / one["tasks"]  # CPU seconds of a task (its size on a free core)
+    est = {w: {"scheduler_busy_fraction": c * w / t, "task_cpu_s": t,
                "min_task_s_for_10pct": 10.0 * c * w} for w in (10, 100)}  # fmt: skip
     load = os.getloadavg()
     return {"runs": len(runs), "duration_s": duration, "tasks": len(tasks), "one": one,
