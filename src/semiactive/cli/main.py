@@ -356,17 +356,6 @@ def report_cmd(
     typer.echo(f"{md}\n{html}")
 
 
-@app.command("tune")
-@handle_errors
-def tune_cmd(
-    json_: Annotated[bool, Opt("--json", help="Print the result as JSON.")] = False,
-) -> None:
-    """Rerun the one documented tuning of the Fuzzy-PID gain ranges (ISO 8608 class D, 15 m/s)."""
-    from semiactive.studies.tuning import tune_fuzzy_pid
-
-    print_metrics(tune_fuzzy_pid(), json_)
-
-
 def _register_identification() -> None:
     from semiactive.cli.identify_cmd import identify_command, validate_command
 
@@ -375,6 +364,15 @@ def _register_identification() -> None:
 
 
 _register_identification()
+
+
+def _register_sweep() -> None:
+    from semiactive.cli.sweep_cmd import register
+
+    register(app, handle_errors)
+
+
+_register_sweep()
 
 fuzzy_app = typer.Typer(
     help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
