@@ -336,6 +336,9 @@ fuzzy_app = typer.Typer(
     help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
 )
 app.add_typer(fuzzy_app, name="fuzzy")
+from semiactive.cli.rig_cmd import rig_app  # noqa: E402 - registration of the rig commands
+
+app.add_typer(rig_app, name="rig")
 
 
 @fuzzy_app.command("export")

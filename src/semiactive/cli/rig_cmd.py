@@ -1,0 +1,154 @@
+"""``semiactive rig ...``: the test-rig runtime, the virtual rig and their reports."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+rig_app = typer.Typer(
+    help="Quarter-car test rig: run experiments (virtual rig, NI-DAQmx, replay), reports.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+)
+Opt = typer.Option
+
+
+def _handle(fn):
+    from semiactive.cli.main import handle_errors
+
+    return handle_errors(fn)
+
+
+@rig_app.command("init")
+def init_cmd(
+    out: Annotated[Path, typer.Argument(help="Rig TOML file to write.")] = Path("paper-rig.toml"),
+    force: Annotated[bool, Opt(help="Overwrite an existing file.")] = False,
+) -> None:
+    """Write the shipped paper-rig example as a TOML file to edit."""
+
+    def body() -> None:
+        from semiactive.errors import ConfigError
+        from semiactive.io.atomic import atomic_write_text
+        from semiactive.rig.config import PAPER_RIG_TOML
+
+        if out.exists() and not force:
+            raise ConfigError("out", str(out), "a new file (or --force)")
+        atomic_write_text(out, PAPER_RIG_TOML)
+        typer.echo(str(out))
+
+    _handle(body)()
+
+
+@rig_app.command("virtual")
+def virtual_cmd(
+    rig: Annotated[str, Opt(help="Rig TOML file or paper-rig.")] = "paper-rig",
+    port: Annotated[int, Opt(help="UDP port (0: any free port, printed in the first line).")] = 0,
+    host: Annotated[str, Opt(help="Address to bind (loopback by default).")] = "127.0.0.1",
+    faults: Annotated[str, Opt(help="Faults to inject: drop=P,nan=P,stuck=QUANTITY@T [s],delay=D [ms],seed=N.")] = "",
+    once: Annotated[bool, Opt(help="Exit after one session.")] = False,
+    idle_timeout: Annotated[float | None, Opt(help="Exit after this long without a host [s].")] = None,
+    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")] = False,
+) -> None:
+    """Simulate the rig in real time over UDP; state changes as JSON lines on stdout."""
+
+    def body() -> None:
+        from semiactive.rig.virtual import main_virtual
+
+        main_virtual(rig=rig, host=host, port=port, faults=faults, once=once,
+                     idle_timeout=idle_timeout, realtime=realtime)  # fmt: skip
+
+    _handle(body)()
+
+
+@rig_app.command("run")
+def run_cmd(
+    rig: Annotated[str, Opt(help="Rig TOML file or paper-rig.")] = "paper-rig",
+    backend: Annotated[str, Opt(help="virtual | nidaqmx | replay:PATH | HOST:PORT.")] = "virtual",
+    controller: Annotated[str, Opt(help="Built-in controller spec (as for simulate), e.g. fuzzy-de-pid.")] = "passive",
+    disturbance: Annotated[str, Opt(help="Valve pattern: sine:frequency=F [Hz] | random:mean_dwell=T [s] | file:PATH | off.")] = "sine:frequency=2",
+    duration: Annotated[float, Opt(help="Run time [s].")] = 30.0,
+    settle: Annotated[float, Opt(help="Time excluded from the metrics [s].")] = 0.0,
+    seed: Annotated[int, Opt(help="Seed of the controller and random disturbances.")] = 0,
+    record: Annotated[Path | None, Opt(help="Result file (.h5/.csv/.parquet); <record>.rec is streamed.")] = None,
+    faults: Annotated[str, Opt(help="Faults for --backend virtual (see rig virtual).")] = "",
+    json_: Annotated[bool, Opt("--json", help="Print the metrics and the loop block as JSON.")] = False,
+) -> None:
+    """Run one experiment: the paper's sequence as one command; Ctrl-C stops safely."""
+
+    def body() -> None:
+        from semiactive.cli.main import print_metrics
+        from semiactive.rig.backends import make_backend
+        from semiactive.rig.config import RigConfig, rig_text
+        from semiactive.rig.runtime import run_rig
+
+        cfg = RigConfig.load(rig)
+        text = rig_text(rig)
+        be = make_backend(backend, cfg, text, faults)
+        res = run_rig(cfg, be, controller=controller, disturbance=disturbance, duration=duration,
+                      record=None if record is None else str(record), seed=seed, settle=settle,
+                      rig_text=text)  # fmt: skip
+        m = dict(res.metrics)
+        if json_:
+            sys.stdout.write(json.dumps(m, default=str) + "\n")
+        else:
+            loop = m.pop("loop")
+            print_metrics(m, False)
+            print_metrics({k: v for k, v in loop.items() if k in ("ticks", "period_error_us",
+                           "deadline_misses", "lost_packets", "faults", "final_state")}, False)  # fmt: skip
+        if res.record:
+            typer.echo(res.record, err=True)
+
+    _handle(body)()
+
+
+@rig_app.command("recover")
+def recover_cmd(
+    rec: Annotated[Path, typer.Argument(help="Companion file <record>.rec (e.g. after a crash).")],
+    out: Annotated[Path, Opt(help="Result file to write (.h5/.csv/.parquet).")],
+) -> None:
+    """Convert a streamed recording to a result file (plot, metrics, Python API)."""
+
+    def body() -> None:
+        from semiactive.rig.recording import recover
+
+        typer.echo(str(recover(rec, out)))
+
+    _handle(body)()
+
+
+@rig_app.command("report")
+def report_cmd(
+    folder: Annotated[Path, typer.Argument(help="Folder of rig result files (.h5).")],
+    out: Annotated[Path | None, Opt(help="Output folder (default: FOLDER/report).")] = None,
+    no_sim: Annotated[bool, Opt("--no-sim", help="Skip the simulations beside the rig runs.")] = False,
+) -> None:
+    """Table 9 (RMS body acceleration by disturbance and controller, CIs) and figures."""
+
+    def body() -> None:
+        from semiactive.rig.report import build_report
+
+        for p in build_report(folder, out, simulate_too=not no_sim):
+            typer.echo(str(p))
+
+    _handle(body)()
+
+
+@rig_app.command("bench")
+def bench_cmd(
+    duration: Annotated[float, Opt(help="Run time [s].")] = 60.0,
+    controller: Annotated[str, Opt(help="Controller spec.")] = "fuzzy-de-pid",
+    json_: Annotated[bool, Opt("--json", help="Print JSON.")] = False,
+) -> None:
+    """Loop timing on the virtual rig over loopback (period error, misses, lost packets)."""
+
+    def body() -> None:
+        from semiactive.rig.bench import rig_bench
+
+        fig = rig_bench(duration=duration, controller=controller)
+        sys.stdout.write(json.dumps(fig, indent=None if json_ else 1, default=str) + "\n")
+
+    _handle(body)()

@@ -1,0 +1,204 @@
+"""Crash-safe recording of a rig run, and its conversion to a result table.
+
+While the loop runs, every tick's row (float64) goes into a preallocated ring buffer; a
+:class:`Recorder` thread drains it every ``flush_interval`` (50 ms) and appends the rows to
+the companion file ``<record>.rec`` with one ``os.write`` (the data is then in the kernel's
+page cache: a kill -9 of the runtime loses only the rows not yet drained, at most
+``flush_interval`` plus one drain).  The companion format:
+
+=======  ==========================================================================
+bytes    content
+=======  ==========================================================================
+0-7      magic ``b"SARIGREC"``
+8-11     header length H (u32, little-endian)
+12..     H bytes of UTF-8 JSON: ``format``, ``columns``, ``units``, ``metadata``
+then     rows of ``len(columns)`` little-endian float64, appended; a partial last row
+         (a crash mid-write) is ignored by the reader
+=======  ==========================================================================
+
+:func:`read_recording` reads it as a :class:`~semiactive.io.results.ResultTable` (so
+:func:`semiactive.plotting.plot_timeseries` and pandas work on it), and
+:func:`recover` converts it to the regular result file (``semiactive rig recover``).  At the
+end of a normal run the runtime writes the ``--record`` file itself (same format as
+``simulate``: :func:`semiactive.io.results.write_table`) and keeps the companion.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semiactive.errors import ConfigError
+from semiactive.io.results import ResultFileError, ResultTable, write_table
+
+MAGIC = b"SARIGREC"
+FORMAT = "semiactive.rig-recording/1"
+FLUSH_INTERVAL = 0.05  # [s]
+
+
+def companion_path(record: str | os.PathLike[str]) -> Path:
+    """The companion file of a ``--record`` path: ``<record>.rec``."""
+    p = Path(record)
+    return p.with_name(p.name + ".rec")
+
+
+class Ring:
+    """Preallocated ring buffer of float64 rows shared by the loop and the recorder.
+
+    The loop writes ``rows[written % capacity]`` then increments :attr:`written` (a plain
+    int: under the GIL its update is atomic); the recorder only reads rows below it.
+    """
+
+    def __init__(self, n_cols: int, capacity: int = 8192) -> None:
+        self.rows = np.zeros((capacity, n_cols))
+        self.capacity = capacity
+        self.written = 0
+
+
+class Recorder(threading.Thread):
+    """Drains a :class:`Ring` to the companion file every ``flush_interval`` seconds."""
+
+    def __init__(self, ring: Ring, path: Path, columns: list[str], units: dict[str, str],
+                 metadata: dict[str, Any], flush_interval: float = FLUSH_INTERVAL) -> None:  # fmt: skip
+        super().__init__(name="rig-recorder", daemon=True)
+        self.ring = ring
+        self.path = Path(path)
+        self.flush_interval = flush_interval
+        self.read = 0
+        self.overruns = 0  # rows overwritten before they were drained
+        self._halt = threading.Event()
+        header = json.dumps({"format": FORMAT, "columns": columns, "units": units,
+                             "metadata": metadata}, default=_json_default).encode()  # fmt: skip
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.write(self._fd, MAGIC + struct.pack("<I", len(header)) + header)
+
+    def drain(self) -> int:
+        """Append every row written since the last drain; returns the number of rows."""
+        w = self.ring.written
+        cap = self.ring.capacity
+        if w - self.read > cap:
+            self.overruns += w - self.read - cap
+            self.read = w - cap
+        n = w - self.read
+        if n <= 0:
+            return 0
+        a, b = self.read % cap, w % cap
+        if a < b:
+            chunk = self.ring.rows[a:b].tobytes()
+        else:
+            chunk = self.ring.rows[a:].tobytes() + self.ring.rows[:b].tobytes()
+        os.write(self._fd, chunk)
+        self.read = w
+        return n
+
+    def run(self) -> None:  # noqa: D102 - thread body
+        while not self._halt.wait(self.flush_interval):
+            self.drain()
+
+    def close(self) -> None:
+        """Stop the thread, drain the rest, fsync and close the file."""
+        self._halt.set()
+        if self.is_alive():
+            self.join()
+        self.drain()
+        os.fsync(self._fd)
+        os.close(self._fd)
+
+
+def _json_default(o: Any) -> Any:
+    if hasattr(o, "item"):
+        return o.item()
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    return str(o)
+
+
+def read_recording(path: str | os.PathLike[str]) -> ResultTable:
+    """Read a companion file (complete or cut by a crash) as a result table.
+
+    Raises
+    ------
+    ConfigError
+        The file does not exist (field ``path``).
+    ResultFileError
+        Not a rig recording.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("path", str(p), "an existing rig recording (.rec)")
+    data = p.read_bytes()
+    if data[:8] != MAGIC or len(data) < 12:
+        raise ResultFileError(f"{p}: not a rig recording (magic {data[:8]!r})")
+    (hlen,) = struct.unpack_from("<I", data, 8)
+    try:
+        header = json.loads(data[12 : 12 + hlen])
+    except ValueError:
+        raise ResultFileError(f"{p}: damaged header") from None
+    cols = header["columns"]
+    body = data[12 + hlen :]
+    n = len(body) // (8 * len(cols))
+    arr = np.frombuffer(body[: n * 8 * len(cols)], dtype="<f8").reshape(n, len(cols))
+    columns = {c: np.ascontiguousarray(arr[:, i]) for i, c in enumerate(cols)}
+    meta = dict(header.get("metadata", {}))
+    meta["recording"] = {"format": header.get("format"), "rows": n, "complete": False}
+    return ResultTable(columns=columns, units=header.get("units", {}), metadata=meta)
+
+
+#: Result columns (``simulate``'s contract names) and where each comes from in a recording.
+RESULT_FROM_RECORDING = {
+    "t": "t", "road": "road", "body_disp": "body_disp", "wheel_disp": "wheel_disp",
+    "body_vel": "body_vel", "wheel_vel": "wheel_vel", "body_acc": "body_acc",
+    "susp_travel": "susp_travel", "tyre_defl": None, "damper_force": "damper_force",
+    "voltage": "voltage",
+}  # fmt: skip
+
+
+def to_result_table(rec: ResultTable, settle: float = 0.0, stroke: float | None = None,
+                    extra_metrics: dict[str, Any] | None = None) -> ResultTable:  # fmt: skip
+    """Result table in ``simulate``'s column contract, with its metrics, from a recording.
+
+    ``tyre_defl`` = wheel_disp - road (from the estimates); every recorded column follows.
+    """
+    from semiactive.metrics import compute_metrics
+
+    cols: dict[str, np.ndarray] = {}
+    for name, src in RESULT_FROM_RECORDING.items():
+        cols[name] = rec[src] if src else rec["wheel_disp"] - rec["road"]
+    for c in rec.columns:
+        if c not in cols:
+            cols[c] = rec[c]
+    units = {c: rec.units.get(c, "m" if c == "tyre_defl" else "-") for c in cols}
+    meta = dict(rec.metadata)
+    rig = meta.get("rig_config", {})
+    veh = rig.get("vehicle", {})
+    metrics: dict[str, Any] = {}
+    if len(cols["t"]) >= 2 and veh:
+        ok = np.isfinite(cols["body_acc"])
+        fill = {k: np.where(ok, cols[k], 0.0) for k in ("body_acc",)}
+        try:
+            metrics = dict(compute_metrics(
+                cols["t"], fill["body_acc"], np.nan_to_num(cols["susp_travel"]),
+                np.nan_to_num(cols["tyre_defl"]), kt=veh["kt"], ms=veh["ms"], mu=veh["mu"],
+                settle=settle, stroke=stroke,
+            ))  # fmt: skip
+        except Exception as exc:  # noqa: BLE001 - a short or cut record still converts
+            metrics = {"error": f"metrics unavailable: {exc}"}
+    metrics.update(extra_metrics or {})
+    meta["metrics"] = metrics
+    meta["kind"] = "rig"
+    return ResultTable(columns=cols, units=units, metadata=meta)
+
+
+def recover(rec_path: str | os.PathLike[str], out: str | os.PathLike[str]) -> Path:
+    """Convert a companion file (e.g. after a crash) to a result file (.h5/.csv/.parquet)."""
+    rec = read_recording(rec_path)
+    run = rec.metadata.get("run", {})
+    table = to_result_table(rec, settle=run.get("settle", 0.0), stroke=None)
+    return write_table(out, table.columns, table.units, table.metadata)

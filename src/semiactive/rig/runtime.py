@@ -1,0 +1,594 @@
+"""The rig runtime: one fixed-period control loop with a safety state machine.
+
+Per tick (all buffers preallocated, the garbage collector off during the run):
+
+1. ``backend.read`` waits for the rig's next sample (the rig's sample clock paces the loop,
+   as with NI's hardware-timed single point);
+2. :func:`control_tick` (compiled) calibrates the raw inputs, checks them (NaN, out of
+   range, stuck, travel and acceleration limits), builds the controller's measurement
+   vector, runs the built-in controller's compiled step
+   (:func:`semiactive.control.dispatch.controller_step`, the same as in ``simulate``),
+   applies the safe-output rule and writes the tick's record row;
+3. the valve state comes from the precomputed disturbance pattern;
+4. ``backend.write`` sends the outputs; the row goes to a ring buffer that a recorder thread
+   drains to disk (:mod:`semiactive.rig.recording`).
+
+Safety state machine (:class:`StateMachine`)::
+
+    IDLE --arm--> ARMED --start--> RUNNING --stop--> STOPPING --done--> IDLE
+    ARMED --stop--> IDLE         RUNNING/ARMED/STOPPING --fault--> FAULT
+    any --estop--> ESTOP          FAULT/ESTOP --reset--> IDLE
+
+Outputs by state: RUNNING applies the controller (through the safe-output rule); every
+other state sends damper 0 and valve exhaust, STOPPING/FAULT with ``CMD_STOP``, ESTOP with
+``CMD_ESTOP``.  FAULT is entered at once on travel or acceleration beyond the safety
+limits, and after ``safety.fault_ticks`` consecutive faulty ticks.
+
+Safe-output rule: a faulty tick (lost sample, NaN or out-of-range input, stuck sensor,
+non-finite controller output) does not run the controller; it holds the last valid command
+for at most ``safety.hold_ticks`` ticks, then sends 0.  A command is finite by construction
+(checked before it is packed).  Faults are counted per kind; an overrun (a tick whose
+compute time exceeds ``safety.overrun_fraction`` of the period) is counted too.
+"""
+
+from __future__ import annotations
+
+import enum
+import gc
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba
+import numpy as np
+
+from semiactive._layout import layout
+from semiactive.control import measurements as M
+from semiactive.control.dispatch import controller_step
+from semiactive.errors import ConfigError
+from semiactive.rig import protocol as W
+from semiactive.rig.plant import Q_BODY_ACC, Q_FORCE, Q_PLATE, Q_TRAVEL, Q_WHEEL_ACC
+
+
+class State(enum.IntEnum):
+    """Runtime states (sent as ``host_state`` in every command)."""
+
+    IDLE = 0
+    ARMED = 1
+    RUNNING = 2
+    STOPPING = 3
+    FAULT = 4
+    ESTOP = 5
+
+
+#: (state, event) -> new state.  Any other pair is refused.
+TRANSITIONS: dict[tuple[State, str], State] = {
+    (State.IDLE, "arm"): State.ARMED,
+    (State.ARMED, "start"): State.RUNNING,
+    (State.ARMED, "stop"): State.IDLE,
+    (State.ARMED, "fault"): State.FAULT,
+    (State.RUNNING, "stop"): State.STOPPING,
+    (State.RUNNING, "fault"): State.FAULT,
+    (State.STOPPING, "done"): State.IDLE,
+    (State.STOPPING, "fault"): State.FAULT,
+    (State.FAULT, "reset"): State.IDLE,
+    (State.ESTOP, "reset"): State.IDLE,
+}
+SAFE_STATES = (State.IDLE, State.ARMED, State.STOPPING, State.FAULT, State.ESTOP)
+
+
+class StateMachine:
+    """The safety state machine (see the module docstring); records every transition."""
+
+    def __init__(self) -> None:
+        self.state = State.IDLE
+        self.history: list[tuple[State, str, State]] = []
+
+    def fire(self, event: str) -> State:
+        """Apply ``event``; ``estop`` is accepted in every state.
+
+        Raises
+        ------
+        ConfigError
+            The event is not allowed in the current state.
+        """
+        new = State.ESTOP if event == "estop" else TRANSITIONS.get((self.state, event))
+        if new is None:
+            allowed = sorted(e for (s, e) in TRANSITIONS if s == self.state) + ["estop"]
+            raise ConfigError("rig.state", f"{self.state.name} --{event}-->", "events " + ", ".join(allowed))
+        self.history.append((self.state, event, new))
+        self.state = new
+        return new
+
+    @property
+    def outputs_safe(self) -> bool:
+        """True when the state forces damper 0 and valve exhaust."""
+        return self.state in SAFE_STATES
+
+
+# Fault bits of a tick, and their names (the ``faults`` counts of the loop summary).
+F_LOST, F_NAN, F_RANGE, F_STUCK, F_TRAVEL, F_ACC, F_NONFINITE, F_OVERRUN, F_LATE = (
+    1 << i for i in range(9)
+)
+FAULT_NAMES = ("lost", "nan", "out_of_range", "stuck", "travel", "acceleration",
+               "nonfinite_command", "overrun", "late")  # fmt: skip
+F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on these
+F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
+
+#: Runtime state of the safe-output rule and the stuck detector.
+RtState = layout("RtState", last_valid=1, hold=1, bad_run=1, prev_raw=8, same=8)
+#: Limits packed for :func:`control_tick`.
+RtLimits = layout(
+    "RtLimits", travel_limit=1, acc_limit=1, hold_ticks=1, stuck_ticks=1, v_max=1,
+    cmd_min=1, cmd_max=1, period=1, ideal=1,
+)  # fmt: skip
+#: Fixed part of a record row; the controller's log columns follow at ``RecRow.size``.
+RecRow = layout(
+    "RecRow", t=1, seq=1, lost=1, faults=1, state=1, period_error_us=1, step_us=1,
+    late_commands=1, ai=8, body_acc=1, wheel_acc=1, susp_travel=1, damper_force=1,
+    plate_pos=1, body_disp=1, wheel_disp=1, body_vel=1, wheel_vel=1, susp_vel=1, road=1,
+    voltage_eff=1, voltage=1, command=1, valve=1, controller_us=1, true=8,
+)  # fmt: skip
+_CAL_OFFSET = (RecRow.body_acc, RecRow.wheel_acc, RecRow.susp_travel, RecRow.damper_force,
+               RecRow.plate_pos)  # fmt: skip
+
+
+def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:
+    """Column names and units of a record row (layout :data:`RecRow` + controller logs)."""
+    from semiactive._layout import widths
+
+    cols: list[str] = []
+    for name, w in widths(RecRow).items():
+        if name == "ai":
+            cols += [f"ai{i}" for i in range(w)]
+        elif name == "true":
+            cols += [f"true_{n}" for n in W.TRUTH_NAMES]
+        else:
+            cols.append(name)
+    units = {c: "-" for c in cols}
+    units.update({f"ai{i}": "V" for i in range(8)})
+    units.update({"t": "s", "period_error_us": "us", "step_us": "us", "controller_us": "us",
+                  "command": "V", "voltage": "V", "voltage_eff": "V", "body_acc": "m/s^2",
+                  "wheel_acc": "m/s^2", "susp_travel": "m", "damper_force": "N",
+                  "plate_pos": "m", "body_disp": "m", "wheel_disp": "m", "body_vel": "m/s",
+                  "wheel_vel": "m/s", "susp_vel": "m/s", "road": "m"})  # fmt: skip
+    tu = ("m", "m", "m/s", "m/s", "m", "N", "V", "Pa")
+    units.update({f"true_{n}": u for n, u in zip(W.TRUTH_NAMES, tu, strict=True)})
+    return cols + list(log_names), units
+
+
+@numba.njit(cache=True)
+def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
+                 fp, ip, cst, log, row, run_controller):  # fmt: skip
+    """One control tick; returns the fault bits and writes ``row`` (:data:`RecRow`).
+
+    Parameters
+    ----------
+    have : bool
+        A sample arrived for this tick (``raw``/``truth`` are fresh).
+    raw, truth : ndarray (8,)
+        Analog inputs [V] and the virtual rig's truth block (NaN on hardware).
+    t : float
+        Tick time [s].
+    qcode, scale, offset, vmin, vmax : ndarray (8,)
+        Channel map and calibration (:func:`semiactive.rig.plant.channel_map`).
+    lim : ndarray
+        :data:`RtLimits`.
+    rs : ndarray
+        :data:`RtState`, in place.
+    meas : ndarray
+        Measurement vector for the controller; with ``lim[ideal] == 0`` the caller has
+        filled the estimated states, this fills the measured ones.
+    kind, fp, ip, cst, log :
+        Built-in controller (see :mod:`semiactive.control.dispatch`).
+    row : ndarray
+        Record row, written in place (``voltage`` and ``command`` are the outputs).
+    run_controller : bool
+        False in the safe states: the outputs are 0 whatever the inputs.
+    """
+    faults = 0
+    cal = np.full(5, np.nan)
+    n_fit = 0
+    for i in range(8):
+        row[RecRow.ai + i] = raw[i]
+        row[RecRow.true + i] = truth[i]
+    for i in range(8):
+        q = qcode[i]
+        if q < 0:
+            continue
+        n_fit += 1
+        v = raw[i]
+        if not have:
+            continue
+        if not np.isfinite(v):
+            faults |= F_NAN
+            rs[RtState.same + i] = 0.0
+            continue
+        if v <= vmin[i] or v >= vmax[i]:
+            faults |= F_RANGE
+        if v == rs[RtState.prev_raw + i]:
+            rs[RtState.same + i] += 1.0
+        else:
+            rs[RtState.same + i] = 0.0
+        rs[RtState.prev_raw + i] = v
+        cal[q] = scale[i] * (v - offset[i])
+    if not have:
+        faults |= F_LOST
+    n_stuck = lim[RtLimits.stuck_ticks]
+    if have and n_stuck > 0:
+        n_same = 0
+        for i in range(8):
+            if qcode[i] >= 0 and rs[RtState.same + i] >= n_stuck:
+                n_same += 1
+        if 0 < n_same < n_fit:  # frozen while another input moves (a rig at rest is not stuck)
+            faults |= F_STUCK
+    if np.isfinite(cal[Q_TRAVEL]) and abs(cal[Q_TRAVEL]) > lim[RtLimits.travel_limit]:
+        faults |= F_TRAVEL
+    if np.isfinite(cal[Q_BODY_ACC]) and abs(cal[Q_BODY_ACC]) > lim[RtLimits.acc_limit]:
+        faults |= F_ACC
+    for q in range(5):
+        row[_CAL_OFFSET[q]] = cal[q]
+    # the controller's view
+    meas[M.T] = t
+    meas[M.AS] = cal[Q_BODY_ACC]
+    meas[M.AU] = cal[Q_WHEEL_ACC]
+    meas[M.TRAVEL] = cal[Q_TRAVEL]
+    meas[M.DT] = lim[RtLimits.period]
+    if lim[RtLimits.ideal] != 0.0:
+        meas[M.ZS] = truth[0]
+        meas[M.ZU] = truth[1]
+        meas[M.VS] = truth[2]
+        meas[M.VU] = truth[3]
+        meas[M.TRAVEL_VEL] = truth[2] - truth[3]
+        meas[M.ROAD] = truth[4]
+        meas[M.FORCE] = truth[5]
+        meas[M.U_EFF] = truth[6]
+    if np.isfinite(cal[Q_FORCE]):
+        meas[M.FORCE] = cal[Q_FORCE]
+    row[RecRow.body_disp] = meas[M.ZS]
+    row[RecRow.wheel_disp] = meas[M.ZU]
+    row[RecRow.body_vel] = meas[M.VS]
+    row[RecRow.wheel_vel] = meas[M.VU]
+    row[RecRow.susp_vel] = meas[M.TRAVEL_VEL]
+    row[RecRow.road] = cal[Q_PLATE] if np.isfinite(cal[Q_PLATE]) else meas[M.ROAD]
+    row[RecRow.voltage_eff] = meas[M.U_EFF]
+    v_max = lim[RtLimits.v_max]
+    ok = False
+    u = 0.0
+    row[RecRow.controller_us] = np.nan
+    if run_controller and (faults & F_INPUT) == 0:
+        u = controller_step(kind, fp, ip, cst, meas, log)
+        if np.isfinite(u):
+            ok = True
+            u = min(max(u, 0.0), v_max)
+        else:
+            faults |= F_NONFINITE
+    if not run_controller:
+        u = 0.0
+        rs[RtState.last_valid] = 0.0
+        rs[RtState.hold] = 0.0
+        rs[RtState.bad_run] = 0.0
+    elif ok:
+        rs[RtState.last_valid] = u
+        rs[RtState.hold] = 0.0
+        rs[RtState.bad_run] = 0.0
+    else:
+        rs[RtState.bad_run] += 1.0
+        if rs[RtState.hold] < lim[RtLimits.hold_ticks]:
+            rs[RtState.hold] += 1.0
+            u = rs[RtState.last_valid]
+        else:
+            u = 0.0
+    cmin = lim[RtLimits.cmd_min]
+    cmd = cmin + (lim[RtLimits.cmd_max] - cmin) * u / v_max
+    if not np.isfinite(cmd):  # cannot happen (u finite, v_max > 0); the last guard
+        cmd = cmin
+        u = 0.0
+    row[RecRow.voltage] = u
+    row[RecRow.command] = cmd
+    return faults
+
+
+@dataclass
+class LoopStats:
+    """What the loop counted (the ``loop`` block of ``rig run --json``)."""
+
+    ticks: int = 0
+    period_error_us: dict[str, float] = field(default_factory=dict)
+    deadline_misses: int = 0
+    lost_packets: int = 0
+    late_packets: int = 0
+    faults: dict[str, int] = field(default_factory=dict)
+    safe_state_events: list[dict[str, Any]] = field(default_factory=list)
+    final_state: str = "IDLE"
+    transitions: list[str] = field(default_factory=list)
+    nonfinite_commands_blocked: int = 0
+    record_overruns: int = 0
+    rig_events: list[dict[str, Any]] = field(default_factory=list)
+    process: dict[str, bool] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable summary."""
+        return dict(self.__dict__)
+
+
+class _StopFlag:
+    """SIGINT (Ctrl-C) sets a flag that the loop reads once per tick: the tick in progress
+    completes, then the loop stops safely."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.estop = False
+        self._old: Any = None
+
+    def __enter__(self) -> _StopFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            self.estop = True  # a second Ctrl-C: emergency stop
+        self.requested = True
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+@dataclass
+class RigRun:
+    """Outcome of :func:`run_rig`: the result table (``simulate``'s format) and loop stats."""
+
+    table: Any
+    loop: LoopStats
+    record: str | None = None
+    companion: str | None = None
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """``simulate``'s metrics plus ``loop``."""
+        return self.table.metadata["metrics"]
+
+
+def _percentiles(x: np.ndarray) -> dict[str, float]:
+    x = np.abs(x[np.isfinite(x)])
+    if x.size == 0:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+    p50, p99 = np.percentile(x, [50, 99])
+    return {"p50": float(p50), "p99": float(p99), "max": float(x.max())}
+
+
+def _warm_up(args: tuple) -> None:
+    # Compile/load control_tick before the clock starts, on copies (no controller state
+    # changes).
+    copies = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+    control_tick(*copies)
+
+
+def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
+            disturbance: str = "sine:frequency=2", duration: float = 10.0,
+            record: str | None = None, seed: int = 0, settle: float = 0.0,
+            rig_text: str = "", stop_after: float | None = None) -> RigRun:  # fmt: skip
+    """Run one experiment on ``backend`` (see the module docstring).
+
+    Parameters
+    ----------
+    cfg : RigConfig
+        Rig description.
+    backend : Backend
+        Started here, closed at the end.
+    controller : str or CompiledController
+        Built-in controller spec (``--controller``).
+    disturbance : str
+        Valve pattern spec (:mod:`semiactive.rig.disturbance`).
+    duration : float
+        Run time [s] (<= ``safety.max_duration``).
+    record : str, optional
+        Result file (.h5, .csv, .parquet); its companion ``<record>.rec`` is streamed during
+        the run.
+    seed : int
+        Seed of the controller and of random disturbances.
+    settle : float
+        Time excluded from the metrics [s].
+    rig_text : str
+        The rig TOML text (stored in the metadata).
+    stop_after : float, optional
+        Request a stop after this time [s] as Ctrl-C would (tests).
+
+    Returns
+    -------
+    RigRun
+    """
+    import tempfile
+    from pathlib import Path
+
+    from semiactive._layout import pack
+    from semiactive.control.base import CompiledController, ControlContext
+    from semiactive.control.registry import parse_controller
+    from semiactive.errors import check_range
+    from semiactive.io.results import versions, write_table
+    from semiactive.rig.disturbance import valve_pattern
+    from semiactive.rig.plant import channel_map
+    from semiactive.rig.recording import Recorder, Ring, companion_path, read_recording
+    from semiactive.rig.recording import to_result_table
+    from semiactive.rig.sensing_adapter import make_estimator
+    from semiactive.rig.timing import tune_process
+
+    check_range("duration", duration, 2 * cfg.period, cfg.safety.max_duration, "s")
+    if record is not None:
+        from semiactive.io.results import SUFFIXES
+
+        if Path(record).suffix.lower() not in SUFFIXES:
+            raise ConfigError("record", record, "a file ending in " + ", ".join(SUFFIXES))
+    ctrl = parse_controller(controller) if isinstance(controller, str) else controller
+    if not isinstance(ctrl, CompiledController):
+        raise ConfigError("controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)")
+    if cfg.estimator == "ideal" and not backend.provides_truth:
+        raise ConfigError("estimator.kind", "ideal", "kalman (this backend measures no true states)")
+    estimator = make_estimator(cfg)  # None for ideal
+    period = cfg.period
+    n_ticks = int(round(duration / period))
+    pattern = valve_pattern(disturbance, n_ticks, period, cfg.shaker, seed)
+    v_max = cfg.damper.v_max
+    ctx = ControlContext(cfg.vehicle, cfg.damper, period, v_max, seed)
+    ctrl.setup(ctx)
+    ctrl.reset(seed)
+    fp, ip, cst = ctrl.packed_arrays()
+    log = np.zeros(max(len(ctrl.log_names), 1))
+    lim = pack(RtLimits, travel_limit=cfg.safety.travel_limit, acc_limit=cfg.safety.acc_limit,
+               hold_ticks=cfg.safety.hold_ticks, stuck_ticks=cfg.safety.stuck_ticks,
+               v_max=v_max, cmd_min=cfg.driver.command_min, cmd_max=cfg.driver.command_max,
+               period=period, ideal=1.0 if estimator is None else 0.0)  # fmt: skip
+    rs = np.zeros(RtState.size)
+    rs[RtState.prev_raw : RtState.prev_raw + 8] = np.nan
+    qcode, scale, offset, vmin, vmax = channel_map(cfg)
+    meas = np.full(M.N_MEAS, np.nan)
+    chan = np.full(W.N_CHANNELS, np.nan)
+    truth = np.full(W.N_TRUTH, np.nan)
+    cols, units = record_columns(ctrl.log_names)
+    n_log = len(ctrl.log_names)
+    ring = Ring(len(cols))
+    _warm_up((True, chan, truth, 0.0, qcode, scale, offset, vmin, vmax, lim, rs, meas,
+              ctrl.kind, fp, ip, cst, log, ring.rows[0], True))  # fmt: skip
+    meta = {
+        "kind": "rig",
+        "rig_config": cfg.to_dict(),
+        "rig_toml": rig_text,
+        "calibration": {c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset}
+                        for c in cfg.channels},  # fmt: skip
+        "config": {"controller": ctrl.config(), "disturbance": disturbance, "duration": duration,
+                   "settle": settle, "seed": seed, "control_rate": cfg.loop_rate,
+                   "vehicle": cfg.vehicle.to_dict(), "damper": cfg.damper.to_dict()},  # fmt: skip
+        "run": {"settle": settle, "backend": backend.info()},
+        "versions": versions(),
+    }
+    tmpdir = None
+    if record is None:
+        tmpdir = tempfile.TemporaryDirectory(prefix="semiactive-rig-")
+        rec_path = Path(tmpdir.name) / "run.rec"
+    else:
+        rec_path = companion_path(record)
+    recorder = Recorder(ring, rec_path, cols, units, meta)
+
+    sm = StateMachine()
+    stats = LoopStats()
+    stats.process = tune_process(False)
+    fault_counts = np.zeros(len(FAULT_NAMES), dtype=np.int64)
+    pe = np.full(n_ticks, np.nan)
+    budget_ns = cfg.safety.overrun_fraction * period * 1e9
+    fault_ticks = cfg.safety.fault_ticks
+    rows, cap = ring.rows, ring.capacity
+    cmd_min = cfg.driver.command_min
+    ticks = 0
+    try:
+        sm.fire("arm")
+        backend.start(period)
+        backend.first_sample(chan, truth)
+        recorder.start()
+        sm.fire("start")
+        prev_seq, prev_arr = backend.seq, backend.arrival_ns
+        prev_late = backend.late_commands
+        late0 = prev_late
+        gc.disable()
+        with _StopFlag() as stop:
+            for k in range(n_ticks):
+                have = True if k == 0 else backend.read(chan, truth)
+                t_arr = time.perf_counter_ns()
+                row = rows[ring.written % cap]
+                running = sm.state == State.RUNNING
+                faults = control_tick(have, chan, truth, k * period, qcode, scale, offset, vmin,
+                                      vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log, row,
+                                      running)  # fmt: skip
+                if backend.late_commands != prev_late:
+                    faults |= F_LATE
+                    prev_late = backend.late_commands
+                if running and (faults & F_SEVERE or rs[RtState.bad_run] >= fault_ticks):
+                    sm.fire("fault")
+                    running = False
+                if running:
+                    valve = int(pattern[k])
+                    cmd = row[RecRow.command]
+                    flags = W.CMD_ARM | W.CMD_RUN_SHAKER
+                else:
+                    valve, cmd, flags = 0, cmd_min, W.CMD_STOP
+                    row[RecRow.voltage] = 0.0
+                    row[RecRow.command] = cmd
+                if not math.isfinite(cmd):  # last guard before packing (control_tick is finite)
+                    cmd = cmd_min
+                    stats.nonfinite_commands_blocked += 1
+                backend.write(cmd, valve, flags, int(sm.state))
+                t_done = time.perf_counter_ns()
+                if backend.paced and t_done - t_arr > budget_ns:
+                    faults |= F_OVERRUN
+                if have and k > 0 and backend.paced:
+                    pe[k] = ((backend.arrival_ns - prev_arr) - (backend.seq - prev_seq) * period * 1e9) * 1e-3
+                if have:
+                    prev_seq, prev_arr = backend.seq, backend.arrival_ns
+                row[RecRow.t] = k * period
+                row[RecRow.seq] = backend.seq
+                row[RecRow.lost] = 0.0 if have else 1.0
+                row[RecRow.faults] = faults
+                row[RecRow.state] = int(sm.state)
+                row[RecRow.period_error_us] = pe[k]
+                row[RecRow.step_us] = (t_done - t_arr) * 1e-3
+                row[RecRow.late_commands] = backend.late_commands - late0
+                row[RecRow.valve] = valve
+                if n_log:
+                    row[RecRow.size : RecRow.size + n_log] = log[:n_log]
+                ring.written += 1
+                ticks += 1
+                if faults:
+                    for b in range(len(FAULT_NAMES)):
+                        if faults >> b & 1:
+                            fault_counts[b] += 1
+                if sm.state == State.FAULT:
+                    break
+                if stop.estop:
+                    sm.fire("estop")
+                    break
+                if stop.requested or (stop_after is not None and k * period >= stop_after):
+                    sm.fire("stop")
+                    break
+            deadline_misses = backend.late_commands - late0
+            # STOPPING / FAULT / ESTOP: safe outputs until the rig confirms (<= 50 ticks)
+            flags = W.CMD_ESTOP if sm.state == State.ESTOP else W.CMD_STOP
+            for _ in range(50):
+                backend.write(cmd_min, 0, flags, int(sm.state))
+                if backend.rig_state == W.RIG_SAFE or not backend.paced:
+                    break
+                backend.read(chan, truth)
+            if sm.state == State.RUNNING:
+                sm.fire("stop")
+            if sm.state == State.STOPPING:
+                sm.fire("done")
+    finally:
+        gc.enable()
+        try:
+            backend.close()
+        finally:
+            recorder.close()
+    stats.ticks = ticks
+    stats.period_error_us = _percentiles(pe[:ticks])
+    stats.deadline_misses = int(deadline_misses)
+    stats.lost_packets = int(backend.lost_packets()) if hasattr(backend, "lost_packets") else 0
+    stats.late_packets = int(backend.late_packets)
+    stats.faults = {n: int(c) for n, c in zip(FAULT_NAMES, fault_counts, strict=True)}
+    stats.safe_state_events = [e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"]
+    stats.rig_events = [e for e in getattr(backend, "events", []) if e.get("event") != "safe_state"]
+    stats.final_state = sm.state.name
+    stats.transitions = [f"{a.name}-{e}->{b.name}" for a, e, b in sm.history]
+    stats.record_overruns = recorder.overruns
+    rec = read_recording(rec_path)
+    rec.metadata["recording"]["complete"] = True
+    table = to_result_table(rec, settle=min(settle, max(ticks * period - 1.0, 0.0)), stroke=None,
+                            extra_metrics={"loop": stats.to_dict()})  # fmt: skip
+    out = None
+    if record is not None:
+        out = str(write_table(record, table.columns, table.units, table.metadata))
+    if tmpdir is not None:
+        tmpdir.cleanup()
+    return RigRun(table, stats, out, None if record is None else str(rec_path))

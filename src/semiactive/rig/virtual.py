@@ -1,0 +1,309 @@
+"""The virtual rig: a separate process simulating the quarter-car rig in real time over UDP.
+
+``semiactive rig virtual [--port P] [--faults SPEC]`` binds 127.0.0.1 (loopback only unless
+``--host`` says otherwise) and speaks :mod:`semiactive.rig.protocol`:
+
+* It waits for a command packet with ``CMD_RESET``; the sender becomes its host.  It then
+  resets the physics to static equilibrium (plate on its lower stop, valve exhausted) and
+  runs its sample clock at ``rig.loop_rate``: at every tick it integrates the elapsed period
+  with the command in force (:func:`semiactive.rig.plant.rig_advance`), samples the sensors
+  and sends one sensor packet.
+* It holds the watchdog: when no valid command arrived for ``safety.watchdog`` seconds
+  (default 20 ms), or on ``CMD_STOP``/``CMD_ESTOP``, it forces the damper command to 0 and
+  exhausts the valve (state SAFE) and logs a ``safe_state`` event with
+  ``since_last_command_ms``.  This needs nothing from the host: a runtime killed with kill -9
+  stops sending, and the rig goes safe by itself.
+* After ``linger`` seconds in SAFE (physics still running, the plate settling) it stops
+  streaming and waits for the next RESET (or exits with ``--once``).
+
+State changes are logged as JSON lines on stdout: ``{"event": ..., "t": rig time [s], ...}``.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import socket
+import sys
+import time
+from typing import Any, TextIO
+
+import numpy as np
+
+from semiactive.models.kernels import N_STATE
+from semiactive.rig import plant as P
+from semiactive.rig import protocol as W
+from semiactive.rig.config import QUANTITIES, RigConfig
+from semiactive.rig.faults import FaultSpec
+from semiactive.rig.sensing_adapter import virtual_sensor_model
+from semiactive.rig.timing import sleep_until, tune_process
+
+
+class VirtualRig:
+    """Real-time virtual rig serving one host at a time over UDP.
+
+    Parameters
+    ----------
+    cfg : RigConfig
+        Rig description (vehicle, damper, shaker, driver, channels, watchdog).
+    host : str
+        Address to bind (default loopback).
+    port : int
+        UDP port (0: any free port; the ``listening`` event names it).
+    faults : FaultSpec, optional
+        Faults to inject into the sensor packets.
+    once : bool
+        Exit after the first session instead of waiting for the next RESET.
+    linger : float
+        Time kept running in SAFE before a session ends [s].
+    idle_timeout : float, optional
+        Exit when no RESET arrives for this long [s].
+    out : TextIO
+        Where the JSON lines go (stdout).
+    """
+
+    def __init__(self, cfg: RigConfig, *, host: str = "127.0.0.1", port: int = 0,
+                 faults: FaultSpec | None = None, once: bool = False, linger: float = 0.3,
+                 idle_timeout: float | None = None, out: TextIO | None = None,
+                 realtime: bool = False) -> None:  # fmt: skip
+        from semiactive.simulation.closed_loop import Plant
+        from semiactive.simulation.integrators import choose_step
+
+        self.cfg = cfg
+        self.faults = faults or FaultSpec()
+        self.once, self.linger, self.idle_timeout = once, linger, idle_timeout
+        self.out = out if out is not None else sys.stdout
+        self.realtime = realtime
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, port))
+        self.port = self.sock.getsockname()[1]
+        self.host = host
+        plant = Plant(cfg.vehicle, cfg.damper, 0.0)
+        self.vp, self.dp = plant.vp, plant.dp
+        self.h, self.n_sub = choose_step(cfg.period, cfg.vehicle, cfg.damper, None)
+        self.shp = P.pack_shaker(cfg)
+        self.cmap = P.channel_map(cfg)
+        self.sensor_model = virtual_sensor_model(cfg, cfg.virtual.seed)
+        self.t = 0.0
+        self.missed_clocks = 0
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        # Load (or compile) the kernels before serving: a first call inside a session would
+        # stall the sample clock for seconds.
+        s, k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(5))
+        sh = np.zeros(P.ShakerState.size)
+        P.rig_advance(s, sh, self.shp, 0, 0.0, 1, self.h, self.vp, self.dp, k1, k2, tmp)
+        P.rig_sample(s, sh, 0.0, self.cfg.period, self.vp, self.dp, der, np.zeros(13),
+                     *self.cmap, np.zeros(W.N_CHANNELS), np.zeros(W.N_TRUTH))  # fmt: skip
+
+    def emit(self, event: str, **fields: Any) -> None:
+        """Write one JSON line (``event``, rig time ``t`` [s], fields) and flush."""
+        self.out.write(json.dumps({"event": event, "t": round(self.t, 6), **fields}) + "\n")
+        self.out.flush()
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.sock.close()
+
+    def serve(self) -> None:
+        """Serve sessions until ``once``/``idle_timeout`` ends it (or KeyboardInterrupt)."""
+        granted = tune_process(self.realtime)
+        self.emit("listening", host=self.host, port=self.port, loop_rate=self.cfg.loop_rate,
+                  faults=self.faults.to_text(), process=granted)  # fmt: skip
+        buf = bytearray(2048)
+        try:
+            while True:
+                addr = self._wait_reset(buf)
+                if addr is None:
+                    break
+                self._session(addr)
+                if self.once:
+                    break
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.emit("exit")
+            self.close()
+
+    def _wait_reset(self, buf: bytearray) -> tuple[str, int] | None:
+        self.sock.settimeout(0.1)
+        t_start = time.monotonic()
+        while True:
+            if self.idle_timeout is not None and time.monotonic() - t_start > self.idle_timeout:
+                return None
+            try:
+                n, addr = self.sock.recvfrom_into(buf)
+            except TimeoutError:
+                continue
+            view = memoryview(buf)[:n]
+            if n == W.COMMAND_SIZE and W.check_buffer(view, W.COMMAND_SIZE, W.TYPE_COMMAND):
+                if W.CommandPacket.decode(view).flags & W.CMD_RESET:
+                    return addr
+
+    def _session(self, addr: tuple[str, int]) -> None:  # noqa: C901 - one tick, in order
+        cfg = self.cfg
+        sock = self.sock
+        sock.setblocking(False)
+        fs = self.faults
+        rng = np.random.default_rng(fs.seed if fs.seed is not None else cfg.virtual.seed)
+        qcode, scale, offset, vmin, vmax = self.cmap
+        fitted = np.flatnonzero(qcode >= 0)
+        stuck_ai = -1
+        if fs.stuck:
+            ch = cfg.channel(fs.stuck)
+            stuck_ai = ch.ai if ch is not None else -1
+        stuck_val = np.nan
+        period_ns = int(round(cfg.period * 1e9))
+        wd_ns = int(round(cfg.safety.watchdog * 1e9))
+        v_max = cfg.damper.v_max
+        cmin, cmax = cfg.driver.command_min, cfg.driver.command_max
+        delay0 = cfg.virtual.actuation_delay == 0
+
+        s = np.zeros(N_STATE)
+        sh = np.zeros(P.ShakerState.size)
+        k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(4))
+        meas = np.zeros(13)
+        chan = np.zeros(W.N_CHANNELS)
+        truth = np.zeros(W.N_TRUTH)
+        sbuf = bytearray(W.SENSOR_SIZE)
+        spkt = np.frombuffer(sbuf, dtype=W.SENSOR_DTYPE)
+        spkt["magic"], spkt["version"], spkt["type"] = W.MAGIC, W.VERSION, W.TYPE_SENSOR
+        rbuf = bytearray(2048)
+        cview = np.frombuffer(rbuf, dtype=W.COMMAND_DTYPE, count=1)
+        queue: collections.deque = collections.deque()
+
+        state = W.RIG_ACTIVE
+        latest = (0.0, 0, 0, -1)  # damper_cmd, valve, flags, ack_seq
+        applied = latest
+        last_cmd_seq = -1
+        late = dropped = bad = sent = 0
+        inj = {"drop": 0, "nan": 0, "stuck": 0, "delay": fs.delay}
+        safe_since = None
+        watchdog_flag = 0
+        self.t = 0.0
+        t0 = time.perf_counter_ns()
+        last_cmd_ns = t0
+        self.emit("reset", host=list(addr), period=cfg.period, steps_per_tick=self.n_sub)
+
+        def go_safe(reason: str, now: int) -> None:
+            nonlocal state, safe_since
+            state = W.RIG_SAFE
+            safe_since = now
+            self.emit("safe_state", reason=reason,
+                      since_last_command_ms=round((now - last_cmd_ns) * 1e-6, 3),
+                      damper_cmd=0.0, valve=0)  # fmt: skip
+
+        k = 0
+        while True:
+            if k > 0:
+                now = sleep_until(t0 + k * period_ns)
+                if now - (t0 + k * period_ns) > 2 * period_ns:
+                    # Fell behind (the OS did not run us): a hardware sample clock does not
+                    # burst to catch up either; re-anchor the clock and count the miss.
+                    self.missed_clocks += 1
+                    t0 = now - k * period_ns
+                # 1. every command that arrived during the last period
+                while True:
+                    try:
+                        n, src = sock.recvfrom_into(rbuf)
+                    except (BlockingIOError, InterruptedError):
+                        break
+                    if src != addr or n != W.COMMAND_SIZE or not W.check_buffer(
+                        memoryview(rbuf)[:n], W.COMMAND_SIZE, W.TYPE_COMMAND
+                    ):
+                        bad += 1
+                        continue
+                    c = cview[0]
+                    cseq = int(c["seq"])
+                    if last_cmd_seq >= 0:
+                        dropped += max(W.seq_gap(last_cmd_seq, cseq), 0)
+                    last_cmd_seq = cseq
+                    last_cmd_ns = time.perf_counter_ns()
+                    flags = int(c["flags"])
+                    if state == W.RIG_ACTIVE and flags & (W.CMD_STOP | W.CMD_ESTOP):
+                        go_safe("estop" if flags & W.CMD_ESTOP else "stop", last_cmd_ns)
+                    if int(c["ack_seq"]) >= latest[3]:
+                        latest = (float(c["damper_cmd"]), int(c["valve"]), flags, int(c["ack_seq"]))
+                # 2. deadline check and watchdog
+                cmd_late = latest[3] < k - 1
+                if cmd_late:
+                    late += 1
+                if state == W.RIG_ACTIVE and now - last_cmd_ns > wd_ns:
+                    watchdog_flag = W.SEN_WATCHDOG
+                    go_safe("watchdog", now)
+                # 3. the command in force over the period that just ended
+                if delay0:
+                    applied = latest
+                dcmd, valve, flags, _ = applied
+                if state != W.RIG_ACTIVE or not flags & W.CMD_ARM or not np.isfinite(dcmd):
+                    u, valve = 0.0, 0
+                else:
+                    u = v_max * (min(max(dcmd, cmin), cmax) - cmin) / (cmax - cmin)
+                    if not flags & W.CMD_RUN_SHAKER:
+                        valve = 0
+                if not delay0:
+                    applied = latest
+                ok = P.rig_advance(s, sh, self.shp, valve, u, self.n_sub, self.h, self.vp,
+                                   self.dp, k1, k2, tmp)  # fmt: skip
+                if not ok:
+                    self.emit("diverged", state=s.tolist())
+                    return
+                self.t = k * cfg.period
+                if safe_since is not None and now - safe_since > self.linger * 1e9:
+                    break
+            else:
+                cmd_late, valve = False, 0
+            # 4. sample, inject faults, send
+            P.rig_sample(s, sh, self.t, cfg.period, self.vp, self.dp, der, meas, qcode, scale,
+                         offset, vmin, vmax, chan, truth)  # fmt: skip
+            if self.sensor_model is not None:
+                self.sensor_model.apply(chan)
+            if stuck_ai >= 0 and self.t >= fs.stuck_at:
+                if np.isnan(stuck_val):
+                    stuck_val = float(np.float32(chan[stuck_ai]))
+                chan[stuck_ai] = stuck_val
+                inj["stuck"] += 1
+            draw_nan, draw_drop = rng.random(2)
+            if draw_nan < fs.nan:
+                chan[fitted[int(rng.integers(fitted.size))]] = np.nan
+                inj["nan"] += 1
+            p = spkt[0]
+            p["seq"] = k
+            p["time_ns"] = time.perf_counter_ns()
+            p["ack_seq"] = max(latest[3], 0)
+            p["rig_state"] = state
+            p["flags"] = W.SEN_TRUTH | watchdog_flag | (W.SEN_CMD_LATE if cmd_late else 0)
+            p["valve"] = valve
+            p["late_commands"] = late
+            p["dropped_commands"] = dropped
+            p["channels"] = chan
+            p["truth"] = truth
+            W.seal(sbuf, W.SENSOR_SIZE)
+            if draw_drop < fs.drop:
+                inj["drop"] += 1
+            elif fs.delay:
+                queue.append((k + fs.delay, bytes(sbuf)))
+            else:
+                sock.sendto(sbuf, addr)
+                sent += 1
+            while queue and queue[0][0] <= k:
+                sock.sendto(queue.popleft()[1], addr)
+                sent += 1
+            k += 1
+        self.emit("idle", ticks=k, sent=sent, injected=inj, late_commands=late,
+                  dropped_commands=dropped, bad_packets=bad,
+                  missed_clocks=self.missed_clocks)  # fmt: skip
+        sock.setblocking(True)
+
+
+def main_virtual(rig: str = "paper-rig", host: str = "127.0.0.1", port: int = 0,
+                 faults: str = "", once: bool = False, idle_timeout: float | None = None,
+                 realtime: bool = False) -> None:  # fmt: skip
+    """Entry point of ``semiactive rig virtual`` (see :class:`VirtualRig`)."""
+    cfg = RigConfig.load(rig)
+    VirtualRig(cfg, host=host, port=port, faults=FaultSpec.parse(faults), once=once,
+               idle_timeout=idle_timeout, realtime=realtime).serve()  # fmt: skip
+
+
+__all__ = ["QUANTITIES", "VirtualRig", "main_virtual"]
