@@ -187,6 +187,7 @@ class UdpBackend(Backend):
                 continue
             if n == W.SENSOR_SIZE and W.check_buffer(memoryview(self.rbuf)[:n], n, W.TYPE_SENSOR):
                 self.seq = int(self.sview[0]["seq"])
+                self.provides_truth = bool(int(self.sview[0]["flags"]) & W.SEN_TRUTH)
                 self.arrival_ns = time.perf_counter_ns()
                 self.expect_ns = self.arrival_ns
                 self.expect_seq = self.seq

@@ -427,8 +427,6 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     ctrl = parse_controller(controller) if isinstance(controller, str) else controller
     if not isinstance(ctrl, CompiledController):
         raise ConfigError("controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)")
-    if cfg.estimator == "ideal" and not backend.provides_truth:
-        raise ConfigError("estimator.kind", "ideal", "kalman (this backend measures no true states)")
     estimator = make_estimator(cfg)  # None for ideal
     period = cfg.period
     n_ticks = int(round(duration / period))
@@ -487,6 +485,8 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     try:
         sm.fire("arm")
         backend.start(period)
+        if estimator is None and not backend.provides_truth:
+            raise ConfigError("estimator.kind", "ideal", "kalman (this backend measures no true states)")
         backend.first_sample(chan, truth)
         recorder.start()
         sm.fire("start")
