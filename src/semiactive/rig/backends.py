@@ -48,9 +48,9 @@ class Backend(ABC):
         self.seq = -1  # sequence number of the last sample read
         self.arrival_ns = 0  # host clock at its arrival [ns]
         self.late_commands = 0  # rig-reported ticks whose command came too late
-        self.lost = 0  # samples that never arrived
-        self.late_packets = 0  # samples that arrived after their tick was given up
-        self.timeouts = 0  # ticks given up (no sample in time)
+        self.lost = 0  # samples that never arrived (sequence gaps)
+        self.late_packets = 0  # samples older than the last one (reordered, duplicated)
+        self.timeouts = 0  # waits that ended without a sample
         self.rig_state = W.RIG_IDLE
         self.paced = True  # False: replay as fast as possible (no period statistics)
 
@@ -59,8 +59,12 @@ class Backend(ABC):
         """Reset the rig and wait for its first sample (raises :class:`RigConnectionError`)."""
 
     @abstractmethod
-    def read(self, chan: np.ndarray, truth: np.ndarray) -> bool:
-        """Wait for the next tick; fill ``chan`` (8) [V] and ``truth`` (8); False if none came."""
+    def read(self, chan: np.ndarray, truth: np.ndarray) -> int:
+        """Wait for the next tick; fill ``chan`` (8) [V] and ``truth`` (8).
+
+        Returns the number of samples skipped before this one (>= 0), -1 (``TIMEOUT``) when
+        none came in time, or -2 (``END``) when the source is exhausted.
+        """
 
     @abstractmethod
     def write(self, damper_cmd: float, valve: int, flags: int, host_state: int) -> None:
@@ -117,7 +121,6 @@ class UdpBackend(Backend):
         self.cmd_seq = 0
         self.period_ns = 1_000_000
         self.expect_ns = 0
-        self.expect_seq = 0
 
     # -- spawned virtual rig ------------------------------------------------------------
     def _spawn(self, rig_toml: str) -> tuple[str, int]:
@@ -190,7 +193,6 @@ class UdpBackend(Backend):
                 self.provides_truth = bool(int(self.sview[0]["flags"]) & W.SEN_TRUTH)
                 self.arrival_ns = time.perf_counter_ns()
                 self.expect_ns = self.arrival_ns
-                self.expect_seq = self.seq
                 return
         raise RigConnectionError(f"no answer from the rig at {self.address[0]}:{self.address[1]}")
 
@@ -200,10 +202,13 @@ class UdpBackend(Backend):
         chan[:] = p["channels"]
         truth[:] = p["truth"]
 
-    def read(self, chan: np.ndarray, truth: np.ndarray) -> bool:
-        """Wait for the sample after the last one, up to half a period past its due time."""
+    def read(self, chan: np.ndarray, truth: np.ndarray) -> int:
+        """Wait for the next sample, up to half a period past its due time.
+
+        Returns the number of samples skipped before it (sequence gap, >= 0), or
+        ``TIMEOUT`` (-1) when none came in time (the next call waits one period longer).
+        """
         self.expect_ns += self.period_ns
-        self.expect_seq += 1
         give_up = self.expect_ns + self.period_ns // 2
         sock = self.sock
         p = self.sview[0]
@@ -211,7 +216,7 @@ class UdpBackend(Backend):
             left = give_up - time.perf_counter_ns()
             if left <= 0:
                 self.timeouts += 1
-                return False
+                return -1
             sock.settimeout(left * 1e-9)
             try:
                 n = sock.recv_into(self.rbuf)
@@ -221,11 +226,11 @@ class UdpBackend(Backend):
             if n != W.SENSOR_SIZE or not W.check_buffer(memoryview(self.rbuf)[:n], n, W.TYPE_SENSOR):
                 continue
             seq = int(p["seq"])
-            if seq < self.expect_seq:
-                self.late_packets += 1  # its tick was given up already
+            gap = W.seq_gap(self.seq, seq)
+            if gap >= 1 << 31:  # older than the last one (reordered or duplicated)
+                self.late_packets += 1
                 continue
-            self.lost += seq - self.expect_seq  # never seen: skipped over
-            self.expect_seq = seq
+            self.lost += gap
             self.seq = seq
             self.arrival_ns = now
             self.expect_ns = now  # re-anchor on the rig's clock
@@ -233,16 +238,15 @@ class UdpBackend(Backend):
             self.rig_state = int(p["rig_state"])
             chan[:] = p["channels"]
             truth[:] = p["truth"]
-            return True
+            return gap
 
     def write(self, damper_cmd: float, valve: int, flags: int, host_state: int) -> None:
         """Send one command packet answering the last sample."""
         self._send(damper_cmd, valve, flags, host_state)
 
     def lost_packets(self) -> int:
-        """Samples that never arrived: skipped sequence numbers plus ticks given up, less
-        those that came late."""
-        return self.lost + self.timeouts - self.late_packets
+        """Samples that never arrived (gaps in the sequence numbers)."""
+        return self.lost
 
     def close(self, wait: float = 3.0) -> None:
         """Close the socket; a spawned rig is waited for (it exits after its linger), then
@@ -314,18 +318,22 @@ class ReplayBackend(Backend):
         """Recorded ticks."""
         return len(self.chan)
 
-    def read(self, chan: np.ndarray, truth: np.ndarray) -> bool:
-        """The next recorded tick (False where the recording had lost it or at the end)."""
-        self.i += 1
-        if self.i >= len(self.chan):
-            return False
+    def read(self, chan: np.ndarray, truth: np.ndarray) -> int:
+        """The next recorded sample: the number of recorded-lost ticks skipped, or ``END``."""
+        gap = 0
+        while True:
+            self.i += 1
+            if self.i >= len(self.chan):
+                return -2
+            if not self.lost_flags[self.i]:
+                break
+            gap += 1
+        self.lost += gap
         self.seq = int(self.seqs[self.i])
         self.arrival_ns = time.perf_counter_ns()
-        if self.lost_flags[self.i]:
-            return False
         chan[:] = self.chan[self.i]
         truth[:] = self.truth[self.i]
-        return True
+        return gap
 
     def write(self, damper_cmd: float, valve: int, flags: int, host_state: int) -> None:
         """Discarded (nothing to actuate)."""

@@ -160,17 +160,30 @@ RESULT_FROM_RECORDING = {
 }  # fmt: skip
 
 
+def _fill_gaps(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    # Ticks without a valid sample (lost packets, NaN inputs; flagged in the ``lost`` and
+    # ``faults`` columns) are interpolated linearly in the contract columns, so metrics and
+    # spectra run; the raw ``ai*`` columns keep the NaN.
+    ok = np.isfinite(x)
+    if ok.all() or not ok.any():
+        return x
+    return np.interp(t, t[ok], x[ok])
+
+
 def to_result_table(rec: ResultTable, settle: float = 0.0, stroke: float | None = None,
                     extra_metrics: dict[str, Any] | None = None) -> ResultTable:  # fmt: skip
     """Result table in ``simulate``'s column contract, with its metrics, from a recording.
 
     ``tyre_defl`` = wheel_disp - road (from the estimates); every recorded column follows.
+    Non-finite values of the contract columns (ticks without a valid sample) are
+    interpolated linearly; the ``lost``/``faults`` columns say where.
     """
     from semiactive.metrics import compute_metrics
 
     cols: dict[str, np.ndarray] = {}
     for name, src in RESULT_FROM_RECORDING.items():
-        cols[name] = rec[src] if src else rec["wheel_disp"] - rec["road"]
+        x = rec[src] if src else rec["wheel_disp"] - rec["road"]
+        cols[name] = _fill_gaps(rec["t"], x) if name != "t" else x
     for c in rec.columns:
         if c not in cols:
             cols[c] = rec[c]

@@ -115,6 +115,8 @@ F_LOST, F_NAN, F_RANGE, F_STUCK, F_TRAVEL, F_ACC, F_NONFINITE, F_OVERRUN, F_LATE
 )
 FAULT_NAMES = ("lost", "nan", "out_of_range", "stuck", "travel", "acceleration",
                "nonfinite_command", "overrun", "late")  # fmt: skip
+#: :meth:`Backend.read` results besides a gap count >= 0.
+TIMEOUT, END = -1, -2
 F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on these
 F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
 
@@ -191,7 +193,6 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
     """
     faults = 0
     cal = np.full(5, np.nan)
-    n_fit = 0
     for i in range(8):
         row[RecRow.ai + i] = raw[i]
         row[RecRow.true + i] = truth[i]
@@ -199,13 +200,11 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         q = qcode[i]
         if q < 0:
             continue
-        n_fit += 1
         v = raw[i]
         if not have:
             continue
         if not np.isfinite(v):
-            faults |= F_NAN
-            rs[RtState.same + i] = 0.0
+            faults |= F_NAN  # (the stuck count carries on over a NaN sample)
             continue
         if v <= vmin[i] or v >= vmax[i]:
             faults |= F_RANGE
@@ -219,11 +218,16 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         faults |= F_LOST
     n_stuck = lim[RtLimits.stuck_ticks]
     if have and n_stuck > 0:
+        # A car input frozen while another car input moves is stuck (a rig at rest is not);
+        # the plate LVDT legitimately rests on an end stop, so it is not checked.
         n_same = 0
+        n_car = 0
         for i in range(8):
-            if qcode[i] >= 0 and rs[RtState.same + i] >= n_stuck:
-                n_same += 1
-        if 0 < n_same < n_fit:  # frozen while another input moves (a rig at rest is not stuck)
+            if qcode[i] >= 0 and qcode[i] != Q_PLATE:
+                n_car += 1
+                if rs[RtState.same + i] >= n_stuck:
+                    n_same += 1
+        if 0 < n_same < n_car:
             faults |= F_STUCK
     if np.isfinite(cal[Q_TRAVEL]) and abs(cal[Q_TRAVEL]) > lim[RtLimits.travel_limit]:
         faults |= F_TRAVEL
@@ -248,6 +252,7 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         meas[M.U_EFF] = truth[6]
     if np.isfinite(cal[Q_FORCE]):
         meas[M.FORCE] = cal[Q_FORCE]
+    row[RecRow.damper_force] = meas[M.FORCE]  # load cell where fitted, else the estimate
     row[RecRow.body_disp] = meas[M.ZS]
     row[RecRow.wheel_disp] = meas[M.ZU]
     row[RecRow.body_vel] = meas[M.VS]
@@ -307,6 +312,8 @@ class LoopStats:
     transitions: list[str] = field(default_factory=list)
     nonfinite_commands_blocked: int = 0
     record_overruns: int = 0
+    timeouts: int = 0
+    rig_silent: bool = False
     rig_events: list[dict[str, Any]] = field(default_factory=list)
     process: dict[str, bool] = field(default_factory=dict)
 
@@ -482,6 +489,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     rows, cap = ring.rows, ring.capacity
     cmd_min = cfg.driver.command_min
     ticks = 0
+    deadline_misses = 0
     try:
         sm.fire("arm")
         backend.start(period)
@@ -490,63 +498,95 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         backend.first_sample(chan, truth)
         recorder.start()
         sm.fire("start")
-        prev_seq, prev_arr = backend.seq, backend.arrival_ns
+        seq0 = backend.seq
+        prev_arr = backend.arrival_ns
         prev_late = backend.late_commands
         late0 = prev_late
+        # a rig silent for this long is gone (its own watchdog has made it safe long before)
+        silence_ns = max(0.25, 10 * cfg.safety.watchdog) * 1e9
         gc.disable()
-        with _StopFlag() as stop:
-            for k in range(n_ticks):
-                have = True if k == 0 else backend.read(chan, truth)
-                t_arr = time.perf_counter_ns()
-                row = rows[ring.written % cap]
-                running = sm.state == State.RUNNING
-                faults = control_tick(have, chan, truth, k * period, qcode, scale, offset, vmin,
-                                      vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log, row,
-                                      running)  # fmt: skip
-                if backend.late_commands != prev_late:
-                    faults |= F_LATE
-                    prev_late = backend.late_commands
-                if running and (faults & F_SEVERE or rs[RtState.bad_run] >= fault_ticks):
-                    sm.fire("fault")
-                    running = False
-                if running:
-                    valve = int(pattern[k])
-                    cmd = row[RecRow.command]
-                    flags = W.CMD_ARM | W.CMD_RUN_SHAKER
-                else:
-                    valve, cmd, flags = 0, cmd_min, W.CMD_STOP
-                    row[RecRow.voltage] = 0.0
-                    row[RecRow.command] = cmd
-                if not math.isfinite(cmd):  # last guard before packing (control_tick is finite)
-                    cmd = cmd_min
-                    stats.nonfinite_commands_blocked += 1
+
+        def tick(k: int, have: bool, send: bool) -> int:
+            """One tick (row k); returns its fault bits."""
+            nonlocal prev_late, prev_arr
+            t_arr = time.perf_counter_ns()
+            row = rows[ring.written % cap]
+            running = sm.state == State.RUNNING
+            faults = control_tick(have, chan, truth, k * period, qcode, scale, offset, vmin,
+                                  vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log, row,
+                                  running)  # fmt: skip
+            if have and backend.late_commands != prev_late:
+                faults |= F_LATE
+                prev_late = backend.late_commands
+            if running and (faults & F_SEVERE or rs[RtState.bad_run] >= fault_ticks):
+                sm.fire("fault")
+                running = False
+            if running:
+                valve = int(pattern[k])
+                cmd = row[RecRow.command]
+                flags = W.CMD_ARM | W.CMD_RUN_SHAKER
+            else:
+                valve, cmd, flags = 0, cmd_min, W.CMD_STOP
+                row[RecRow.voltage] = 0.0
+                row[RecRow.command] = cmd
+            if not math.isfinite(cmd):  # last guard before packing (control_tick is finite)
+                cmd = cmd_min
+                stats.nonfinite_commands_blocked += 1
+            if send:
                 backend.write(cmd, valve, flags, int(sm.state))
-                t_done = time.perf_counter_ns()
-                if backend.paced and t_done - t_arr > budget_ns:
-                    faults |= F_OVERRUN
-                if have and k > 0 and backend.paced:
-                    pe[k] = ((backend.arrival_ns - prev_arr) - (backend.seq - prev_seq) * period * 1e9) * 1e-3
-                if have:
-                    prev_seq, prev_arr = backend.seq, backend.arrival_ns
-                row[RecRow.t] = k * period
-                row[RecRow.seq] = backend.seq
-                row[RecRow.lost] = 0.0 if have else 1.0
-                row[RecRow.faults] = faults
-                row[RecRow.state] = int(sm.state)
-                row[RecRow.period_error_us] = pe[k]
-                row[RecRow.step_us] = (t_done - t_arr) * 1e-3
-                row[RecRow.late_commands] = backend.late_commands - late0
-                row[RecRow.valve] = valve
-                if n_log:
-                    row[RecRow.size : RecRow.size + n_log] = log[:n_log]
-                ring.written += 1
-                ticks += 1
-                if faults:
-                    for b in range(len(FAULT_NAMES)):
-                        if faults >> b & 1:
-                            fault_counts[b] += 1
-                if sm.state == State.FAULT:
+            t_done = time.perf_counter_ns()
+            if send and backend.paced and t_done - t_arr > budget_ns:
+                faults |= F_OVERRUN
+            if have and k > 0 and backend.paced:
+                pe[k] = (backend.arrival_ns - prev_arr) * 1e-3 - period * 1e6
+            if have:
+                prev_arr = backend.arrival_ns
+            row[RecRow.t] = k * period
+            row[RecRow.seq] = seq0 + k
+            row[RecRow.lost] = 0.0 if have else 1.0
+            row[RecRow.faults] = faults
+            row[RecRow.state] = int(sm.state)
+            row[RecRow.period_error_us] = pe[k]
+            row[RecRow.step_us] = (t_done - t_arr) * 1e-3
+            row[RecRow.late_commands] = backend.late_commands - late0
+            row[RecRow.valve] = valve
+            if n_log:
+                row[RecRow.size : RecRow.size + n_log] = log[:n_log]
+            ring.written += 1
+            if faults:
+                for b in range(len(FAULT_NAMES)):
+                    if faults >> b & 1:
+                        fault_counts[b] += 1
+            return faults
+
+        with _StopFlag() as stop:
+            k = 0
+            tick(0, True, True)
+            ticks = 1
+            while k < n_ticks - 1 and sm.state == State.RUNNING:
+                gap = backend.read(chan, truth)
+                if gap == END:
                     break
+                if gap == TIMEOUT:
+                    stats.timeouts += 1
+                    if time.perf_counter_ns() - prev_arr > silence_ns:
+                        # the rig has been silent for its own watchdog time: it is safe
+                        # already, or gone; either way the run cannot continue
+                        fault_counts[0] += 1
+                        sm.fire("fault")
+                        stats.rig_silent = True
+                        break
+                    continue
+                # samples that never arrived: rows marked lost, the safe-output rule
+                for _ in range(min(gap, n_ticks - 1 - k)):
+                    k += 1
+                    tick(k, False, False)
+                    ticks += 1
+                if k >= n_ticks - 1 or sm.state != State.RUNNING:
+                    break
+                k += 1
+                tick(k, True, True)
+                ticks += 1
                 if stop.estop:
                     sm.fire("estop")
                     break
@@ -574,7 +614,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     stats.ticks = ticks
     stats.period_error_us = _percentiles(pe[:ticks])
     stats.deadline_misses = int(deadline_misses)
-    stats.lost_packets = int(backend.lost_packets()) if hasattr(backend, "lost_packets") else 0
+    stats.lost_packets = int(backend.lost)
     stats.late_packets = int(backend.late_packets)
     stats.faults = {n: int(c) for n, c in zip(FAULT_NAMES, fault_counts, strict=True)}
     stats.safe_state_events = [e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"]

@@ -259,14 +259,19 @@ class VirtualRig:
                          offset, vmin, vmax, chan, truth)  # fmt: skip
             if self.sensor_model is not None:
                 self.sensor_model.apply(chan)
-            if stuck_ai >= 0 and self.t >= fs.stuck_at:
+            # Faults are injected while ACTIVE only (a SAFE rig's packets are not read), and
+            # counted when the faulty packet is sent: the counts are what a host can see.
+            draw_nan, draw_drop = rng.random(2)
+            pick = fitted[int(rng.integers(fitted.size))]
+            faulty = state == W.RIG_ACTIVE
+            drop = faulty and draw_drop < fs.drop
+            if faulty and stuck_ai >= 0 and self.t >= fs.stuck_at:
                 if np.isnan(stuck_val):
                     stuck_val = float(np.float32(chan[stuck_ai]))
                 chan[stuck_ai] = stuck_val
-                inj["stuck"] += 1
-            draw_nan, draw_drop = rng.random(2)
-            if draw_nan < fs.nan:
-                chan[fitted[int(rng.integers(fitted.size))]] = np.nan
+                inj["stuck"] += 0 if drop else 1
+            if faulty and draw_nan < fs.nan and not drop:
+                chan[pick] = np.nan
                 inj["nan"] += 1
             p = spkt[0]
             p["seq"] = k
@@ -280,7 +285,7 @@ class VirtualRig:
             p["channels"] = chan
             p["truth"] = truth
             W.seal(sbuf, W.SENSOR_SIZE)
-            if draw_drop < fs.drop:
+            if drop:
                 inj["drop"] += 1
             elif fs.delay:
                 queue.append((k + fs.delay, bytes(sbuf)))
