@@ -46,7 +46,7 @@ def test_missing_required_channel():
 
 def test_file_and_values(tmp_path):
     p = tmp_path / "rig.toml"
-    p.write_text(PAPER_RIG_TOML.replace('preset = "paper-rig"', "ms = 100.0\nmu = 50.0\nks = 1e4\nkt = 1e5\ncs = 500.0"))
+    p.write_text(PAPER_RIG_TOML.replace('preset = "paper-rig"', "ms = 100.0\nmu = 50.0\nks = 1e4\nkt = 1e5\ncs = 500.0", 1))
     cfg = RigConfig.load(p)
     assert cfg.vehicle.ms == 100.0 and cfg.source == str(p)
     with pytest.raises(ConfigError, match="rig"):

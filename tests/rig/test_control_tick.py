@@ -10,6 +10,7 @@ from semiactive.control.registry import parse_controller
 from semiactive.rig import runtime as R
 from semiactive.rig.config import RigConfig
 from semiactive.rig.plant import channel_map
+from semiactive.rig.sensing_adapter import estimator_arrays
 
 CFG = RigConfig.load("paper-rig")
 
@@ -32,6 +33,7 @@ class Tick:
         self.row = np.zeros(R.RecRow.size + 8)
         self.log = np.zeros(8)
         self.k = 0
+        self.ea = estimator_arrays(CFG)
 
     def __call__(self, raw=None, have=True, truth=None, run=True):
         if raw is None:
@@ -41,7 +43,8 @@ class Tick:
         self.k += 1
         f = R.control_tick(have, np.asarray(raw, float), truth, self.k * 1e-3, *self.cmap,
                            self.lim, self.rs, self.meas, self.ctrl.kind, self.fp, self.ip,
-                           self.cst, self.log, self.row, run)  # fmt: skip
+                           self.cst, self.log, self.row, run, self.ea.fp, self.ea.state,
+                           self.ea.out)  # fmt: skip
         return f, self.row[R.RecRow.voltage], self.row[R.RecRow.command]
 
 

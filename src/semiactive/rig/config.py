@@ -115,6 +115,9 @@ watchdog = 0.02             # rig side: no command for this long -> damper 0, va
 [estimator]
 kind = "ideal"              # ideal (virtual rig's true states: an upper bound) | kalman
 
+[sensors]                   # sensor models (semiactive.sensing): the virtual rig's noise and
+preset = "paper-rig"        # the Kalman estimator's sensor description; or channel tables
+
 [virtual]                   # the virtual rig (semiactive rig virtual)
 noise = false               # sensor noise/quantisation/delay from the sensing package
 actuation_delay = 1         # ticks between a command's sensor sample and its application
@@ -292,7 +295,11 @@ class Daq:
 
 @dataclass(frozen=True)
 class RigConfig:
-    """A complete rig description (see the module docstring and :data:`PAPER_RIG_TOML`)."""
+    """A complete rig description (see the module docstring and :data:`PAPER_RIG_TOML`).
+
+    ``sensors`` is the ``[sensors]`` table in the form of
+    :meth:`semiactive.sensing.SensorSet.from_mapping`.
+    """
 
     name: str
     loop_rate: float
@@ -307,6 +314,7 @@ class RigConfig:
     estimator: str = "ideal"
     virtual: Virtual = field(default_factory=Virtual)
     daq: Daq = field(default_factory=Daq)
+    sensors: dict[str, Any] = field(default_factory=lambda: {"preset": "paper-rig"})
     source: str = "paper-rig"
 
     def __post_init__(self) -> None:
@@ -322,6 +330,9 @@ class RigConfig:
             raise ConfigError("channels.ai", ais, "distinct analog inputs 0..7")
         if self.estimator not in ESTIMATORS:
             raise ConfigError("estimator.kind", self.estimator, "one of " + ", ".join(ESTIMATORS))
+        from semiactive.rig.sensing_adapter import sensor_set
+
+        sensor_set(self)  # validates the [sensors] table (one-line errors of the sensing package)
 
     @property
     def period(self) -> float:
@@ -340,7 +351,7 @@ class RigConfig:
     def from_mapping(cls, data: dict[str, Any], source: str = "custom") -> RigConfig:
         """Validate a parsed rig TOML (see :data:`PAPER_RIG_TOML`)."""
         top = {"rig", "vehicle", "damper", "stroke", "channels", "shaker", "driver", "safety",
-               "estimator", "virtual", "daq"}  # fmt: skip
+               "estimator", "virtual", "daq", "sensors"}  # fmt: skip
         unknown = sorted(set(data) - top)
         if unknown:
             raise ConfigError(unknown[0], "table", "known tables: " + ", ".join(sorted(top)))
@@ -386,6 +397,7 @@ class RigConfig:
             estimator=str(est.get("kind", "ideal")),
             virtual=Virtual(**_table(data, "virtual", set(Virtual.__dataclass_fields__))),
             daq=Daq(**_table(data, "daq", set(Daq.__dataclass_fields__))),
+            sensors=dict(data.get("sensors", {"preset": "paper-rig"})),
             source=source,
         )
 

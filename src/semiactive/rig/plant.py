@@ -31,6 +31,7 @@ from semiactive._layout import layout, pack
 from semiactive.models.kernels import KT, N_STATE, U, ZU, ros2_step
 from semiactive.models.vehicle import G_STANDARD
 from semiactive.control import measurements as M
+from semiactive.rig.sensing_adapter import N_CHANNELS, Ch
 from semiactive.simulation import kernels as K
 
 #: Shaker and driver state: plate position [m], velocity [m/s], gauge pressure [Pa],
@@ -135,36 +136,27 @@ def rig_advance(s, sh, shp, valve, u_cmd, n_sub, h, vp, dp, k1, k2, tmp):
     return True
 
 
-# Quantity codes of the channel map (order of semiactive.rig.config.QUANTITIES).
-Q_BODY_ACC, Q_WHEEL_ACC, Q_TRAVEL, Q_FORCE, Q_PLATE = range(5)
+# Quantity codes of the channel map: the sensing package's channel indices.
+Q_BODY_ACC, Q_WHEEL_ACC, Q_TRAVEL = Ch.body_acc, Ch.wheel_acc, Ch.susp_travel
+Q_FORCE, Q_PLATE, Q_COMMAND = Ch.damper_force, Ch.road, Ch.command
 
 
 @numba.njit(cache=True)
-def rig_sample(s, sh, t, dt, vp, dp, der, meas, qcode, scale, offset, vmin, vmax, chan, truth):
-    """Sample the rig at time ``t``: ideal analog inputs [V] and the truth block.
+def rig_sample(s, sh, t, dt, vp, dp, der, meas, phys, truth):
+    """Sample the rig at time ``t``: true sensor channels and the truth block.
 
-    ``qcode[i]`` is the quantity on input i (-1: unused, NaN), converted with the inverse
-    calibration ``volts = value / scale + offset`` and clipped to [vmin, vmax] (the ADC's
-    range).  ``truth`` receives :data:`semiactive.rig.protocol.TRUTH_NAMES`.
+    ``phys`` receives the true value of every sensing channel (channel order,
+    :data:`semiactive.sensing.Ch`: body and wheel acceleration, travel, damper force, plate
+    position, effective voltage); ``truth`` the protocol's truth block
+    (:data:`semiactive.rig.protocol.TRUTH_NAMES`).  Returns the damper force [N].
     """
     force = K.measure(s, t, sh[ShakerState.x], dt, vp, dp, der, meas)
-    for i in range(chan.size):
-        q = qcode[i]
-        if q < 0:
-            chan[i] = np.nan
-            continue
-        if q == Q_BODY_ACC:
-            val = meas[M.AS]
-        elif q == Q_WHEEL_ACC:
-            val = meas[M.AU]
-        elif q == Q_TRAVEL:
-            val = meas[M.TRAVEL]
-        elif q == Q_FORCE:
-            val = force
-        else:
-            val = sh[ShakerState.x]
-        volts = val / scale[i] + offset[i]
-        chan[i] = min(max(volts, vmin[i]), vmax[i])
+    phys[Q_BODY_ACC] = meas[M.AS]
+    phys[Q_WHEEL_ACC] = meas[M.AU]
+    phys[Q_TRAVEL] = s[0] - s[1]
+    phys[Q_FORCE] = force
+    phys[Q_PLATE] = sh[ShakerState.x]
+    phys[Q_COMMAND] = s[U]
     truth[0] = s[0]
     truth[1] = s[1]
     truth[2] = s[2]
@@ -176,11 +168,25 @@ def rig_sample(s, sh, t, dt, vp, dp, der, meas, qcode, scale, offset, vmin, vmax
     return force
 
 
-def channel_map(cfg) -> tuple[np.ndarray, ...]:
-    """(qcode int64, scale, offset, vmin, vmax) arrays over the 8 analog inputs."""
-    from semiactive.rig.config import QUANTITIES
+@numba.njit(cache=True)
+def to_volts(y, qcode, scale, offset, vmin, vmax, chan):
+    """Analog inputs [V] from channel values ``y``: ``volts = y / scale + offset`` clipped to
+    the input range [vmin, vmax] (the ADC rails); NaN where no quantity is wired (or ``y``
+    is NaN)."""
+    for i in range(chan.size):
+        q = qcode[i]
+        if q < 0:
+            chan[i] = np.nan
+            continue
+        volts = y[q] / scale[i] + offset[i]
+        chan[i] = min(max(volts, vmin[i]), vmax[i]) if np.isfinite(volts) else np.nan
 
-    codes = {q: i for i, q in enumerate(QUANTITIES)}
+
+def channel_map(cfg) -> tuple[np.ndarray, ...]:
+    """(qcode int64, scale, offset, vmin, vmax) arrays over the 8 analog inputs; ``qcode`` is
+    the sensing channel index of each input (-1: unused)."""
+    from semiactive.rig.sensing_adapter import QUANTITY_CHANNEL as codes
+
     qcode = np.full(8, -1, dtype=np.int64)
     scale = np.ones(8)
     offset = np.zeros(8)

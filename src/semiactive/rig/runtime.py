@@ -50,7 +50,8 @@ from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
 from semiactive.errors import ConfigError
 from semiactive.rig import protocol as W
-from semiactive.rig.plant import Q_BODY_ACC, Q_FORCE, Q_PLATE, Q_TRAVEL, Q_WHEEL_ACC
+from semiactive.rig.plant import Q_BODY_ACC, Q_FORCE, Q_PLATE, Q_TRAVEL
+from semiactive.rig.sensing_adapter import EST_OUT, N_CHANNELS, estimator_step
 
 
 class State(enum.IntEnum):
@@ -121,7 +122,7 @@ F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on t
 F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
 
 #: Runtime state of the safe-output rule and the stuck detector.
-RtState = layout("RtState", last_valid=1, hold=1, bad_run=1, prev_raw=8, same=8)
+RtState = layout("RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=8, same=8)
 #: Limits packed for :func:`control_tick`.
 RtLimits = layout(
     "RtLimits", travel_limit=1, acc_limit=1, hold_ticks=1, stuck_ticks=1, v_max=1,
@@ -164,7 +165,7 @@ def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str
 
 @numba.njit(cache=True)
 def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
-                 fp, ip, cst, log, row, run_controller):  # fmt: skip
+                 fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
     """One control tick; returns the fault bits and writes ``row`` (:data:`RecRow`).
 
     Parameters
@@ -182,17 +183,22 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
     rs : ndarray
         :data:`RtState`, in place.
     meas : ndarray
-        Measurement vector for the controller; with ``lim[ideal] == 0`` the caller has
-        filled the estimated states, this fills the measured ones.
+        Measurement vector of the controller (:mod:`semiactive.control.measurements`),
+        written here: the measured slots from the calibrated inputs, the state slots from the
+        truth block (``lim[ideal] != 0``) or from the estimator.
     kind, fp, ip, cst, log :
         Built-in controller (see :mod:`semiactive.control.dispatch`).
     row : ndarray
         Record row, written in place (``voltage`` and ``command`` are the outputs).
     run_controller : bool
         False in the safe states: the outputs are 0 whatever the inputs.
+    efp, est, eo : ndarray
+        Estimator parameters, state (in place) and outputs
+        (:mod:`semiactive.rig.sensing_adapter`); a tick with a lost sample or a NaN input
+        does not update the estimator (the estimates of the previous tick stand).
     """
     faults = 0
-    cal = np.full(5, np.nan)
+    cal = np.full(N_CHANNELS, np.nan)
     for i in range(8):
         row[RecRow.ai + i] = raw[i]
         row[RecRow.true + i] = truth[i]
@@ -237,10 +243,9 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         row[_CAL_OFFSET[q]] = cal[q]
     # the controller's view
     meas[M.T] = t
-    meas[M.AS] = cal[Q_BODY_ACC]
-    meas[M.AU] = cal[Q_WHEEL_ACC]
-    meas[M.TRAVEL] = cal[Q_TRAVEL]
     meas[M.DT] = lim[RtLimits.period]
+    for c in range(N_CHANNELS):
+        meas[M.CHANNEL_SLOTS[c]] = cal[c]
     if lim[RtLimits.ideal] != 0.0:
         meas[M.ZS] = truth[0]
         meas[M.ZU] = truth[1]
@@ -248,10 +253,17 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         meas[M.VU] = truth[3]
         meas[M.TRAVEL_VEL] = truth[2] - truth[3]
         meas[M.ROAD] = truth[4]
-        meas[M.FORCE] = truth[5]
+        meas[M.FORCE] = truth[5] if not np.isfinite(cal[Q_FORCE]) else cal[Q_FORCE]
         meas[M.U_EFF] = truth[6]
-    if np.isfinite(cal[Q_FORCE]):
-        meas[M.FORCE] = cal[Q_FORCE]
+    elif (faults & (F_LOST | F_NAN)) == 0:
+        estimator_step(efp, est, cal, rs[RtState.v_prev], eo)
+        meas[M.ZS] = eo[EST_OUT.body_disp]
+        meas[M.ZU] = eo[EST_OUT.wheel_disp]
+        meas[M.VS] = eo[EST_OUT.body_vel]
+        meas[M.VU] = eo[EST_OUT.wheel_vel]
+        meas[M.TRAVEL_VEL] = eo[EST_OUT.susp_vel]
+        meas[M.ROAD] = eo[EST_OUT.road]
+        meas[M.FORCE] = eo[EST_OUT.damper_force]
     row[RecRow.damper_force] = meas[M.FORCE]  # load cell where fitted, else the estimate
     row[RecRow.body_disp] = meas[M.ZS]
     row[RecRow.wheel_disp] = meas[M.ZU]
@@ -294,6 +306,7 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         u = 0.0
     row[RecRow.voltage] = u
     row[RecRow.command] = cmd
+    rs[RtState.v_prev] = u
     return faults
 
 
@@ -422,7 +435,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     from semiactive.rig.plant import channel_map
     from semiactive.rig.recording import Recorder, Ring, companion_path, read_recording
     from semiactive.rig.recording import to_result_table
-    from semiactive.rig.sensing_adapter import make_estimator
+    from semiactive.rig.sensing_adapter import estimator_arrays
     from semiactive.rig.timing import tune_process
 
     check_range("duration", duration, 2 * cfg.period, cfg.safety.max_duration, "s")
@@ -434,7 +447,8 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     ctrl = parse_controller(controller) if isinstance(controller, str) else controller
     if not isinstance(ctrl, CompiledController):
         raise ConfigError("controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)")
-    estimator = make_estimator(cfg)  # None for ideal
+    ea = estimator_arrays(cfg)
+    estimator = ea.estimator  # None for ideal
     period = cfg.period
     n_ticks = int(round(duration / period))
     pattern = valve_pattern(disturbance, n_ticks, period, cfg.shaker, seed)
@@ -457,8 +471,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     cols, units = record_columns(ctrl.log_names)
     n_log = len(ctrl.log_names)
     ring = Ring(len(cols))
+    efp, est, eo = ea.fp, ea.state, ea.out
     _warm_up((True, chan, truth, 0.0, qcode, scale, offset, vmin, vmax, lim, rs, meas,
-              ctrl.kind, fp, ip, cst, log, ring.rows[0], True))  # fmt: skip
+              ctrl.kind, fp, ip, cst, log, ring.rows[0], True, efp, est, eo))  # fmt: skip
     meta = {
         "kind": "rig",
         "rig_config": cfg.to_dict(),
@@ -469,6 +484,8 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
                    "settle": settle, "seed": seed, "control_rate": cfg.loop_rate,
                    "vehicle": cfg.vehicle.to_dict(), "damper": cfg.damper.to_dict()},  # fmt: skip
         "run": {"settle": settle, "backend": backend.info()},
+        "sensing": {"estimator": cfg.estimator, "sensors": dict(cfg.sensors),
+                    "design": ea.to_dict()},  # fmt: skip
         "versions": versions(),
     }
     tmpdir = None
@@ -514,7 +531,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             running = sm.state == State.RUNNING
             faults = control_tick(have, chan, truth, k * period, qcode, scale, offset, vmin,
                                   vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log, row,
-                                  running)  # fmt: skip
+                                  running, efp, est, eo)  # fmt: skip
             if have and backend.late_commands != prev_late:
                 faults |= F_LATE
                 prev_late = backend.late_commands

@@ -1,52 +1,103 @@
 """The rig's one point of contact with :mod:`semiactive.sensing` (sensor models, estimator).
 
 Every use of the sensing package by the rig goes through this module, so a change of that
-API is one edit here.  The virtual rig takes its sensor noise, quantisation and delay from
-the sensing package's sensor model, and the runtime takes its state estimator from it;
-neither is implemented a second time in :mod:`semiactive.rig`.
+API is one edit here.  The virtual rig takes its sensor noise, bias, anti-alias filter,
+range, ADC quantisation and delay from the sensing package's compiled sensor model
+(:func:`semiactive.sensing.sensor_step`), and the runtime takes its state estimator from
+:func:`semiactive.sensing.design_estimator` / ``estimator_step``; neither is implemented a
+second time in :mod:`semiactive.rig`.
+
+Quantities of the rig TOML map to sensing channels one to one (``plate_pos`` is the sensing
+channel ``road``, the shaker plate); :data:`QUANTITY_CHANNEL` holds the map.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from semiactive.errors import ConfigError
+import numpy as np
+
+from semiactive.control.rng import rng_new
+from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
+from semiactive.sensing.estimator import N_EST_OUT, EstFp, EstOut, Estimator, design_estimator
+from semiactive.sensing.estimator import estimator_step as estimator_step
+
+__all__ = [
+    "EST_OUT",
+    "N_CHANNELS",
+    "N_EST_OUT",
+    "QUANTITY_CHANNEL",
+    "Ch",
+    "EstimatorArrays",
+    "VirtualSensors",
+    "estimator_arrays",
+    "estimator_step",
+    "sensor_set",
+]
+
+#: Rig quantity -> sensing channel index (:data:`semiactive.sensing.Ch`).
+QUANTITY_CHANNEL = {
+    "body_acc": Ch.body_acc, "wheel_acc": Ch.wheel_acc, "susp_travel": Ch.susp_travel,
+    "damper_force": Ch.damper_force, "plate_pos": Ch.road,
+}  # fmt: skip
+#: Estimator outputs, the layout of :func:`estimator_step`'s ``out``.
+EST_OUT = EstOut
 
 
-def sensing_available() -> bool:
-    """True when :mod:`semiactive.sensing` is installed (branch h8-sensing)."""
-    try:
-        import semiactive.sensing  # noqa: F401
-    except ImportError:
-        return False
-    return True
+def sensor_set(cfg: Any) -> SensorSet:
+    """The rig's sensor set: its ``[sensors]`` table (the sensing package's TOML form)."""
+    return SensorSet.from_mapping(dict(cfg.sensors), name=f"rig:{cfg.name}")
 
 
-def virtual_sensor_model(cfg: Any, seed: int) -> Any | None:
-    """Sensor model of the virtual rig (None: ideal sensors, no noise/quantisation/delay).
+class VirtualSensors:
+    """The sensing package's sensor model applied to the virtual rig's true channels.
 
-    Raises
-    ------
-    ConfigError
-        ``virtual.noise = true`` while the sensing package is not available.
+    Parameters
+    ----------
+    sensors : SensorSet
+        Channels (noise, bias, filter, range, ADC, delay).
+    dt : float
+        Sample period [s].
+    seed : int
+        Seed of the noise stream.
     """
+
+    def __init__(self, sensors: SensorSet, dt: float, seed: int) -> None:
+        self.sensors = sensors
+        self.fp = sensors.packed(dt)
+        self.state = new_sensor_state()
+        self.rng = rng_new(int(seed))
+        self.out = np.zeros(N_CHANNELS)
+
+    def apply(self, truth: np.ndarray) -> np.ndarray:
+        """Sensor outputs (channel order; NaN where the set has no channel) for ``truth``."""
+        sensor_step(self.fp, self.state, self.rng, truth, self.out)
+        return self.out
+
+
+def virtual_sensor_model(cfg: Any, seed: int) -> VirtualSensors | None:
+    """Sensor model of the virtual rig (None with ``virtual.noise = false``: exact inputs)."""
     if not cfg.virtual.noise:
         return None
-    if not sensing_available():
-        raise ConfigError("virtual.noise", True, "false (semiactive.sensing is not installed)")
-    raise ConfigError("virtual.noise", True, "false (sensor noise model not wired yet)")
+    return VirtualSensors(sensor_set(cfg), cfg.period, seed)
 
 
-def make_estimator(cfg: Any) -> Any | None:
-    """State estimator of the runtime for ``estimator.kind`` (None for ``ideal``).
+class EstimatorArrays:
+    """Packed estimator of one run: parameters, state, output buffer."""
 
-    Raises
-    ------
-    ConfigError
-        ``kalman`` while the sensing package is not available.
-    """
+    def __init__(self, est: Estimator | None) -> None:
+        self.estimator = est
+        self.fp = est.packed() if est is not None else np.zeros(EstFp.size)
+        self.state = Estimator.new_state()
+        self.out = np.full(N_EST_OUT, np.nan)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Description stored in the run metadata."""
+        return {} if self.estimator is None else self.estimator.to_dict()
+
+
+def estimator_arrays(cfg: Any) -> EstimatorArrays:
+    """The runtime's estimator for ``estimator.kind`` (``ideal``: none, the truth block)."""
     if cfg.estimator == "ideal":
-        return None
-    if not sensing_available():
-        raise ConfigError("estimator.kind", cfg.estimator, "ideal (semiactive.sensing is not installed)")
-    raise ConfigError("estimator.kind", cfg.estimator, "ideal (Kalman estimator not wired yet)")
+        return EstimatorArrays(None)
+    return EstimatorArrays(design_estimator(cfg.vehicle, cfg.damper, sensor_set(cfg), cfg.period))

@@ -35,7 +35,8 @@ from semiactive.rig import plant as P
 from semiactive.rig import protocol as W
 from semiactive.rig.config import QUANTITIES, RigConfig
 from semiactive.rig.faults import FaultSpec
-from semiactive.rig.sensing_adapter import virtual_sensor_model
+from semiactive.control import measurements as M
+from semiactive.rig.sensing_adapter import N_CHANNELS, virtual_sensor_model
 from semiactive.rig.timing import sleep_until, tune_process
 
 
@@ -83,7 +84,6 @@ class VirtualRig:
         self.h, self.n_sub = choose_step(cfg.period, cfg.vehicle, cfg.damper, None)
         self.shp = P.pack_shaker(cfg)
         self.cmap = P.channel_map(cfg)
-        self.sensor_model = virtual_sensor_model(cfg, cfg.virtual.seed)
         self.t = 0.0
         self.missed_clocks = 0
         self._warm_up()
@@ -94,8 +94,10 @@ class VirtualRig:
         s, k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(5))
         sh = np.zeros(P.ShakerState.size)
         P.rig_advance(s, sh, self.shp, 0, 0.0, 1, self.h, self.vp, self.dp, k1, k2, tmp)
-        P.rig_sample(s, sh, 0.0, self.cfg.period, self.vp, self.dp, der, np.zeros(13),
-                     *self.cmap, np.zeros(W.N_CHANNELS), np.zeros(W.N_TRUTH))  # fmt: skip
+        phys = np.zeros(N_CHANNELS)
+        P.rig_sample(s, sh, 0.0, self.cfg.period, self.vp, self.dp, der, np.zeros(M.N_MEAS),
+                     phys, np.zeros(W.N_TRUTH))  # fmt: skip
+        P.to_volts(phys, *self.cmap, np.zeros(W.N_CHANNELS))
 
     def emit(self, event: str, **fields: Any) -> None:
         """Write one JSON line (``event``, rig time ``t`` [s], fields) and flush."""
@@ -163,7 +165,9 @@ class VirtualRig:
         s = np.zeros(N_STATE)
         sh = np.zeros(P.ShakerState.size)
         k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(4))
-        meas = np.zeros(13)
+        meas = np.zeros(M.N_MEAS)
+        phys = np.zeros(N_CHANNELS)
+        sensors = virtual_sensor_model(cfg, cfg.virtual.seed)
         chan = np.zeros(W.N_CHANNELS)
         truth = np.zeros(W.N_TRUTH)
         sbuf = bytearray(W.SENSOR_SIZE)
@@ -255,10 +259,9 @@ class VirtualRig:
             else:
                 cmd_late, valve = False, 0
             # 4. sample, inject faults, send
-            P.rig_sample(s, sh, self.t, cfg.period, self.vp, self.dp, der, meas, qcode, scale,
-                         offset, vmin, vmax, chan, truth)  # fmt: skip
-            if self.sensor_model is not None:
-                self.sensor_model.apply(chan)
+            P.rig_sample(s, sh, self.t, cfg.period, self.vp, self.dp, der, meas, phys, truth)
+            y = phys if sensors is None else sensors.apply(phys)
+            P.to_volts(y, qcode, scale, offset, vmin, vmax, chan)
             # Faults are injected while ACTIVE only (a SAFE rig's packets are not read), and
             # counted when the faulty packet is sent: the counts are what a host can see.
             draw_nan, draw_drop = rng.random(2)
