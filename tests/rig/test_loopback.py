@@ -120,3 +120,26 @@ def test_replay_backend_feeds_a_recording_back(tmp_path):
     # command missed the rig's tick aside, the inputs are identical)
     same = np.isclose(rep.table["voltage"], orig["voltage"], atol=1e-9)
     assert same.mean() > 0.99
+
+
+def test_rig_and_simulate_agree_without_noise_and_delay(tmp_path):
+    # Target: virtual rig without noise and delay vs simulate of the same configuration
+    # (the recorded plate position as the road): RMS body acceleration within 2 %.
+    from semiactive.rig.report import build_report, simulate_like
+
+    text = rig_toml(actuation_delay=0, lag=0.0, watchdog=0.2)
+    cfg = RigConfig.from_toml_text(text)
+    out = tmp_path / "runs" / "agree.h5"
+    res = run_rig(cfg, UdpBackend(spawn=True, rig_toml=text), controller="constant:voltage=0.8",
+                  disturbance="sine:frequency=2", duration=3.0, settle=1.0, record=str(out),
+                  rig_text=text)  # fmt: skip
+    sim = simulate_like(res.table)
+    t = res.table["t"]
+    sel = t >= 1.0
+    rig_rms = np.sqrt(np.mean(res.table["body_acc"][sel] ** 2))
+    sim_rms = sim.metrics["rms_body_acc"]
+    assert rig_rms > 0.5  # the shaker excites the car
+    assert abs(rig_rms / sim_rms - 1) < 0.02, (rig_rms, sim_rms)
+    paths = build_report(out.parent, tmp_path / "report")
+    text9 = (tmp_path / "report" / "table9.md").read_text()
+    assert "constant:voltage=0.8" in text9 and any(p.suffix == ".png" for p in paths)

@@ -480,7 +480,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         "rig_toml": rig_text,
         "calibration": {c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset}
                         for c in cfg.channels},  # fmt: skip
-        "config": {"controller": ctrl.config(), "disturbance": disturbance, "duration": duration,
+        "config": {"controller": ctrl.config(),
+                   "controller_spec": controller if isinstance(controller, str) else None,
+                   "disturbance": disturbance, "duration": duration,
                    "settle": settle, "seed": seed, "control_rate": cfg.loop_rate,
                    "vehicle": cfg.vehicle.to_dict(), "damper": cfg.damper.to_dict()},  # fmt: skip
         "run": {"settle": settle, "backend": backend.info()},
