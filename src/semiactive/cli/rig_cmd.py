@@ -76,6 +76,7 @@ def run_cmd(
     record: Annotated[Path | None, Opt(help="Result file (.h5/.csv/.parquet); <record>.rec is streamed.")] = None,
     faults: Annotated[str, Opt(help="Faults for --backend virtual (see rig virtual).")] = "",
     json_: Annotated[bool, Opt("--json", help="Print the metrics and the loop block as JSON.")] = False,
+    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")] = False,
 ) -> None:
     """Run one experiment: the paper's sequence as one command; Ctrl-C stops safely."""
 
@@ -87,10 +88,10 @@ def run_cmd(
 
         cfg = RigConfig.load(rig)
         text = rig_text(rig)
-        be = make_backend(backend, cfg, text, faults)
+        be = make_backend(backend, cfg, text, faults, realtime)
         res = run_rig(cfg, be, controller=controller, disturbance=disturbance, duration=duration,
                       record=None if record is None else str(record), seed=seed, settle=settle,
-                      rig_text=text)  # fmt: skip
+                      rig_text=text, realtime=realtime)  # fmt: skip
         m = dict(res.metrics)
         if json_:
             sys.stdout.write(json.dumps(m, default=str) + "\n")
@@ -142,13 +143,16 @@ def bench_cmd(
     duration: Annotated[float, Opt(help="Run time [s].")] = 60.0,
     controller: Annotated[str, Opt(help="Controller spec.")] = "fuzzy-de-pid",
     json_: Annotated[bool, Opt("--json", help="Print JSON.")] = False,
+    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO for the loop and the rig (Linux, if permitted).")] = False,
+    agreement_duration: Annotated[float, Opt(help="Run time of the rig-vs-simulate run [s].")] = 10.0,
 ) -> None:
     """Loop timing on the virtual rig over loopback (period error, misses, lost packets)."""
 
     def body() -> None:
         from semiactive.rig.bench import rig_bench
 
-        fig = rig_bench(duration=duration, controller=controller)
+        fig = rig_bench(duration=duration, controller=controller, realtime=realtime,
+                        agreement_duration=agreement_duration)  # fmt: skip
         sys.stdout.write(json.dumps(fig, indent=None if json_ else 1, default=str) + "\n")
 
     _handle(body)()

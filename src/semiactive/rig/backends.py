@@ -91,14 +91,17 @@ class UdpBackend(Backend):
         Rig TOML text for the spawned virtual rig.
     faults : str
         ``--faults`` passed to the spawned virtual rig.
+    realtime : bool
+        Start the virtual rig with ``--realtime`` (SCHED_FIFO where permitted).
     """
 
     name = "udp"
 
     def __init__(self, address: tuple[str, int] | None = None, *, spawn: bool = False,
-                 rig_toml: str | None = None, faults: str = "") -> None:  # fmt: skip
+                 rig_toml: str | None = None, faults: str = "", realtime: bool = False) -> None:  # fmt: skip
         super().__init__()
         self.spawn = spawn
+        self.realtime = realtime
         self.faults = faults
         self.events: list[dict[str, Any]] = []
         self.proc: subprocess.Popen | None = None
@@ -131,6 +134,8 @@ class UdpBackend(Backend):
                "--port", "0", "--once", "--idle-timeout", "60"]  # fmt: skip
         if self.faults:
             cmd += ["--faults", self.faults]
+        if self.realtime:
+            cmd.append("--realtime")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, bufsize=1)  # fmt: skip
         assert self.proc.stdout is not None
@@ -342,10 +347,11 @@ class ReplayBackend(Backend):
         return {"name": self.name, "path": str(self.path)}
 
 
-def make_backend(spec: str, cfg: Any, rig_toml: str, faults: str = "") -> Backend:
+def make_backend(spec: str, cfg: Any, rig_toml: str, faults: str = "",
+                 realtime: bool = False) -> Backend:  # fmt: skip
     """Backend for ``--backend virtual|nidaqmx|replay:PATH|HOST:PORT``."""
     if spec == "virtual":
-        return UdpBackend(spawn=True, rig_toml=rig_toml, faults=faults)
+        return UdpBackend(spawn=True, rig_toml=rig_toml, faults=faults, realtime=realtime)
     if faults:
         raise ConfigError("faults", faults, "empty unless --backend virtual (the rig injects them)")
     if spec == "nidaqmx":

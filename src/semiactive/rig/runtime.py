@@ -392,7 +392,8 @@ def _warm_up(args: tuple) -> None:
 def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             disturbance: str = "sine:frequency=2", duration: float = 10.0,
             record: str | None = None, seed: int = 0, settle: float = 0.0,
-            rig_text: str = "", stop_after: float | None = None) -> RigRun:  # fmt: skip
+            rig_text: str = "", stop_after: float | None = None,
+            realtime: bool = False) -> RigRun:  # fmt: skip
     """Run one experiment on ``backend`` (see the module docstring).
 
     Parameters
@@ -418,6 +419,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         The rig TOML text (stored in the metadata).
     stop_after : float, optional
         Request a stop after this time [s] as Ctrl-C would (tests).
+    realtime : bool
+        Request SCHED_FIFO and locked memory for this process (Linux, where permitted;
+        :func:`semiactive.rig.timing.tune_process`).
 
     Returns
     -------
@@ -500,7 +504,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
 
     sm = StateMachine()
     stats = LoopStats()
-    stats.process = tune_process(False)
+    stats.process = tune_process(realtime)
     fault_counts = np.zeros(len(FAULT_NAMES), dtype=np.int64)
     pe = np.full(n_ticks, np.nan)
     budget_ns = cfg.safety.overrun_fraction * period * 1e9
