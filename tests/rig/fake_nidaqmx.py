@@ -65,12 +65,34 @@ class _Chans:
     def __init__(self, task, kind):
         self.task, self.kind = task, kind
 
-    def add_ai_voltage_chan(self, physical_channel, name_to_assign_to_channel="", terminal_config=TerminalConfiguration.DEFAULT, min_val=-5.0, max_val=5.0):  # noqa: E501
-        _rec(self.task.name, "add_ai_voltage_chan", physical_channel, terminal_config=terminal_config, min_val=min_val, max_val=max_val)
+    def add_ai_voltage_chan(
+        self,
+        physical_channel,
+        name_to_assign_to_channel="",
+        terminal_config=TerminalConfiguration.DEFAULT,
+        min_val=-5.0,
+        max_val=5.0,
+    ):  # noqa: E501
+        _rec(
+            self.task.name,
+            "add_ai_voltage_chan",
+            physical_channel,
+            terminal_config=terminal_config,
+            min_val=min_val,
+            max_val=max_val,
+        )
         self.task.n_chan += 1
 
-    def add_ao_voltage_chan(self, physical_channel, name_to_assign_to_channel="", min_val=-10.0, max_val=10.0):
-        _rec(self.task.name, "add_ao_voltage_chan", physical_channel, min_val=min_val, max_val=max_val)
+    def add_ao_voltage_chan(
+        self, physical_channel, name_to_assign_to_channel="", min_val=-10.0, max_val=10.0
+    ):
+        _rec(
+            self.task.name,
+            "add_ao_voltage_chan",
+            physical_channel,
+            min_val=min_val,
+            max_val=max_val,
+        )
 
     def add_do_chan(self, lines, name_to_assign_to_lines=""):
         _rec(self.task.name, "add_do_chan", lines)
@@ -80,7 +102,14 @@ class _Timing:
     def __init__(self, task):
         self.task = task
 
-    def cfg_samp_clk_timing(self, rate, source="", active_edge=None, sample_mode=AcquisitionType.FINITE, samps_per_chan=1000):
+    def cfg_samp_clk_timing(
+        self,
+        rate,
+        source="",
+        active_edge=None,
+        sample_mode=AcquisitionType.FINITE,
+        samps_per_chan=1000,
+    ):
         _rec(self.task.name, "cfg_samp_clk_timing", rate, source=source, sample_mode=sample_mode)
 
 
@@ -150,7 +179,11 @@ class DigitalSingleChannelWriter:
 
 class AOExpirationState:
     def __init__(self, physical_channel, expiration_state, output_type):
-        self.physical_channel, self.expiration_state, self.output_type = physical_channel, expiration_state, output_type
+        self.physical_channel, self.expiration_state, self.output_type = (
+            physical_channel,
+            expiration_state,
+            output_type,
+        )
 
 
 class DOExpirationState:
@@ -166,10 +199,18 @@ class WatchdogTask:
         _rec("watchdog", "WatchdogTask", device_name, timeout=timeout)
 
     def cfg_watchdog_ao_expir_states(self, expiration_states):
-        _rec("watchdog", "cfg_watchdog_ao_expir_states", [(s.physical_channel, s.expiration_state, s.output_type) for s in expiration_states])
+        _rec(
+            "watchdog",
+            "cfg_watchdog_ao_expir_states",
+            [(s.physical_channel, s.expiration_state, s.output_type) for s in expiration_states],
+        )
 
     def cfg_watchdog_do_expir_states(self, expiration_states):
-        _rec("watchdog", "cfg_watchdog_do_expir_states", [(s.physical_channel, s.expiration_state) for s in expiration_states])
+        _rec(
+            "watchdog",
+            "cfg_watchdog_do_expir_states",
+            [(s.physical_channel, s.expiration_state) for s in expiration_states],
+        )
 
     def control(self, action):
         assert isinstance(action, WDTTaskAction)
@@ -187,13 +228,23 @@ class WatchdogTask:
 
 module = types.SimpleNamespace(
     Task=Task,
-    constants=types.SimpleNamespace(AcquisitionType=AcquisitionType, TerminalConfiguration=TerminalConfiguration,
-                                    Level=Level, WatchdogAOExpirState=WatchdogAOExpirState, WDTTaskAction=WDTTaskAction),
+    constants=types.SimpleNamespace(
+        AcquisitionType=AcquisitionType,
+        TerminalConfiguration=TerminalConfiguration,
+        Level=Level,
+        WatchdogAOExpirState=WatchdogAOExpirState,
+        WDTTaskAction=WDTTaskAction,
+    ),
     errors=types.SimpleNamespace(DaqError=DaqError),
     stream_readers=types.SimpleNamespace(AnalogMultiChannelReader=AnalogMultiChannelReader),
-    stream_writers=types.SimpleNamespace(AnalogSingleChannelWriter=AnalogSingleChannelWriter,
-                                         DigitalSingleChannelWriter=DigitalSingleChannelWriter),
-    system=types.SimpleNamespace(WatchdogTask=WatchdogTask,
-                                 watchdog=types.SimpleNamespace(AOExpirationState=AOExpirationState,
-                                                                DOExpirationState=DOExpirationState)),
+    stream_writers=types.SimpleNamespace(
+        AnalogSingleChannelWriter=AnalogSingleChannelWriter,
+        DigitalSingleChannelWriter=DigitalSingleChannelWriter,
+    ),
+    system=types.SimpleNamespace(
+        WatchdogTask=WatchdogTask,
+        watchdog=types.SimpleNamespace(
+            AOExpirationState=AOExpirationState, DOExpirationState=DOExpirationState
+        ),
+    ),
 )

@@ -12,9 +12,15 @@ def test_paper_rig_loads_with_table5_values():
     assert (v.ms, v.mu, v.ks, v.kt, v.cs) == (150.0, 73.0, 20_750.0, 150_000.0, 635.0)
     assert cfg.loop_rate == 1000.0 and cfg.period == pytest.approx(1e-3)
     assert cfg.stroke_max - cfg.stroke_min == pytest.approx(0.074)  # RD-8041-1 stroke
-    assert (cfg.driver.command_min, cfg.driver.command_max, cfg.driver.current_max) == (0.0, 5.0, 2.0)
+    assert (cfg.driver.command_min, cfg.driver.command_max, cfg.driver.current_max) == (
+        0.0,
+        5.0,
+        2.0,
+    )
     assert cfg.channel("body_acc").ai == 0 and cfg.channel("damper_force") is None
-    assert cfg.channel("susp_travel").to_physical(cfg.channel("susp_travel").to_volts(0.01)) == pytest.approx(0.01)
+    assert cfg.channel("susp_travel").to_physical(
+        cfg.channel("susp_travel").to_volts(0.01)
+    ) == pytest.approx(0.01)
 
 
 @pytest.mark.parametrize("old, new, field", [
@@ -46,7 +52,11 @@ def test_missing_required_channel():
 
 def test_file_and_values(tmp_path):
     p = tmp_path / "rig.toml"
-    p.write_text(PAPER_RIG_TOML.replace('preset = "paper-rig"', "ms = 100.0\nmu = 50.0\nks = 1e4\nkt = 1e5\ncs = 500.0", 1))
+    p.write_text(
+        PAPER_RIG_TOML.replace(
+            'preset = "paper-rig"', "ms = 100.0\nmu = 50.0\nks = 1e4\nkt = 1e5\ncs = 500.0", 1
+        )
+    )
     cfg = RigConfig.load(p)
     assert cfg.vehicle.ms == 100.0 and cfg.source == str(p)
     with pytest.raises(ConfigError, match="rig"):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -10,14 +9,13 @@ import sys
 import time
 
 import numpy as np
-import pytest
+from tests.rig.conftest import rig_toml
 
 from semiactive.io.results import read_metadata, read_table
 from semiactive.rig.backends import UdpBackend
 from semiactive.rig.config import RigConfig
 from semiactive.rig.recording import companion_path, read_recording, recover
 from semiactive.rig.runtime import run_rig
-from tests.rig.conftest import rig_toml
 
 
 def test_virtual_run_records_a_simulate_format_result(tmp_path):
@@ -54,7 +52,9 @@ def test_virtual_run_records_a_simulate_format_result(tmp_path):
 def test_fault_injection_every_fault_counted(tmp_path):
     text = rig_toml(watchdog=0.2)
     cfg = RigConfig.from_toml_text(text)
-    be = UdpBackend(spawn=True, rig_toml=text, faults="drop=0.03,nan=0.02,stuck=body_acc@1.0,seed=2")
+    be = UdpBackend(
+        spawn=True, rig_toml=text, faults="drop=0.03,nan=0.02,stuck=body_acc@1.0,seed=2"
+    )
     res = run_rig(cfg, be, controller="constant:voltage=1.0", disturbance="sine:frequency=2",
                   duration=1.6, rig_text=text)  # fmt: skip
     inj = next(e for e in be.events if e["event"] == "idle")["injected"]

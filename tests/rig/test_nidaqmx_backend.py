@@ -4,12 +4,12 @@ import importlib.util
 
 import numpy as np
 import pytest
+from tests.rig import fake_nidaqmx as F
 
 from semiactive.errors import ConfigError
 from semiactive.rig import protocol as W
 from semiactive.rig.config import PAPER_RIG_TOML, RigConfig
 from semiactive.rig.nidaqmx_backend import LATE_READ, LATE_WRITE, MISSED_CLOCK, NidaqmxBackend
-from tests.rig import fake_nidaqmx as F
 
 CFG = RigConfig.from_toml_text(PAPER_RIG_TOML.replace('kind = "ideal"', 'kind = "kalman"'))
 
@@ -31,10 +31,17 @@ def test_tasks_channels_and_hwtsp_timing():
     ai = [c for c in F.calls if c[0] == "semiactive-ai"]
     chans = [c[2][0] for c in ai if c[1] == "add_ai_voltage_chan"]
     assert chans == ["Dev1/ai0", "Dev1/ai1", "Dev1/ai2", "Dev1/ai3"]
-    assert all(c[3]["terminal_config"] is F.TerminalConfiguration.RSE for c in ai if c[1] == "add_ai_voltage_chan")
+    assert all(
+        c[3]["terminal_config"] is F.TerminalConfiguration.RSE
+        for c in ai
+        if c[1] == "add_ai_voltage_chan"
+    )
     timing = [c for c in F.calls if c[1] == "cfg_samp_clk_timing"]
     assert [t[0] for t in timing] == ["semiactive-ai", "semiactive-ao"]
-    assert all(t[2] == (1000.0,) and t[3]["sample_mode"] is F.AcquisitionType.HW_TIMED_SINGLE_POINT for t in timing)
+    assert all(
+        t[2] == (1000.0,) and t[3]["sample_mode"] is F.AcquisitionType.HW_TIMED_SINGLE_POINT
+        for t in timing
+    )
     assert timing[1][3]["source"] == "/Dev1/ai/SampleClock"  # AO updates on the AI clock
     ao = [c for c in F.calls if c[1] == "add_ao_voltage_chan"][0]
     assert ao[2] == ("Dev1/ao0",) and (ao[3]["min_val"], ao[3]["max_val"]) == (0.0, 5.0)

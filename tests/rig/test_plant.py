@@ -34,7 +34,9 @@ def test_pressure_fill_and_lift_off_time_closed_form():
         P.rig_advance(s, sh, shp, 1, 0.0, NSUB, H, PL.vp, PL.dp, *_work())
         if k == 9:
             t = 10 * CFG.period
-            assert sh[P.ShakerState.p] == pytest.approx(sc.supply_pressure * (1 - math.exp(-t / sc.tau_fill)), rel=1e-9)
+            assert sh[P.ShakerState.p] == pytest.approx(
+                sc.supply_pressure * (1 - math.exp(-t / sc.tau_fill)), rel=1e-9
+            )
         if k_lift is None and sh[P.ShakerState.x] > 0:
             k_lift = k
     # the plate leaves its lower stop when p A exceeds the static load (friction is ~0 at rest)

@@ -35,7 +35,13 @@ def test_numpy_views_match_struct_layout():
                        truth=(2.0,) * 8)  # fmt: skip
     a = np.frombuffer(p.encode(), dtype=W.SENSOR_DTYPE)[0]
     assert (a["magic"], a["version"], a["type"]) == (W.MAGIC, W.VERSION, W.TYPE_SENSOR)
-    assert (a["seq"], a["time_ns"], a["ack_seq"], a["late_commands"], a["dropped_commands"]) == (11, 22, 33, 44, 55)
+    assert (a["seq"], a["time_ns"], a["ack_seq"], a["late_commands"], a["dropped_commands"]) == (
+        11,
+        22,
+        33,
+        44,
+        55,
+    )
     assert list(a["channels"]) == [1.0] * 8 and list(a["truth"]) == [2.0] * 8
     buf = bytearray(W.COMMAND_SIZE)
     v = np.frombuffer(buf, dtype=W.COMMAND_DTYPE)

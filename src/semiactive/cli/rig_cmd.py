@@ -48,10 +48,16 @@ def virtual_cmd(
     rig: Annotated[str, Opt(help="Rig TOML file or paper-rig.")] = "paper-rig",
     port: Annotated[int, Opt(help="UDP port (0: any free port, printed in the first line).")] = 0,
     host: Annotated[str, Opt(help="Address to bind (loopback by default).")] = "127.0.0.1",
-    faults: Annotated[str, Opt(help="Faults to inject: drop=P,nan=P,stuck=QUANTITY@T [s],delay=D [ms],seed=N.")] = "",
+    faults: Annotated[
+        str, Opt(help="Faults to inject: drop=P,nan=P,stuck=QUANTITY@T [s],delay=D [ms],seed=N.")
+    ] = "",
     once: Annotated[bool, Opt(help="Exit after one session.")] = False,
-    idle_timeout: Annotated[float | None, Opt(help="Exit after this long without a host [s].")] = None,
-    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")] = False,
+    idle_timeout: Annotated[
+        float | None, Opt(help="Exit after this long without a host [s].")
+    ] = None,
+    realtime: Annotated[
+        bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")
+    ] = False,
 ) -> None:
     """Simulate the rig in real time over UDP; state changes as JSON lines on stdout."""
 
@@ -68,15 +74,28 @@ def virtual_cmd(
 def run_cmd(
     rig: Annotated[str, Opt(help="Rig TOML file or paper-rig.")] = "paper-rig",
     backend: Annotated[str, Opt(help="virtual | nidaqmx | replay:PATH | HOST:PORT.")] = "virtual",
-    controller: Annotated[str, Opt(help="Built-in controller spec (as for simulate), e.g. fuzzy-de-pid.")] = "passive",
-    disturbance: Annotated[str, Opt(help="Valve pattern: sine:frequency=F [Hz] | random:mean_dwell=T [s] | file:PATH | off.")] = "sine:frequency=2",
+    controller: Annotated[
+        str, Opt(help="Built-in controller spec (as for simulate), e.g. fuzzy-de-pid.")
+    ] = "passive",
+    disturbance: Annotated[
+        str,
+        Opt(
+            help="Valve pattern: sine:frequency=F [Hz] | random:mean_dwell=T [s] | file:PATH | off."
+        ),
+    ] = "sine:frequency=2",
     duration: Annotated[float, Opt(help="Run time [s].")] = 30.0,
     settle: Annotated[float, Opt(help="Time excluded from the metrics [s].")] = 0.0,
     seed: Annotated[int, Opt(help="Seed of the controller and random disturbances.")] = 0,
-    record: Annotated[Path | None, Opt(help="Result file (.h5/.csv/.parquet); <record>.rec is streamed.")] = None,
+    record: Annotated[
+        Path | None, Opt(help="Result file (.h5/.csv/.parquet); <record>.rec is streamed.")
+    ] = None,
     faults: Annotated[str, Opt(help="Faults for --backend virtual (see rig virtual).")] = "",
-    json_: Annotated[bool, Opt("--json", help="Print the metrics and the loop block as JSON.")] = False,
-    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")] = False,
+    json_: Annotated[
+        bool, Opt("--json", help="Print the metrics and the loop block as JSON.")
+    ] = False,
+    realtime: Annotated[
+        bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")
+    ] = False,
 ) -> None:
     """Run one experiment: the paper's sequence as one command; Ctrl-C stops safely."""
 
@@ -125,7 +144,9 @@ def recover_cmd(
 def report_cmd(
     folder: Annotated[Path, typer.Argument(help="Folder of rig result files (.h5).")],
     out: Annotated[Path | None, Opt(help="Output folder (default: FOLDER/report).")] = None,
-    no_sim: Annotated[bool, Opt("--no-sim", help="Skip the simulations beside the rig runs.")] = False,
+    no_sim: Annotated[
+        bool, Opt("--no-sim", help="Skip the simulations beside the rig runs.")
+    ] = False,
 ) -> None:
     """Table 9 (RMS body acceleration by disturbance and controller, CIs) and figures."""
 
@@ -143,8 +164,12 @@ def bench_cmd(
     duration: Annotated[float, Opt(help="Run time [s].")] = 60.0,
     controller: Annotated[str, Opt(help="Controller spec.")] = "fuzzy-de-pid",
     json_: Annotated[bool, Opt("--json", help="Print JSON.")] = False,
-    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO for the loop and the rig (Linux, if permitted).")] = False,
-    agreement_duration: Annotated[float, Opt(help="Run time of the rig-vs-simulate run [s].")] = 10.0,
+    realtime: Annotated[
+        bool, Opt(help="Request SCHED_FIFO for the loop and the rig (Linux, if permitted).")
+    ] = False,
+    agreement_duration: Annotated[
+        float, Opt(help="Run time of the rig-vs-simulate run [s].")
+    ] = 10.0,
 ) -> None:
     """Loop timing on the virtual rig over loopback (period error, misses, lost packets)."""
 

@@ -145,7 +145,9 @@ class UdpBackend(Backend):
         except ValueError:
             err = self.proc.stderr.read() if self.proc.stderr else ""
             self.proc.kill()
-            raise RigConnectionError(f"virtual rig did not start: {err.strip() or line!r}") from None
+            raise RigConnectionError(
+                f"virtual rig did not start: {err.strip() or line!r}"
+            ) from None
         self.events.append(ev)
         self._reader = threading.Thread(target=self._collect, daemon=True)
         self._reader.start()
@@ -228,7 +230,9 @@ class UdpBackend(Backend):
             except (TimeoutError, ConnectionRefusedError):
                 continue
             now = time.perf_counter_ns()
-            if n != W.SENSOR_SIZE or not W.check_buffer(memoryview(self.rbuf)[:n], n, W.TYPE_SENSOR):
+            if n != W.SENSOR_SIZE or not W.check_buffer(
+                memoryview(self.rbuf)[:n], n, W.TYPE_SENSOR
+            ):
                 continue
             seq = int(p["seq"])
             gap = W.seq_gap(self.seq, seq)
@@ -301,7 +305,9 @@ class ReplayBackend(Backend):
         self.truth = (np.column_stack([table[c] for c in tn]) if all(c in table.columns for c in tn)
                       else np.full((len(self.chan), W.N_TRUTH), np.nan))  # fmt: skip
         self.provides_truth = bool(np.isfinite(self.truth).any())
-        self.seqs = table["seq"].astype(np.int64) if "seq" in table.columns else np.arange(len(self.chan))
+        self.seqs = (
+            table["seq"].astype(np.int64) if "seq" in table.columns else np.arange(len(self.chan))
+        )
         self.lost_flags = table["lost"] if "lost" in table.columns else np.zeros(len(self.chan))
         self.metadata = table.metadata
         self.path = p

@@ -31,11 +31,15 @@ def _loop_figures(res: Any, period: float) -> dict[str, Any]:
         "deadline_miss_fraction": loop.deadline_misses / max(loop.ticks, 1),
         "lost_packets": loop.lost_packets,
         "faults": {k: v for k, v in loop.faults.items() if v},
-        "tick_compute_us": {"p50": float(np.percentile(step, 50)), "p99": float(np.percentile(step, 99)),
-                            "max": float(step.max())},  # fmt: skip
+        "tick_compute_us": {
+            "p50": float(np.percentile(step, 50)),
+            "p99": float(np.percentile(step, 99)),
+            "max": float(step.max()),
+        },  # fmt: skip
         "final_state": loop.final_state,
-        "rig_missed_clocks": next((e.get("missed_clocks") for e in loop.rig_events
-                                   if e.get("event") == "idle"), None),  # fmt: skip
+        "rig_missed_clocks": next(
+            (e.get("missed_clocks") for e in loop.rig_events if e.get("event") == "idle"), None
+        ),  # fmt: skip
     }
 
 
@@ -58,7 +62,8 @@ def rig_bench(duration: float = 60.0, controller: str = "fuzzy-de-pid",
         out[name] = _loop_figures(res, cfg.period)
         out[name]["process"] = res.loop.process
     out["p99_ratio_controller_over_reference"] = (
-        out["controller"]["period_error_us"]["p99"] / out["reference_passive"]["period_error_us"]["p99"]
+        out["controller"]["period_error_us"]["p99"]
+        / out["reference_passive"]["period_error_us"]["p99"]
     )
     text = (PAPER_RIG_TOML.replace("actuation_delay = 1", "actuation_delay = 0")
             .replace("lag = 0.003", "lag = 0.0"))  # fmt: skip

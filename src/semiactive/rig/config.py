@@ -136,7 +136,9 @@ def _table(data: dict[str, Any], name: str, allowed: set[str]) -> dict[str, Any]
         raise ConfigError(name, t, "a TOML table")
     unknown = sorted(set(t) - allowed)
     if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}", t[unknown[0]], "known keys: " + ", ".join(sorted(allowed)))
+        raise ConfigError(
+            f"{name}.{unknown[0]}", t[unknown[0]], "known keys: " + ", ".join(sorted(allowed))
+        )
     return t
 
 
@@ -177,7 +179,11 @@ class Channel:
             raise ConfigError("channels", self.quantity, "one of " + ", ".join(QUANTITIES))
         _int(f"{f}.ai", self.ai, 0, 7)
         if not math.isfinite(self.scale) or self.scale == 0:
-            raise ConfigError(f"{f}.scale", self.scale, f"a finite non-zero number [{QUANTITIES[self.quantity]}/V]")
+            raise ConfigError(
+                f"{f}.scale",
+                self.scale,
+                f"a finite non-zero number [{QUANTITIES[self.quantity]}/V]",
+            )
         check_range(f"{f}.offset", self.offset, -100.0, 100.0, "V")
         check_range(f"{f}.min_volts", self.min_volts, -100.0, 100.0, "V")
         check_range(f"{f}.max_volts", self.max_volts, self.min_volts + 1e-6, 100.0, "V")
@@ -359,7 +365,9 @@ class RigConfig:
         veh = _table(data, "vehicle", {"preset", "ms", "mu", "ks", "kt", "cs"})
         if "preset" in veh:
             if len(veh) > 1:
-                raise ConfigError("vehicle.preset", veh["preset"], "a preset alone, or ms, mu, ks, kt, cs")
+                raise ConfigError(
+                    "vehicle.preset", veh["preset"], "a preset alone, or ms, mu, ks, kt, cs"
+                )
             vehicle = QuarterCar.resolve(str(veh["preset"]))
         else:
             vehicle = QuarterCar.from_dict(veh, source=source)
@@ -380,7 +388,11 @@ class RigConfig:
                 raise ConfigError("channels", q, "one of " + ", ".join(QUANTITIES))
             t = _table(chans, q, {"ai", "scale", "offset", "min_volts", "max_volts"})
             if "ai" not in t or "scale" not in t:
-                raise ConfigError(f"channels.{q}", t, "a table with ai and scale (offset, min_volts, max_volts optional)")
+                raise ConfigError(
+                    f"channels.{q}",
+                    t,
+                    "a table with ai and scale (offset, min_volts, max_volts optional)",
+                )
             channels.append(Channel(quantity=q, **t))
         est = _table(data, "estimator", {"kind"})
         return cls(

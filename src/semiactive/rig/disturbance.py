@@ -55,11 +55,17 @@ def valve_pattern(spec: str, n_ticks: int, period: float, shaker: Any, seed: int
         return np.zeros(n_ticks, dtype=np.uint8)
     if sp.name == "sine":
         sp.check_keys({"frequency", "duty"})
-        f = check_range("disturbance.frequency", sp.float("frequency"), 1e-3, shaker.max_frequency, "Hz")
+        f = check_range(
+            "disturbance.frequency", sp.float("frequency"), 1e-3, shaker.max_frequency, "Hz"
+        )
         duty = check_range("disturbance.duty", sp.float("duty", 0.5), 0.0, 1.0)
         shortest = min(duty, 1 - duty) / f
         if 0 < shortest < shaker.min_dwell:
-            raise ConfigError("disturbance", spec, f"valve dwell times >= shaker.min_dwell = {shaker.min_dwell:g} s")
+            raise ConfigError(
+                "disturbance",
+                spec,
+                f"valve dwell times >= shaker.min_dwell = {shaker.min_dwell:g} s",
+            )
         return ((t * f) % 1.0 < duty).astype(np.uint8)
     if sp.name == "random":
         sp.check_keys({"mean_dwell", "seed"})
@@ -77,7 +83,9 @@ def valve_pattern(spec: str, n_ticks: int, period: float, shaker: Any, seed: int
         sp.check_keys({"path"})
         path = Path(sp.str("path", ""))
         if not path.is_file():
-            raise ConfigError("disturbance", spec, "file:PATH of an existing CSV with columns t, valve")
+            raise ConfigError(
+                "disturbance", spec, "file:PATH of an existing CSV with columns t, valve"
+            )
         import pandas as pd
 
         df = pd.read_csv(path)

@@ -86,7 +86,9 @@ class FaultSpec:
                     q, at, t = val.partition("@")
                     if q not in QUANTITIES or not at:
                         raise ConfigError(
-                            "faults.stuck", val, "QUANTITY@T with QUANTITY in " + ", ".join(QUANTITIES)
+                            "faults.stuck",
+                            val,
+                            "QUANTITY@T with QUANTITY in " + ", ".join(QUANTITIES),
                         )
                     kw["stuck"] = q
                     kw["stuck_at"] = check_range("faults.stuck", float(t), 0.0, 1e6, "s")
@@ -94,5 +96,7 @@ class FaultSpec:
                 if isinstance(exc, ConfigError):
                     raise
                 valid = {"delay": "an integer in [0, 1000] [ms]", "seed": "an integer >= 0"}
-                raise ConfigError(f"faults.{key}", val, valid.get(key, "a number in [0, 1]")) from None
+                raise ConfigError(
+                    f"faults.{key}", val, valid.get(key, "a number in [0, 1]")
+                ) from None
         return cls(**kw)

@@ -28,10 +28,10 @@ import numba
 import numpy as np
 
 from semiactive._layout import layout, pack
-from semiactive.models.kernels import KT, N_STATE, U, ZU, ros2_step
-from semiactive.models.vehicle import G_STANDARD
 from semiactive.control import measurements as M
-from semiactive.rig.sensing_adapter import N_CHANNELS, Ch
+from semiactive.models.kernels import KT, N_STATE, ZU, U, ros2_step
+from semiactive.models.vehicle import G_STANDARD
+from semiactive.rig.sensing_adapter import Ch
 from semiactive.simulation import kernels as K
 
 #: Shaker and driver state: plate position [m], velocity [m/s], gauge pressure [Pa],

@@ -74,7 +74,11 @@ def _spec_of(c: dict[str, Any]) -> str:
         return c
     c = dict(c)
     name = c.pop("type", c.pop("name", "passive"))
-    opts = ",".join(f"{k}={v}" for k, v in c.items() if isinstance(v, int | float | str) and not isinstance(v, bool) and k not in ("kind",))
+    opts = ",".join(
+        f"{k}={v}"
+        for k, v in c.items()
+        if isinstance(v, int | float | str) and not isinstance(v, bool) and k not in ("kind",)
+    )
     return f"{name}:{opts}" if opts else name
 
 
@@ -104,7 +108,9 @@ def table9(folder: str | Path, simulate_too: bool = True) -> list[dict[str, Any]
         raise ConfigError("folder", str(folder), "a folder with rig result files (.h5)")
     rows = []
     for (dist, ctrl), runs in sorted(groups.items()):
-        rig = np.array([_rms(t["t"], t["body_acc"], t.metadata["config"].get("settle", 0.0)) for _, t in runs])
+        rig = np.array(
+            [_rms(t["t"], t["body_acc"], t.metadata["config"].get("settle", 0.0)) for _, t in runs]
+        )
         lo, hi = _ci95(rig)
         row = {"disturbance": dist, "controller": ctrl, "runs": len(runs),
                "rig_rms_body_acc": float(np.nanmean(rig)), "ci95_low": lo, "ci95_high": hi}  # fmt: skip
@@ -120,7 +126,9 @@ def table9(folder: str | Path, simulate_too: bool = True) -> list[dict[str, Any]
     return rows
 
 
-def build_report(folder: str | Path, out: str | Path | None = None, simulate_too: bool = True) -> list[Path]:
+def build_report(
+    folder: str | Path, out: str | Path | None = None, simulate_too: bool = True
+) -> list[Path]:
     """Write ``table9.csv``, ``table9.md`` and per-group figures; returns the paths."""
     import pandas as pd
     from matplotlib.figure import Figure
@@ -142,7 +150,9 @@ def build_report(folder: str | Path, out: str | Path | None = None, simulate_too
     md.append("| " + " | ".join(df.columns) + " |")
     md.append("|" + "---|" * len(df.columns))
     for _, r in df.iterrows():
-        md.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r) + " |")
+        md.append(
+            "| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r) + " |"
+        )
     paths.append(atomic_write_text(out / "table9.md", "\n".join(md) + "\n"))
     for i, r in enumerate(rows):
         tab = read_table(folder / r["files"][0])

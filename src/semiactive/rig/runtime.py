@@ -99,7 +99,9 @@ class StateMachine:
         new = State.ESTOP if event == "estop" else TRANSITIONS.get((self.state, event))
         if new is None:
             allowed = sorted(e for (s, e) in TRANSITIONS if s == self.state) + ["estop"]
-            raise ConfigError("rig.state", f"{self.state.name} --{event}-->", "events " + ", ".join(allowed))
+            raise ConfigError(
+                "rig.state", f"{self.state.name} --{event}-->", "events " + ", ".join(allowed)
+            )
         self.history.append((self.state, event, new))
         self.state = new
         return new
@@ -437,8 +439,13 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     from semiactive.io.results import versions, write_table
     from semiactive.rig.disturbance import valve_pattern
     from semiactive.rig.plant import channel_map
-    from semiactive.rig.recording import Recorder, Ring, companion_path, read_recording
-    from semiactive.rig.recording import to_result_table
+    from semiactive.rig.recording import (
+        Recorder,
+        Ring,
+        companion_path,
+        read_recording,
+        to_result_table,
+    )
     from semiactive.rig.sensing_adapter import estimator_arrays
     from semiactive.rig.timing import tune_process
 
@@ -450,7 +457,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             raise ConfigError("record", record, "a file ending in " + ", ".join(SUFFIXES))
     ctrl = parse_controller(controller) if isinstance(controller, str) else controller
     if not isinstance(ctrl, CompiledController):
-        raise ConfigError("controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)")
+        raise ConfigError(
+            "controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)"
+        )
     ea = estimator_arrays(cfg)
     estimator = ea.estimator  # None for ideal
     period = cfg.period
@@ -482,16 +491,26 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         "kind": "rig",
         "rig_config": cfg.to_dict(),
         "rig_toml": rig_text,
-        "calibration": {c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset}
-                        for c in cfg.channels},  # fmt: skip
-        "config": {"controller": ctrl.config(),
-                   "controller_spec": controller if isinstance(controller, str) else None,
-                   "disturbance": disturbance, "duration": duration,
-                   "settle": settle, "seed": seed, "control_rate": cfg.loop_rate,
-                   "vehicle": cfg.vehicle.to_dict(), "damper": cfg.damper.to_dict()},  # fmt: skip
+        "calibration": {
+            c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset} for c in cfg.channels
+        },  # fmt: skip
+        "config": {
+            "controller": ctrl.config(),
+            "controller_spec": controller if isinstance(controller, str) else None,
+            "disturbance": disturbance,
+            "duration": duration,
+            "settle": settle,
+            "seed": seed,
+            "control_rate": cfg.loop_rate,
+            "vehicle": cfg.vehicle.to_dict(),
+            "damper": cfg.damper.to_dict(),
+        },  # fmt: skip
         "run": {"settle": settle, "backend": backend.info()},
-        "sensing": {"estimator": cfg.estimator, "sensors": dict(cfg.sensors),
-                    "design": ea.to_dict()},  # fmt: skip
+        "sensing": {
+            "estimator": cfg.estimator,
+            "sensors": dict(cfg.sensors),
+            "design": ea.to_dict(),
+        },  # fmt: skip
         "versions": versions(),
     }
     tmpdir = None
@@ -517,7 +536,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         sm.fire("arm")
         backend.start(period)
         if estimator is None and not backend.provides_truth:
-            raise ConfigError("estimator.kind", "ideal", "kalman (this backend measures no true states)")
+            raise ConfigError(
+                "estimator.kind", "ideal", "kalman (this backend measures no true states)"
+            )
         backend.first_sample(chan, truth)
         recorder.start()
         sm.fire("start")
@@ -640,7 +661,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     stats.lost_packets = int(backend.lost)
     stats.late_packets = int(backend.late_packets)
     stats.faults = {n: int(c) for n, c in zip(FAULT_NAMES, fault_counts, strict=True)}
-    stats.safe_state_events = [e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"]
+    stats.safe_state_events = [
+        e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"
+    ]
     stats.rig_events = [e for e in getattr(backend, "events", []) if e.get("event") != "safe_state"]
     stats.final_state = sm.state.name
     stats.transitions = [f"{a.name}-{e}->{b.name}" for a, e, b in sm.history]

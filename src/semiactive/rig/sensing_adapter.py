@@ -19,7 +19,7 @@ import numpy as np
 
 from semiactive.control.rng import rng_new
 from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
-from semiactive.sensing.estimator import N_EST_OUT, EstFp, EstOut, Estimator, design_estimator
+from semiactive.sensing.estimator import N_EST_OUT, EstFp, Estimator, EstOut, design_estimator
 from semiactive.sensing.estimator import estimator_step as estimator_step
 
 __all__ = [

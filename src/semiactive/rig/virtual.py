@@ -30,12 +30,12 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from semiactive.control import measurements as M
 from semiactive.models.kernels import N_STATE
 from semiactive.rig import plant as P
 from semiactive.rig import protocol as W
 from semiactive.rig.config import QUANTITIES, RigConfig
 from semiactive.rig.faults import FaultSpec
-from semiactive.control import measurements as M
 from semiactive.rig.sensing_adapter import N_CHANNELS, virtual_sensor_model
 from semiactive.rig.timing import sleep_until, tune_process
 
@@ -213,8 +213,10 @@ class VirtualRig:
                         n, src = sock.recvfrom_into(rbuf)
                     except (BlockingIOError, InterruptedError):
                         break
-                    if src != addr or n != W.COMMAND_SIZE or not W.check_buffer(
-                        memoryview(rbuf)[:n], W.COMMAND_SIZE, W.TYPE_COMMAND
+                    if (
+                        src != addr
+                        or n != W.COMMAND_SIZE
+                        or not W.check_buffer(memoryview(rbuf)[:n], W.COMMAND_SIZE, W.TYPE_COMMAND)
                     ):
                         bad += 1
                         continue
