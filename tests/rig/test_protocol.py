@@ -53,11 +53,11 @@ def test_numpy_views_match_struct_layout():
 
 
 def test_little_endian_offsets_documented():
-    # docs/rig-protocol.md: seq at byte 4, time_ns at 8, channels at 36, CRC last.
-    b = W.SensorPacket(seq=0x01020304, time_ns=1, channels=(3.0,) * 8).encode()
+    # docs/rig-protocol.md: seq at byte 4, time_ns at 8, channels at 32, CRC at 96.
+    b = W.SensorPacket(seq=0x01020304, time_ns=1, channels=(3.0,) + (0.0,) * 7).encode()
     assert b[:2] == b"\x41\x53" and b[2] == 1 and b[3] == 1
     assert b[4:8] == bytes([4, 3, 2, 1])
-    assert struct.unpack_from("<f", b, 36)[0] == 3.0
+    assert struct.unpack_from("<f", b, 32)[0] == 3.0 and struct.unpack_from("<f", b, 36)[0] == 0.0
     assert struct.unpack_from("<I", b, 96)[0] == W.crc32(b[:96])
     c = W.CommandPacket(seq=1, time_ns=2, damper_cmd=4.0).encode()
     assert struct.unpack_from("<f", c, 24)[0] == 4.0
@@ -88,3 +88,7 @@ def test_seq_gap_wraps():
     assert W.seq_gap(5, 9) == 3
     assert W.seq_gap(2**32 - 1, 0) == 0
     assert W.seq_gap(2**32 - 2, 1) == 2
+
+
+def test_crc_is_the_standard_crc32():
+    assert W.crc32(b"123456789") == 0xCBF43926  # the check value quoted in docs/rig-protocol.md
