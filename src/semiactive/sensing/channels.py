@@ -14,6 +14,10 @@ Signal chain of a channel at each control step (:func:`semiactive.sensing.kernel
 ``noise_rms`` is the white noise of the sensor itself, sampled at the control rate, before the
 anti-alias filter.  The filter and the delay start in steady state on the first sample (runs
 start at static equilibrium).
+
+The layouts below (:data:`Ch`, :data:`ChannelFp`, :data:`SensorFp`, :data:`ChannelState`,
+:data:`SensorState`) are compile-time constants of the numba kernels, so this module is part
+of their compile-cache key.
 """
 
 from __future__ import annotations
@@ -290,6 +294,13 @@ class SensorSet:
         """
         if not isinstance(data, dict):
             raise ConfigError("sensors", data, "a table of channels")
+        if isinstance(data.get("channels"), dict):  # the to_dict() / dataclass-dump form
+            chans = {}
+            for n, c in data["channels"].items():
+                c = {k: v for k, v in dict(c).items() if k != "name"}
+                chans[n] = Channel(**c, name=n)
+            return cls(chans, bool(data.get("full_state", False)), str(data.get("name", name)),
+                       str(data.get("source", "")))  # fmt: skip
         data = dict(data)
         base = data.pop("preset", None)
         src = data.pop("source", "")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import numba
 import numpy as np
@@ -19,6 +20,8 @@ from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
+from semiactive.simulation.config import SimulationConfig
+from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.plant import (
     DISP_LIMIT,
     STATE_NAMES,
@@ -26,8 +29,6 @@ from semiactive.simulation.plant import (
     resolve,
     resolve_sensing,
 )
-from semiactive.simulation.config import SimulationConfig
-from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.result import SimulationResult
 
 
@@ -51,7 +52,7 @@ def _pad(arrays: list[np.ndarray], dtype) -> np.ndarray:
 
 
 def simulate_batch(
-    configs: list[SimulationConfig], *, jobs: int | None = None
+    configs: list[SimulationConfig], *, jobs: int | None = None, sensors: Any = None
 ) -> list[SimulationResult]:
     """Run many configurations in one compiled, multi-threaded call.
 
@@ -62,6 +63,8 @@ def simulate_batch(
         use built-in (compiled) controllers.
     jobs : int, optional
         Threads (default: numba's default, all cores).
+    sensors : str or SensorSet, optional
+        Sensor set for every run, replacing each configuration's ``sensors``.
 
     Returns
     -------
@@ -70,6 +73,8 @@ def simulate_batch(
     """
     if not configs:
         return []
+    if sensors is not None:
+        configs = [c.model_copy(update={"sensors": sensors}) for c in configs]  # checked at resolve
     c0 = configs[0]
     setups, sensing = [], []
     for i, c in enumerate(configs):
