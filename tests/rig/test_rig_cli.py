@@ -9,12 +9,12 @@ import sys
 import time
 
 import numpy as np
+from tests.rig.conftest import rig_toml
 from typer.testing import CliRunner
 
 from semiactive.cli.main import app
 from semiactive.io.results import read_table
 from semiactive.rig.config import PAPER_RIG_TOML, RigConfig
-from tests.rig.conftest import rig_toml
 
 runner = CliRunner()
 

@@ -37,6 +37,8 @@ def _loop_figures(res: Any, period: float) -> dict[str, Any]:
             "max": float(step.max()),
         },  # fmt: skip
         "final_state": loop.final_state,
+        "transitions": loop.transitions,
+        "safe_state_events": loop.safe_state_events,
         "rig_missed_clocks": next(
             (e.get("missed_clocks") for e in loop.rig_events if e.get("event") == "idle"), None
         ),  # fmt: skip
