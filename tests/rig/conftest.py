@@ -31,11 +31,13 @@ def rig_toml(**virtual) -> str:
 class RigProcess:
     """``semiactive rig virtual`` in a subprocess; JSON events collected on a thread."""
 
-    def __init__(self, toml_path, faults: str = "", timeout: float = 60.0) -> None:
+    def __init__(self, toml_path, faults: str = "", realtime: bool = False) -> None:
         cmd = [sys.executable, "-m", "semiactive", "rig", "virtual", "--rig", str(toml_path),
                "--port", "0", "--once", "--idle-timeout", "60"]  # fmt: skip
         if faults:
             cmd += ["--faults", faults]
+        if realtime:
+            cmd.append("--realtime")
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, bufsize=1)
         self.events: list[dict] = []
         first = self.proc.stdout.readline()

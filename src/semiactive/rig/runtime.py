@@ -22,7 +22,8 @@ Safety state machine (:class:`StateMachine`)::
 Outputs by state: RUNNING applies the controller (through the safe-output rule); every
 other state sends damper 0 and valve exhaust, STOPPING/FAULT with ``CMD_STOP``, ESTOP with
 ``CMD_ESTOP``.  FAULT is entered at once on travel or acceleration beyond the safety
-limits, and after ``safety.fault_ticks`` consecutive faulty ticks.
+limits or when the rig reports SAFE by itself (its watchdog), after
+``safety.fault_ticks`` consecutive faulty ticks, and when the rig stays silent.
 
 Safe-output rule: a faulty tick (lost sample, NaN or out-of-range input, stuck sensor,
 non-finite controller output) does not run the controller; it holds the last valid command
@@ -113,11 +114,11 @@ class StateMachine:
 
 
 # Fault bits of a tick, and their names (the ``faults`` counts of the loop summary).
-F_LOST, F_NAN, F_RANGE, F_STUCK, F_TRAVEL, F_ACC, F_NONFINITE, F_OVERRUN, F_LATE = (
-    1 << i for i in range(9)
+F_LOST, F_NAN, F_RANGE, F_STUCK, F_TRAVEL, F_ACC, F_NONFINITE, F_OVERRUN, F_LATE, F_RIG_SAFE = (
+    1 << i for i in range(10)
 )
 FAULT_NAMES = ("lost", "nan", "out_of_range", "stuck", "travel", "acceleration",
-               "nonfinite_command", "overrun", "late")  # fmt: skip
+               "nonfinite_command", "overrun", "late", "rig_safe")  # fmt: skip
 #: :meth:`Backend.read` results besides a gap count >= 0.
 TIMEOUT, END = -1, -2
 F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on these
@@ -534,13 +535,13 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     deadline_misses = 0
     try:
         sm.fire("arm")
+        recorder.start()  # before the rig starts: its watchdog runs from the RESET on
         backend.start(period)
         if estimator is None and not backend.provides_truth:
             raise ConfigError(
                 "estimator.kind", "ideal", "kalman (this backend measures no true states)"
             )
         backend.first_sample(chan, truth)
-        recorder.start()
         sm.fire("start")
         seq0 = backend.seq
         prev_arr = backend.arrival_ns
@@ -562,7 +563,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             if have and backend.late_commands != prev_late:
                 faults |= F_LATE
                 prev_late = backend.late_commands
-            if running and (faults & F_SEVERE or rs[RtState.bad_run] >= fault_ticks):
+            if have and backend.rig_state == W.RIG_SAFE:
+                faults |= F_RIG_SAFE  # the rig went safe on its own (its watchdog): stop too
+            if running and (faults & (F_SEVERE | F_RIG_SAFE) or rs[RtState.bad_run] >= fault_ticks):
                 sm.fire("fault")
                 running = False
             if running:

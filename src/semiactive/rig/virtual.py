@@ -196,7 +196,7 @@ class VirtualRig:
             safe_since = now
             self.emit("safe_state", reason=reason,
                       since_last_command_ms=round((now - last_cmd_ns) * 1e-6, 3),
-                      damper_cmd=0.0, valve=0)  # fmt: skip
+                      damper_cmd=0.0, valve=0, last_ack_seq=latest[3], seq=k)  # fmt: skip
 
         k = 0
         while True:
