@@ -145,3 +145,20 @@ def test_rig_and_simulate_agree_without_noise_and_delay(tmp_path):
     paths = build_report(out.parent, tmp_path / "report")
     text9 = (tmp_path / "report" / "table9.md").read_text()
     assert "constant:voltage=0.8" in text9 and any(p.suffix == ".png" for p in paths)
+
+
+def test_noisy_virtual_rig_with_the_kalman_estimator(tmp_path):
+    # The sensing package's sensor model on the rig side and its Kalman filter in the runtime
+    # (through semiactive.rig.sensing_adapter): the estimate follows the rig's true state.
+    text = rig_toml(noise=True, watchdog=0.2).replace('kind = "ideal"', 'kind = "kalman"')
+    cfg = RigConfig.from_toml_text(text)
+    res = run_rig(cfg, UdpBackend(spawn=True, rig_toml=text), controller="skyhook",
+                  duration=2.5, settle=1.0, rig_text=text)  # fmt: skip
+    t = res.table
+    assert res.loop.final_state == "IDLE" and res.loop.faults["nan"] == 0
+    sel = t["t"] >= 1.0
+    true_v = t["true_body_vel"][sel]
+    err = t["body_vel"][sel] - true_v
+    assert np.sqrt(np.mean(err**2)) < 0.2 * np.sqrt(np.mean(true_v**2))
+    assert res.table.metadata["sensing"]["estimator"] == "kalman"
+    assert np.all(np.isfinite(t["command"]))

@@ -68,10 +68,15 @@ class VirtualSensors:
         self.state = new_sensor_state()
         self.rng = rng_new(int(seed))
         self.out = np.zeros(N_CHANNELS)
+        names = list(Ch._fields[:-1])
+        self.absent = tuple(i for i, n in enumerate(names) if not sensors.has(n))
 
     def apply(self, truth: np.ndarray) -> np.ndarray:
-        """Sensor outputs (channel order; NaN where the set has no channel) for ``truth``."""
+        """Sensor outputs (channel order) for ``truth``; a quantity wired on the DAQ but not
+        described by the sensor set passes through exactly."""
         sensor_step(self.fp, self.state, self.rng, truth, self.out)
+        for i in self.absent:
+            self.out[i] = truth[i]
         return self.out
 
 
