@@ -62,6 +62,20 @@ class SimulationDiverged(SemiactiveError, RuntimeError):
         super().__init__(msg)
 
 
+class RunStopped(SemiactiveError, RuntimeError):
+    """A run stopped on request (its progress callback or a Stop button) before the end.
+
+    Parameters
+    ----------
+    time : float
+        Simulated time reached when the run stopped [s].
+    """
+
+    def __init__(self, time: float) -> None:
+        self.time = time
+        super().__init__(f"run stopped on request at t = {time:.6g} s")
+
+
 def check_positive(field: str, value: float, unit: str = "", *, allow_zero: bool = False) -> float:
     """Validate a finite positive (or non-negative) number and return it as float.
 

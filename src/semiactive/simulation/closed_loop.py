@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext, Controller
 from semiactive.control.registry import parse_controller
-from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import N_STATE, N_VP, pack_vehicle
 from semiactive.models.vehicle import QuarterCar
@@ -21,6 +22,9 @@ from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
+
+#: ``progress(done, total, out, log_out) -> bool | None`` of :func:`run`.
+Progress = Callable[[int, int, np.ndarray, np.ndarray], "bool | None"]
 
 DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
 STATE_NAMES = (
@@ -81,11 +85,27 @@ def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
     return Plant(vehicle, damper, config.parallel_damping), controller, road
 
 
-def run(config: SimulationConfig) -> SimulationResult:
+def run(
+    config: SimulationConfig, *, progress: Progress | None = None, chunk: int = 100
+) -> SimulationResult:
     """Run one closed-loop simulation described by ``config``.
 
     Built-in (compiled) controllers run inside the compiled loop; any other
     :class:`~semiactive.control.Controller` runs through the Python path.
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The run.
+    progress : callable, optional
+        ``progress(done, total, out, log_out)`` called after every ``chunk`` control steps
+        with the number of steps done, the total, and the output rows and controller log
+        filled so far (``out[:done]``, columns :data:`semiactive.simulation.kernels.OUT_COLUMNS`;
+        read them, do not keep them).  Returning ``False`` stops the run
+        (:class:`~semiactive.errors.RunStopped`).  The loop runs the same kernel in spans,
+        so the result is bit-identical to a run without ``progress``.
+    chunk : int
+        Control steps between two ``progress`` calls (>= 1).
 
     Raises
     ------
@@ -93,7 +113,11 @@ def run(config: SimulationConfig) -> SimulationResult:
         Invalid configuration.
     SimulationDiverged
         The state became non-finite or left physical bounds; the error names the time.
+    RunStopped
+        ``progress`` returned False.
     """
+    if progress is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
+        raise ConfigError("chunk", chunk, "an integer >= 1 [control steps]")
     plant, controller, road = resolve(config)
     period = 1.0 / config.control_rate
     n_ctrl = int(round(config.duration * config.control_rate))
@@ -124,15 +148,19 @@ def run(config: SimulationConfig) -> SimulationResult:
     if isinstance(controller, CompiledController):
         fp, ip, st = controller.packed_arrays()
         lat = np.zeros(n_ctrl, dtype=np.int64)
-        status = K.closed_loop(
-            s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp, ip,
-            st, out, log_out, lat, DISP_LIMIT, plant.z_limit,
-        )  # fmt: skip
+        if progress is None:
+            status = K.closed_loop(
+                s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp,
+                ip, st, out, log_out, lat, DISP_LIMIT, plant.z_limit,
+            )  # fmt: skip
+        else:
+            status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller.kind, fp, ip, st, out,
+                            log_out, lat, progress, int(chunk))  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
         sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub)
         s = sim.state
-        status, lat_s = _python_loop(sim, zr, controller, out, log_out)
+        status, lat_s = _python_loop(sim, zr, controller, out, log_out, progress, int(chunk))
     wall = time.perf_counter() - wall0
     if status != K.STATUS_OK:
         raise SimulationDiverged(
@@ -155,12 +183,31 @@ def run(config: SimulationConfig) -> SimulationResult:
     )
 
 
-def _python_loop(sim, zr, controller, out, log_out):
+def _spans(s, plant, zr, n_ctrl, n_sub, h, kind, fp, ip, st, out, log_out, lat, progress, chunk):
+    """The compiled loop in spans of ``chunk`` steps, calling ``progress`` after each."""
+    log = np.zeros(max(log_out.shape[1], 1))
+    for i0 in range(0, n_ctrl, chunk):
+        i1 = min(i0 + chunk, n_ctrl)
+        status = K.closed_loop_span(
+            s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, kind, fp, ip, st, out,
+            log_out, lat, DISP_LIMIT, plant.z_limit, log,
+        )  # fmt: skip
+        if status != K.STATUS_OK:
+            return status
+        if progress(i1, n_ctrl, out, log_out) is False:
+            raise RunStopped(i1 * h * n_sub)
+    return K.STATUS_OK
+
+
+def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
     """The Python path: the stepper's compiled plant, the controller called from Python."""
     lat = np.zeros(sim.n_ctrl)
     n_log = log_out.shape[1]
     m = sim.reset(road_samples=zr)
     for i in range(sim.n_ctrl):
+        if progress is not None and i > 0 and i % chunk == 0:
+            if progress(i, sim.n_ctrl, out, log_out) is False:
+                raise RunStopped(i * sim.period)
         t0 = time.perf_counter()
         v = controller.step(m)
         lat[i] = time.perf_counter() - t0
@@ -172,6 +219,8 @@ def _python_loop(sim, zr, controller, out, log_out):
             m = sim.step(v)
         except SimulationDiverged:
             return i, lat
+    if progress is not None and progress(sim.n_ctrl, sim.n_ctrl, out, log_out) is False:
+        raise RunStopped(sim.n_ctrl * sim.period)
     return K.STATUS_OK, lat
 
 

@@ -133,15 +133,40 @@ def closed_loop(
         :data:`STATUS_OK`, or the index of the control step after which the state
         diverged.
     """
+    log = np.zeros(max(log_out.shape[1], 1))
+    return closed_loop_span(
+        s, vp, dp, road, 0, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
+        disp_limit, z_limit, log,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def closed_loop_span(
+    s, vp, dp, road, i0, i1, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
+    disp_limit, z_limit, log,
+):  # fmt: skip
+    """Control steps ``i0 <= i < i1`` of :func:`closed_loop` (the loop body of both).
+
+    Everything that persists from one control step to the next lives in the arguments
+    (``s``, ``cstate``, ``log``), so running ``[0, n)`` in consecutive spans gives the same
+    bits as one call: :func:`semiactive.simulation.run` uses this to report progress and to
+    stop between spans.  ``out``, ``log_out`` and ``lat`` are indexed by the global step
+    ``i``; ``log`` is the controller's diagnostics buffer (size ``max(n_log, 1)``).
+
+    Returns
+    -------
+    int
+        :data:`STATUS_OK`, or the index of the control step after which the state
+        diverged.
+    """
     k1 = np.zeros(N_STATE)
     k2 = np.zeros(N_STATE)
     tmp = np.zeros(N_STATE)
     der = np.zeros(N_STATE)
     meas = np.zeros(M.N_MEAS)
     n_log = log_out.shape[1]
-    log = np.zeros(max(n_log, 1))
     tc = h * n_sub
-    for i in range(n_ctrl):
+    for i in range(i0, i1):
         j = i * n_sub
         force = measure(s, i * tc, road[j], tc, vp, dp, der, meas)
         t0 = ticks()

@@ -1,0 +1,67 @@
+"""run(progress=...) runs the same kernel in spans: bit-identical to one call, stoppable."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from semiactive.control import PythonController
+from semiactive.errors import ConfigError, RunStopped
+from semiactive.simulation import SimulationConfig, run
+
+WALL_METRICS = {"controller_step_us", "deadline_misses", "realtime_factor"}  # wall clock
+
+
+def _physics(metrics):
+    return {k: v for k, v in metrics.items() if k not in WALL_METRICS}
+
+
+@pytest.mark.parametrize(
+    "controller",
+    ["passive", "skyhook", "fuzzy-pid", "fuzzy-de-pid:pop=8,max_gen=2,budget=10"],  # a long budget: no clock in play
+)
+def test_spans_bit_identical(controller):
+    cfg = SimulationConfig.build(controller=controller, road="iso8608:class=C,speed=20",
+                                 duration=1.5, settle=0.2, seed=3)  # fmt: skip
+    ref = run(cfg)
+    calls = []
+    got = run(cfg, progress=lambda d, n, out, log: calls.append((d, n)), chunk=97)
+    for name, col in ref.columns.items():
+        np.testing.assert_array_equal(got.columns[name], col, err_msg=name)
+    assert _physics(got.metrics) == _physics(ref.metrics)
+    n = ref.t.size
+    assert calls[-1] == (n, n)
+    assert [d for d, _ in calls] == sorted({min(k, n) for k in range(97, n + 97, 97)})
+
+
+def test_progress_sees_filled_rows_and_stops():
+    cfg = SimulationConfig.build(controller="skyhook", duration=2.0)
+    ref = run(cfg)
+    seen = []
+
+    def progress(done, total, out, log):
+        seen.append(out[:done, 0].copy())
+        return done < 500
+
+    with pytest.raises(RunStopped, match="t = 0.5 s"):
+        run(cfg, progress=progress, chunk=250)
+    np.testing.assert_array_equal(seen[-1], ref.t[:500])
+
+
+class _Sky(PythonController):
+    def step(self, m):
+        return 2.0 if m.body_vel * m.susp_vel > 0 else 0.0
+
+
+def test_python_path_progress_identical_and_stoppable():
+    cfg = SimulationConfig.build(controller=_Sky(), duration=1.2)
+    ref = run(cfg)
+    got = run(cfg, progress=lambda *a: None, chunk=300)
+    np.testing.assert_array_equal(got.columns["body_acc"], ref.columns["body_acc"])
+    with pytest.raises(RunStopped):
+        run(cfg, progress=lambda d, n, o, g: False, chunk=300)
+
+
+def test_bad_chunk():
+    with pytest.raises(ConfigError, match="chunk"):
+        run(SimulationConfig.build(duration=1.0), progress=lambda *a: None, chunk=0)
