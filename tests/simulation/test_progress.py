@@ -25,13 +25,15 @@ def test_spans_bit_identical(controller):
                                  duration=1.5, settle=0.2, seed=3)  # fmt: skip
     ref = run(cfg)
     calls = []
-    got = run(cfg, progress=lambda d, n, out, log: calls.append((d, n)), chunk=97)
+    got = run(cfg, progress=lambda sp: calls.append((sp.i0, sp.done, sp.total, sp.latency_s.size)),
+              chunk=97)
     for name, col in ref.columns.items():
         np.testing.assert_array_equal(got.columns[name], col, err_msg=name)
     assert _physics(got.metrics) == _physics(ref.metrics)
     n = ref.t.size
-    assert calls[-1] == (n, n)
-    assert [d for d, _ in calls] == sorted({min(k, n) for k in range(97, n + 97, 97)})
+    assert calls[-1][1:3] == (n, n)
+    assert [c[1] for c in calls] == sorted({min(k, n) for k in range(97, n + 97, 97)})
+    assert all(c[3] == c[1] - c[0] for c in calls)
 
 
 def test_progress_sees_filled_rows_and_stops():
@@ -39,9 +41,9 @@ def test_progress_sees_filled_rows_and_stops():
     ref = run(cfg)
     seen = []
 
-    def progress(done, total, out, log):
-        seen.append(out[:done, 0].copy())
-        return done < 500
+    def progress(sp):
+        seen.append(sp.out[: sp.done, 0].copy())
+        return sp.done < 500
 
     with pytest.raises(RunStopped, match="t = 0.5 s"):
         run(cfg, progress=progress, chunk=250)
@@ -56,10 +58,12 @@ class _Sky(PythonController):
 def test_python_path_progress_identical_and_stoppable():
     cfg = SimulationConfig.build(controller=_Sky(), duration=1.2)
     ref = run(cfg)
-    got = run(cfg, progress=lambda *a: None, chunk=300)
+    spans = []
+    got = run(cfg, progress=lambda sp: spans.append((sp.i0, sp.done)), chunk=300)
+    assert spans == [(0, 300), (300, 600), (600, 900), (900, 1200)]
     np.testing.assert_array_equal(got.columns["body_acc"], ref.columns["body_acc"])
     with pytest.raises(RunStopped):
-        run(cfg, progress=lambda d, n, o, g: False, chunk=300)
+        run(cfg, progress=lambda sp: False, chunk=300)
 
 
 def test_bad_chunk():

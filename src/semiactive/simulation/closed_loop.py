@@ -23,8 +23,41 @@ from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
 
-#: ``progress(done, total, out, log_out) -> bool | None`` of :func:`run`.
-Progress = Callable[[int, int, np.ndarray, np.ndarray], "bool | None"]
+
+
+@dataclass(frozen=True)
+class Span:
+    """What :func:`run` hands its ``progress`` callback after each span of control steps.
+
+    Attributes
+    ----------
+    i0, done, total : int
+        First step of this span, steps done so far, steps of the run.
+    out : ndarray (total, N_OUT)
+        Output rows (columns :data:`semiactive.simulation.kernels.OUT_COLUMNS`); rows
+        ``[0, done)`` are filled.  A view: read it, do not keep it.
+    log : ndarray (total, n_log)
+        Controller diagnostics (columns ``controller.log_names``), rows ``[0, done)`` filled.
+    log_names : tuple of str
+        Names of the ``log`` columns.
+    latency_s : ndarray (done - i0,)
+        Controller step time of this span's steps [s].
+    period : float
+        Control period (the deadline of one step) [s].
+    """
+
+    i0: int
+    done: int
+    total: int
+    out: np.ndarray
+    log: np.ndarray
+    log_names: tuple[str, ...]
+    latency_s: np.ndarray
+    period: float
+
+
+#: ``progress(span) -> bool | None`` of :func:`run`; returning False stops the run.
+Progress = Callable[[Span], "bool | None"]
 
 DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
 STATE_NAMES = (
@@ -98,10 +131,9 @@ def run(
     config : SimulationConfig
         The run.
     progress : callable, optional
-        ``progress(done, total, out, log_out)`` called after every ``chunk`` control steps
-        with the number of steps done, the total, and the output rows and controller log
-        filled so far (``out[:done]``, columns :data:`semiactive.simulation.kernels.OUT_COLUMNS`;
-        read them, do not keep them).  Returning ``False`` stops the run
+        ``progress(span)`` called after every ``chunk`` control steps with a :class:`Span`
+        (steps done, output rows and controller log filled so far, the span's controller
+        step times).  Returning ``False`` stops the run
         (:class:`~semiactive.errors.RunStopped`).  The loop runs the same kernel in spans,
         so the result is bit-identical to a run without ``progress``.
     chunk : int
@@ -154,7 +186,7 @@ def run(
                 ip, st, out, log_out, lat, DISP_LIMIT, plant.z_limit,
             )  # fmt: skip
         else:
-            status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller.kind, fp, ip, st, out,
+            status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out,
                             log_out, lat, progress, int(chunk))  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
@@ -183,18 +215,22 @@ def run(
     )
 
 
-def _spans(s, plant, zr, n_ctrl, n_sub, h, kind, fp, ip, st, out, log_out, lat, progress, chunk):
+def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out, lat, progress,
+           chunk):  # fmt: skip
     """The compiled loop in spans of ``chunk`` steps, calling ``progress`` after each."""
     log = np.zeros(max(log_out.shape[1], 1))
+    tick = tick_seconds()
+    names = tuple(controller.log_names)
     for i0 in range(0, n_ctrl, chunk):
         i1 = min(i0 + chunk, n_ctrl)
         status = K.closed_loop_span(
-            s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, kind, fp, ip, st, out,
-            log_out, lat, DISP_LIMIT, plant.z_limit, log,
+            s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, controller.kind, fp, ip,
+            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, log,
         )  # fmt: skip
         if status != K.STATUS_OK:
             return status
-        if progress(i1, n_ctrl, out, log_out) is False:
+        span = Span(i0, i1, n_ctrl, out, log_out, names, lat[i0:i1] * tick, h * n_sub)
+        if progress(span) is False:
             raise RunStopped(i1 * h * n_sub)
     return K.STATUS_OK
 
@@ -203,10 +239,15 @@ def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
     """The Python path: the stepper's compiled plant, the controller called from Python."""
     lat = np.zeros(sim.n_ctrl)
     n_log = log_out.shape[1]
+    names = tuple(controller.log_names)
+
+    def span(i0, i1):
+        return Span(i0, i1, sim.n_ctrl, out, log_out, names, lat[i0:i1], sim.period)
+
     m = sim.reset(road_samples=zr)
     for i in range(sim.n_ctrl):
         if progress is not None and i > 0 and i % chunk == 0:
-            if progress(i, sim.n_ctrl, out, log_out) is False:
+            if progress(span(i - chunk, i)) is False:
                 raise RunStopped(i * sim.period)
         t0 = time.perf_counter()
         v = controller.step(m)
@@ -219,7 +260,8 @@ def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
             m = sim.step(v)
         except SimulationDiverged:
             return i, lat
-    if progress is not None and progress(sim.n_ctrl, sim.n_ctrl, out, log_out) is False:
+    i0 = (sim.n_ctrl - 1) // chunk * chunk
+    if progress is not None and progress(span(i0, sim.n_ctrl)) is False:
         raise RunStopped(sim.n_ctrl * sim.period)
     return K.STATUS_OK, lat
 
