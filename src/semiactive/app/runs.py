@@ -408,11 +408,18 @@ class RunManager:
     def _save(self, run: RunRecord, result: Any) -> list[str]:
         run.stem.parent.mkdir(parents=True, exist_ok=True)
         extra = {"panel": {"id": run.id, "backend": run.backend, "request": json_safe(run.request)}}
+        from semiactive.plotting import plot_result_file
+
+        root = self.results.resolve()
         files = []
         for suffix in (".h5", ".csv"):
             path = run.stem.with_name(run.stem.name + suffix)
             result.save(path, extra_metadata=extra)
-            files.append(str(path.relative_to(self.results.resolve())))
+            files.append(str(path.relative_to(root)))
+        # Time and PSD figures drawn here, in the worker, not in the server's event loop.
+        figs = plot_result_file(run.stem.with_name(run.stem.name + ".h5"),
+                                run.stem.with_name(run.stem.name + "-figures"))  # fmt: skip
+        files += [str(p.resolve().relative_to(root)) for p in figs]
         return files
 
     # -- past runs ------------------------------------------------------------------------
@@ -425,6 +432,8 @@ class RunManager:
         for p in sorted(root.rglob("*.h5")):
             if p.is_symlink() or not p.resolve().is_relative_to(root):
                 continue
+            if (p.parent.parent / "study.json").is_file():
+                continue  # a study's own runs: the study view shows them
             try:
                 meta = read_metadata(p)
             except (SemiactiveError, OSError, ValueError):

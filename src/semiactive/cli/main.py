@@ -332,6 +332,15 @@ def _register_identification() -> None:
 
 _register_identification()
 
+
+def _register_panel() -> None:
+    from semiactive.cli.panel_cmd import panel_command
+
+    app.command("panel")(handle_errors(panel_command))
+
+
+_register_panel()
+
 fuzzy_app = typer.Typer(
     help="Fuzzy systems as data: export the built-in one, evaluate any.", no_args_is_help=True
 )

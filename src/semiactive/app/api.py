@@ -1,0 +1,139 @@
+"""HTTP API of the panel (also used by scripts; see ``docs/guide/panel.md``).
+
+=======================================  ===================================================
+``POST /api/runs``                       JSON: ``SimulationConfig`` fields + ``out``
+                                         (+ ``backend``) -> ``{"id"}``; 422 with the CLI's
+                                         one-line message on bad input
+``GET /api/runs``                        current runs of this server and past result files
+``GET /api/runs/{id}``                   state (queued|running|done|failed|stopped),
+                                         progress, metrics when done
+``POST /api/runs/{id}/stop``             stop (Stop always wins)
+``GET /api/runs/{id}/telemetry?since=k`` decimated live channels from row k
+``GET /api/options``                     controllers with options, presets, backends
+``POST /api/uploads?name=N``             road CSV body -> ``{"road": "file:..."}``
+``GET /api/files/{path}``                a file of the results folder (downloads)
+=======================================  ===================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import FileResponse, JSONResponse
+
+from semiactive.app.paths import MAX_UPLOAD_BYTES, inside, save_upload
+from semiactive.app.runs import RunManager, json_safe
+from semiactive.errors import ConfigError, SemiactiveError
+
+
+def _error(exc: Exception, status: int = 422) -> JSONResponse:
+    return JSONResponse({"detail": str(exc)}, status_code=status)
+
+
+def options_payload(manager: RunManager) -> dict[str, Any]:
+    """Everything the page offers: controllers with options, roads, presets, backends."""
+    from semiactive.app.options import (
+        ROAD_FORMS,
+        controller_options,
+        damper_choices,
+        vehicle_choices,
+    )
+
+    return {
+        "controllers": {
+            name: [dataclasses.asdict(o) for o in opts]
+            for name, opts in controller_options().items()
+        },
+        "roads": {k: {o: {"default": d, "unit": u} for o, (d, u) in v.items()}
+                  for k, v in ROAD_FORMS.items()},  # fmt: skip
+        "vehicles": vehicle_choices(manager.results),
+        "dampers": damper_choices(manager.results),
+        "backends": {
+            b.name: {"label": b.label, "unavailable": b.unavailable()}
+            for b in manager.backends.values()
+        },
+    }
+
+
+def make_router(manager: RunManager) -> APIRouter:
+    """The ``/api`` routes bound to ``manager``."""
+    router = APIRouter(prefix="/api")
+
+    @router.post("/runs")
+    async def create_run(request: Request) -> JSONResponse:
+        try:
+            data = await request.json()
+        except ValueError:
+            return _error(ConfigError("request", "(body)", "a JSON object"))
+        try:
+            run = manager.submit(data)
+        except SemiactiveError as exc:
+            return _error(exc)
+        return JSONResponse({"id": run.id}, status_code=201)
+
+    @router.get("/runs")
+    def list_runs() -> JSONResponse:
+        current = [r.summary(manager.results) for r in manager.runs.values()]
+        for c in current:
+            c.pop("metrics", None)
+        return JSONResponse({"runs": current, "files": manager.past_runs()})
+
+    @router.get("/runs/{run_id}")
+    def get_run(run_id: str) -> JSONResponse:
+        try:
+            return JSONResponse(manager.get(run_id).summary(manager.results))
+        except SemiactiveError as exc:
+            return _error(exc, 404)
+
+    @router.post("/runs/{run_id}/stop")
+    def stop_run(run_id: str) -> JSONResponse:
+        try:
+            run = manager.stop(run_id)
+        except SemiactiveError as exc:
+            return _error(exc, 404)
+        return JSONResponse({"id": run.id, "state": run.state})
+
+    @router.get("/runs/{run_id}/telemetry")
+    def telemetry(run_id: str, since: int = 0) -> JSONResponse:
+        try:
+            run = manager.get(run_id)
+        except SemiactiveError as exc:
+            return _error(exc, 404)
+        if since < 0:
+            return _error(ConfigError("since", since, ">= 0"))
+        return JSONResponse({"since": since, "state": run.state,
+                             "rows": run.telemetry.since(since, limit=10000)})  # fmt: skip
+
+    @router.get("/options")
+    def options() -> JSONResponse:
+        return JSONResponse(json_safe(options_payload(manager)))
+
+    @router.post("/uploads")
+    async def upload(request: Request, name: str = "road.csv") -> JSONResponse:
+        size = int(request.headers.get("content-length") or 0)
+        if size > MAX_UPLOAD_BYTES:
+            return _error(ConfigError("upload", f"{size} bytes", f"<= {MAX_UPLOAD_BYTES} bytes"), 413)
+        data = bytearray()
+        async for chunk in request.stream():
+            data.extend(chunk)
+            if len(data) > MAX_UPLOAD_BYTES:
+                return _error(ConfigError("upload", "(body)", f"<= {MAX_UPLOAD_BYTES} bytes"), 413)
+        try:
+            path = save_upload(manager.results, name, bytes(data))
+        except SemiactiveError as exc:
+            return _error(exc)
+        return JSONResponse({"road": f"file:{path}"})
+
+    @router.get("/files/{path:path}", response_model=None)
+    def files(path: str) -> FileResponse | JSONResponse:
+        try:
+            p = inside(manager.results, manager.results / path)
+        except SemiactiveError as exc:
+            return _error(exc, 404)
+        if not p.is_file():
+            return _error(ConfigError("path", path, "a file of the results folder"), 404)
+        return FileResponse(p, filename=p.name)
+
+    return router

@@ -1,0 +1,44 @@
+"""Assemble and serve the panel: API routes, token middleware, page; always an explicit host."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from semiactive.app.runs import RunManager
+from semiactive.app.security import TokenMiddleware, choose_token
+
+
+def build(results: Path, token: str | None = None) -> RunManager:
+    """Register the API, the page and (when ``token``) the token check on NiceGUI's app.
+
+    Returns the :class:`RunManager` of the server.
+    """
+    from nicegui import app
+
+    from semiactive.app.api import make_router
+    from semiactive.app.page import register
+
+    manager = RunManager(Path(results))
+    app.include_router(make_router(manager))
+    if token:
+        app.add_middleware(TokenMiddleware, token=token)
+    app.on_shutdown(manager.stop_all)
+    register(manager)
+    return manager
+
+
+def serve(host: str = "127.0.0.1", port: int = 8080, results: Path = Path("results"),
+          token: str | None = None) -> None:  # fmt: skip
+    """Serve the panel on ``host:port`` (blocking).
+
+    A host other than loopback requires a token: ``token`` or a generated one, printed with
+    the URL to open.
+    """
+    from nicegui import ui
+
+    token = choose_token(host, token)
+    build(results, token)
+    url = f"http://{host}:{port}/" + (f"?token={token}" if token else "")
+    print(f"semiactive panel: {url}  (results: {Path(results).resolve()})", flush=True)
+    ui.run(host=host, port=port, reload=False, show=False, title="semiactive panel",
+           show_welcome_message=False, favicon="🛞", storage_secret=None)  # fmt: skip

@@ -1,0 +1,35 @@
+"""``semiactive panel``: the browser control panel (NiceGUI; ``pip install semiactive[panel]``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+Opt = typer.Option
+
+
+def panel_command(
+    host: Annotated[
+        str, Opt(help="Address to bind (default loopback; any other host requires a token).")
+    ] = "127.0.0.1",
+    port: Annotated[int, Opt(help="TCP port.")] = 8080,
+    results: Annotated[
+        Path, Opt(help="Results folder: outputs, uploads, past runs, studies.")
+    ] = Path("results"),
+    token: Annotated[
+        str | None,
+        Opt(help="Token required on every request (generated and printed off loopback)."),
+    ] = None,
+) -> None:
+    """Serve the control panel: run simulations, watch live plots, compare runs, run studies."""
+    from semiactive.errors import ConfigError
+
+    if not 0 < port < 65536:
+        raise ConfigError("port", port, "1..65535")
+    try:
+        from semiactive.app.server import serve
+    except ImportError as exc:  # nicegui missing
+        raise ConfigError("panel", str(exc), "pip install 'semiactive[panel]'") from None
+    serve(host=host, port=port, results=results, token=token)
