@@ -6,7 +6,6 @@ import asyncio
 import json
 
 import pytest
-from nicegui import ui
 
 from semiactive.app.options import controller_options
 
