@@ -26,8 +26,8 @@ from semiactive.app.paths import MAX_UPLOAD_BYTES, save_upload
 from semiactive.app.runs import RunManager, RunRecord, json_safe
 from semiactive.errors import SemiactiveError
 
-#: Refresh period of the live plots [s] (10 Hz).
-REFRESH = 0.1
+#: Refresh period of the live plots [s] (20 Hz: margin over the 10 Hz target on a busy machine).
+REFRESH = 0.05
 #: Points kept per live series in the browser (60 s at the 100 Hz telemetry rate).
 KEEP_POINTS = 6000
 
@@ -130,11 +130,11 @@ class Panel:
             ui.label("semiactive").classes("text-lg font-bold tracking-wide")
             ui.label("MR-damper suspension control panel").classes("text-sm opacity-70")
             ui.space()
-            self.header_state = ui.html("").classes("text-sm").mark("header-state")
+            self.header_state = ui.html("").classes("text-sm").mark("header-state").props("data-testid=" + "header-state")
         with ui.tabs().classes("w-full bg-white text-slate-700") as tabs:
-            t_run = ui.tab("Run", icon="play_circle").mark("tab-run")
-            t_past = ui.tab("Past runs", icon="history").mark("tab-past")
-            t_study = ui.tab("Study", icon="science").mark("tab-study")
+            t_run = ui.tab("Run", icon="play_circle").mark("tab-run").props("data-testid=" + "tab-run")
+            t_past = ui.tab("Past runs", icon="history").mark("tab-past").props("data-testid=" + "tab-past")
+            t_study = ui.tab("Study", icon="science").mark("tab-study").props("data-testid=" + "tab-study")
         with ui.tab_panels(tabs, value=t_run).classes("w-full bg-transparent"):
             with ui.tab_panel(t_run).classes("p-2"):
                 self._run_view()
@@ -152,7 +152,7 @@ class Panel:
             with ui.column().classes("grow gap-2"):
                 with ui.card().classes("w-full sa-card p-2"):
                     with ui.row().classes("w-full items-center"):
-                        self.status = ui.label("no run yet").classes("sa-mono").mark("status")
+                        self.status = ui.label("no run yet").classes("sa-mono").mark("status").props("data-testid=" + "status")
                         ui.space()
                         self.rate = ui.label("").classes("sa-mono text-slate-500")
                     self.bar = ui.linear_progress(value=0, show_value=False).props(
@@ -161,11 +161,11 @@ class Panel:
                 with ui.grid(columns=2).classes("w-full gap-2"):
                     for title, unit, series in LIVE_PLOTS:
                         self.charts.append((_chart(title, unit, series), [c for c, _ in series]))
-                self.results = ui.column().classes("w-full gap-2").mark("results")
+                self.results = ui.column().classes("w-full gap-2").mark("results").props("data-testid=" + "results")
 
     def _field(self, label: str, value: Any, mark: str, tooltip: str = "") -> ui.input:
         el = ui.input(label, value=str(value)).props("dense outlined").classes("w-full")
-        el.mark(mark)
+        el.mark(mark).props("data-testid=" + mark)
         if tooltip:
             el.tooltip(tooltip)
         return el
@@ -177,34 +177,34 @@ class Panel:
             labels = {b.name: b.label + ("" if not b.unavailable() else " (unavailable)")
                       for b in self.m.backends.values()}  # fmt: skip
             self.backend = ui.select(labels, value="simulation", on_change=self._backend_changed)
-            self.backend.props("dense outlined").classes("w-full").mark("backend")
+            self.backend.props("dense outlined").classes("w-full").mark("backend").props("data-testid=" + "backend")
             self.backend_note = ui.label("").classes("text-xs text-red-700")
             ui.label("Controller").classes("sa-title mt-2")
             self.controller = ui.select(list(opts), value="skyhook", on_change=self._controller_changed)
-            self.controller.props("dense outlined").classes("w-full").mark("controller")
+            self.controller.props("dense outlined").classes("w-full").mark("controller").props("data-testid=" + "controller")
             self.opt_box = ui.grid(columns=2).classes("w-full gap-1")
             self._controller_changed()
             ui.label("Disturbance").classes("sa-title mt-2")
             self.road = ui.select(list(ROAD_FORMS), value="sine", on_change=self._road_changed)
-            self.road.props("dense outlined").classes("w-full").mark("road")
+            self.road.props("dense outlined").classes("w-full").mark("road").props("data-testid=" + "road")
             self.road_box = ui.grid(columns=2).classes("w-full gap-1")
             self._road_changed()
             self.upload = ui.upload(label="upload road CSV (t,road [s, m])", auto_upload=True,
                                     max_file_size=MAX_UPLOAD_BYTES, on_upload=self._uploaded)  # fmt: skip
             self.upload.props("flat bordered hide-upload-btn accept=.csv color=blue-grey-2 "
                               "text-color=blue-grey-9").classes("w-full").style("max-height: 5.5rem")
-            self.upload.mark("upload")
+            self.upload.mark("upload").props("data-testid=" + "upload")
             ui.label("Vehicle and damper").classes("sa-title mt-2")
             with ui.row().classes("w-full no-wrap gap-1"):
                 self.vehicle = ui.select(vehicle_choices(self.m.results), value="paper-sim",
                                          label="vehicle").props("dense outlined").classes("w-1/2")  # fmt: skip
                 self.damper = ui.select(damper_choices(self.m.results), value="paper",
                                         label="damper").props("dense outlined").classes("w-1/2")  # fmt: skip
-            self.vehicle.mark("vehicle")
-            self.damper.mark("damper")
+            self.vehicle.mark("vehicle").props("data-testid=" + "vehicle")
+            self.damper.mark("damper").props("data-testid=" + "damper")
             ui.label("Sensors: ideal (full state; sensor models are not in this build)").classes(
                 "text-xs text-slate-500"
-            ).mark("sensors")
+            ).mark("sensors").props("data-testid=" + "sensors")
             ui.label("Run").classes("sa-title mt-2")
             with ui.grid(columns=3).classes("w-full gap-1"):
                 self.duration = self._field("duration [s]", 10, "duration")
@@ -216,10 +216,13 @@ class Panel:
                                        "file name inside the results folder (.h5 and .csv)")  # fmt: skip
             with ui.row().classes("w-full gap-2 mt-2"):
                 self.run_btn = ui.button("Run", icon="play_arrow", on_click=self.start)
-                self.run_btn.props("unelevated color=green-8").classes("grow").mark("run")
+                self.run_btn.props("unelevated color=green-8").classes("grow").mark("run").props("data-testid=" + "run")
                 self.stop_btn = ui.button("Stop", icon="stop", on_click=self.stop)
-                self.stop_btn.props("unelevated color=red-8").classes("grow").mark("stop")
-            self.error = ui.label("").classes("text-sm text-red-700 sa-mono").mark("error")
+                self.stop_btn.props("unelevated color=red-8").classes("grow").mark("stop").props("data-testid=" + "stop")
+            self.error = ui.label("").classes("text-sm text-red-700 sa-mono").mark("error").props("data-testid=" + "error")
+            ui.label("Same run from the command line").classes("sa-title mt-2")
+            self.cli = ui.label("").classes("sa-mono text-slate-600 break-all").mark("cli")
+            self.cli.props("data-testid=cli")
 
     def _backend_changed(self, *_: Any) -> None:
         why = self.m.backends[self.backend.value].unavailable()
@@ -234,7 +237,7 @@ class Panel:
                 label = o.key + (f" [{o.unit}]" if o.unit else "") + (" *" if o.required else "")
                 el = ui.input(label, value="", placeholder=o.default or "-")
                 el.props("dense outlined stack-label")
-                el.mark(f"opt-{o.key}")
+                el.mark(f"opt-{o.key}").props("data-testid=" + f"opt-{o.key}")
                 if o.valid:
                     el.tooltip(f"valid: {o.valid}" + (f"; default {o.default}" if o.default else ""))
                 self.option_inputs[o.key] = el
@@ -245,7 +248,7 @@ class Panel:
         with self.road_box:
             for key, (default, unit) in ROAD_FORMS[self.road.value].items():
                 el = ui.input(f"{key} [{unit}]", value=default).props("dense outlined")
-                self.road_inputs[key] = el.mark(f"road-{key}")
+                self.road_inputs[key] = el.mark(f"road-{key}").props("data-testid=" + f"road-{key}")
 
     async def _uploaded(self, e: Any) -> None:
         try:
@@ -297,8 +300,22 @@ class Panel:
         )
 
     # -- refresh --------------------------------------------------------------------------
+    def cli_line(self) -> str:
+        """The ``semiactive simulate`` command of the current form (what Run will execute)."""
+        req = self.request()
+        args = " ".join(f"--{k.replace('_', '-')} '{req[k]}'" for k in
+                        ("vehicle", "damper", "controller", "road", "duration", "settle", "seed",
+                         "control_rate"))  # fmt: skip
+        return f"semiactive simulate {args} --out '{req['out']}.h5'"
+
     def tick(self) -> None:
         """10 Hz: send new telemetry rows to the plots, update state; results when done."""
+        try:
+            line = self.cli_line()
+        except SemiactiveError as exc:
+            line = str(exc)
+        if self.cli.text != line:
+            self.cli.text = line
         run = self.run
         if run is None:
             return
@@ -336,7 +353,7 @@ class Panel:
                     for f in run.files[:2]:
                         ui.button(Path(f).suffix[1:].upper(), icon="download",
                                   on_click=lambda f=f: ui.download.from_url(f"/api/files/{f}"))\
-                            .props("flat dense").mark(f"download-{Path(f).suffix[1:]}")  # fmt: skip
+                            .props("flat dense").mark(f"download-{Path(f).suffix[1:]}").props("data-testid=" + f"download-{Path(f).suffix[1:]}")  # fmt: skip
                 rows = []
                 for k, v in metrics.items():
                     if isinstance(v, dict):
@@ -348,9 +365,9 @@ class Panel:
                 ui.table(columns=[{"name": c, "label": c, "field": c, "align": "left"}
                                   for c in ("metric", "value", "unit")],
                          rows=rows, row_key="metric").props("dense flat").classes("w-full")\
-                    .mark("metrics")  # fmt: skip
+                    .mark("metrics").props("data-testid=" + "metrics")  # fmt: skip
                 with ui.expansion("metrics as JSON (full precision)").classes("w-full"):
-                    ui.label(json.dumps(metrics)).classes("sa-mono break-all").mark("metrics-json")
+                    ui.label(json.dumps(metrics)).classes("sa-mono break-all").mark("metrics-json").props("data-testid=" + "metrics-json")
             with ui.row().classes("w-full no-wrap gap-2"):
                 for f in figs:
                     ui.image(f"/api/files/{f}").classes("w-1/2 sa-card").mark(
@@ -365,7 +382,7 @@ class Panel:
                 ui.space()
                 ui.button("Refresh", icon="refresh", on_click=self._refresh_past).props("flat dense")
                 ui.button("Overlay selected", icon="stacked_line_chart", on_click=self._overlay)\
-                    .props("unelevated dense color=blue-8").mark("overlay")  # fmt: skip
+                    .props("unelevated dense color=blue-8").mark("overlay").props("data-testid=" + "overlay")  # fmt: skip
             cols = [("path", "file"), ("controller", "controller"), ("road", "road"),
                     ("duration", "duration [s]"), ("rms_body_acc", "RMS body acc [m/s²]"),
                     ("rms_body_acc_wk", "Wk RMS [m/s²]"), ("comfort", "comfort")]  # fmt: skip
@@ -373,8 +390,8 @@ class Panel:
                 columns=[{"name": c, "label": lab, "field": c, "align": "left", "sortable": True}
                          for c, lab in cols],
                 rows=[], row_key="path", selection="multiple",
-            ).props("dense flat").classes("w-full").mark("past")  # fmt: skip
-        self.overlay_box = ui.column().classes("w-full gap-2").mark("overlay-box")
+            ).props("dense flat").classes("w-full").mark("past").props("data-testid=" + "past")  # fmt: skip
+        self.overlay_box = ui.column().classes("w-full gap-2").mark("overlay-box").props("data-testid=" + "overlay-box")
         self._refresh_past()
 
     def _refresh_past(self) -> None:
@@ -430,12 +447,12 @@ class Panel:
                 self.study_name = self._field("study folder", "study-quick", "study-name")
                 self.study_name.classes("w-64")
                 ui.button("Start reproduce --quick", icon="science", on_click=self._start_study)\
-                    .props("unelevated color=blue-8").mark("study-start")  # fmt: skip
+                    .props("unelevated color=blue-8").mark("study-start").props("data-testid=" + "study-start")  # fmt: skip
                 ui.button("Stop study", icon="stop", on_click=self._stop_study).props(
                     "flat color=red-8"
                 )
             self.study_bar = ui.linear_progress(value=0, show_value=False).props("size=8px")
-            self.study_status = ui.label("no study started").classes("sa-mono").mark("study-status")
+            self.study_status = ui.label("no study started").classes("sa-mono").mark("study-status").props("data-testid=" + "study-status")
             self.study_link = ui.column()
             self.study_log = ui.label("").classes("sa-mono whitespace-pre-wrap text-slate-600")
         ui.timer(1.0, self._study_tick)
@@ -470,7 +487,7 @@ class Panel:
         if rep is not None and not self.study_link.default_slot.children:
             rel = rep.resolve().relative_to(self.m.results.resolve())
             with self.study_link:
-                ui.link("open the study report", f"/api/files/{rel}", new_tab=True).mark("study-report")
+                ui.link("open the study report", f"/api/files/{rel}", new_tab=True).mark("study-report").props("data-testid=" + "study-report")
 
 
 def register(manager: RunManager) -> None:

@@ -140,7 +140,7 @@ def closed_loop(
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def closed_loop_span(
     s, vp, dp, road, i0, i1, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
     disp_limit, z_limit, log,
@@ -152,6 +152,8 @@ def closed_loop_span(
     bits as one call: :func:`semiactive.simulation.run` uses this to report progress and to
     stop between spans.  ``out``, ``log_out`` and ``lat`` are indexed by the global step
     ``i``; ``log`` is the controller's diagnostics buffer (size ``max(n_log, 1)``).
+    Called from Python it releases the GIL (``nogil``), so a server thread stays
+    responsive while a run advances in a worker thread.
 
     Returns
     -------
