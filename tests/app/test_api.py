@@ -104,7 +104,9 @@ def test_stop_and_list(server):
 
 
 def test_files_are_confined(server):
-    assert httpx.get(f"{server.url}/api/files/..%2F..%2Fetc%2Fpasswd", timeout=10).status_code == 404
+    assert (
+        httpx.get(f"{server.url}/api/files/..%2F..%2Fetc%2Fpasswd", timeout=10).status_code == 404
+    )
     assert httpx.get(f"{server.url}/api/files/nothing.h5", timeout=10).status_code == 404
 
 

@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from panel_helpers import REPO, LiveServer
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -40,7 +39,10 @@ def live(tmp_path_factory):
     rid = httpx.post(f"{s.url}/api/runs", json={"controller": CONFIG["controller"], "duration": 1,
                                                 "out": "warm-up"}, timeout=10).json()["id"]  # fmt: skip
     for _ in range(1800):  # bounded: 180 s
-        if httpx.get(f"{s.url}/api/runs/{rid}", timeout=10).json()["state"] not in ("queued", "running"):
+        if httpx.get(f"{s.url}/api/runs/{rid}", timeout=10).json()["state"] not in (
+            "queued",
+            "running",
+        ):
             break
         time.sleep(0.1)
     yield s
@@ -107,7 +109,9 @@ def test_run_from_the_page(live, browser):
     for _ in range(600):  # bounded: 60 s
         page.wait_for_timeout(100)
         (ART / "console.txt").write_text("\n".join(console))
-        n = page.evaluate("Math.max(0, ...Object.values(window.saStore).map(s => s ? s[0].length : 0))")
+        n = page.evaluate(
+            "Math.max(0, ...Object.values(window.saStore).map(s => s ? s[0].length : 0))"
+        )
         counts.append(n)
         if len(counts) == 15:
             _shot(page, "2-live-plots")
@@ -118,7 +122,9 @@ def test_run_from_the_page(live, browser):
     print("points per 100 ms:", counts)
     import httpx
 
-    (ART / "debug.json").write_text(json.dumps(httpx.get(live.url + "/api/runs", timeout=10).json(), indent=1))
+    (ART / "debug.json").write_text(
+        json.dumps(httpx.get(live.url + "/api/runs", timeout=10).json(), indent=1)
+    )
     assert len(moving) >= 5, counts  # the plots grew frame after frame during the run
     frames = page.evaluate("window.saFrameTimes")
     span = (frames[-1] - frames[0]) / 1000.0

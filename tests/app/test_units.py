@@ -79,13 +79,18 @@ def test_options_cover_the_registry_and_its_validation():
 def test_specs():
     assert controller_spec("pid", {"kp": " 1 ", "ki": ""}) == "pid:kp=1"
     assert controller_spec("passive", {}) == "passive"
-    assert road_spec("sine", {"amplitude": "0.01", "frequency": "3"}) == "sine:amplitude=0.01,frequency=3"
+    assert (
+        road_spec("sine", {"amplitude": "0.01", "frequency": "3"})
+        == "sine:amplitude=0.01,frequency=3"
+    )
     with pytest.raises(ConfigError):
         road_spec("wave", {})
 
 
 def test_request_equals_cli_config(tmp_path):
-    cfg, stem, backend = parse_request({"duration": "3", "seed": "2", "dt": "", "out": "x"}, tmp_path)
+    cfg, stem, backend = parse_request(
+        {"duration": "3", "seed": "2", "dt": "", "out": "x"}, tmp_path
+    )
     assert cfg == SimulationConfig.build(duration=3.0, seed=2)
     assert backend == "simulation" and stem.name == "x"
     with pytest.raises(ConfigError, match="^seed"):
@@ -149,3 +154,19 @@ def test_token_middleware_websocket_refused():
     mw = TokenMiddleware(app, "tok")
     asyncio.run(mw({"type": "websocket", "headers": [], "query_string": b""}, None, send))
     assert sent == [{"type": "websocket.close", "code": 1008}]
+
+
+def test_study_job_progress_and_stop(tmp_path):
+    from semiactive.app.study import StudyJob
+
+    job = StudyJob(tmp_path / "s", quick=True, jobs=1)
+    assert "--quick" in job.cmd and job.cmd[1:4] == ["-m", "semiactive", "reproduce"]
+    job.stop()
+    job.proc.wait(30)
+    assert job.state in ("stopped", "failed") and job.report() is None
+    (tmp_path / "s" / "study.json").write_text('{"runs": [1, 2, 3, 4]}')
+    (tmp_path / "s" / "runs").mkdir(exist_ok=True)
+    for i in range(3):
+        (tmp_path / "s" / "runs" / f"r{i}.h5").write_bytes(b"")
+    assert job.progress() == (3, 4)
+    assert job.info()["total"] == 4

@@ -18,15 +18,23 @@ def _physics(metrics):
 
 @pytest.mark.parametrize(
     "controller",
-    ["passive", "skyhook", "fuzzy-pid", "fuzzy-de-pid:pop=8,max_gen=2,budget=10"],  # a long budget: no clock in play
+    [
+        "passive",
+        "skyhook",
+        "fuzzy-pid",
+        "fuzzy-de-pid:pop=8,max_gen=2,budget=10",
+    ],  # a long budget: no clock in play
 )
 def test_spans_bit_identical(controller):
     cfg = SimulationConfig.build(controller=controller, road="iso8608:class=C,speed=20",
                                  duration=1.5, settle=0.2, seed=3)  # fmt: skip
     ref = run(cfg)
     calls = []
-    got = run(cfg, progress=lambda sp: calls.append((sp.i0, sp.done, sp.total, sp.latency_s.size)),
-              chunk=97)
+    got = run(
+        cfg,
+        progress=lambda sp: calls.append((sp.i0, sp.done, sp.total, sp.latency_s.size)),
+        chunk=97,
+    )
     for name, col in ref.columns.items():
         np.testing.assert_array_equal(got.columns[name], col, err_msg=name)
     assert _physics(got.metrics) == _physics(ref.metrics)

@@ -46,8 +46,10 @@ def options_payload(manager: RunManager) -> dict[str, Any]:
             name: [dataclasses.asdict(o) for o in opts]
             for name, opts in controller_options().items()
         },
-        "roads": {k: {o: {"default": d, "unit": u} for o, (d, u) in v.items()}
-                  for k, v in ROAD_FORMS.items()},  # fmt: skip
+        "roads": {
+            k: {o: {"default": d, "unit": u} for o, (d, u) in v.items()}
+            for k, v in ROAD_FORMS.items()
+        },  # fmt: skip
         "vehicles": vehicle_choices(manager.results),
         "dampers": damper_choices(manager.results),
         "backends": {
@@ -114,7 +116,9 @@ def make_router(manager: RunManager) -> APIRouter:
     async def upload(request: Request, name: str = "road.csv") -> JSONResponse:
         size = int(request.headers.get("content-length") or 0)
         if size > MAX_UPLOAD_BYTES:
-            return _error(ConfigError("upload", f"{size} bytes", f"<= {MAX_UPLOAD_BYTES} bytes"), 413)
+            return _error(
+                ConfigError("upload", f"{size} bytes", f"<= {MAX_UPLOAD_BYTES} bytes"), 413
+            )
         data = bytearray()
         async for chunk in request.stream():
             data.extend(chunk)

@@ -85,7 +85,7 @@ _LED = {"queued": "#f0ad4e", "running": "#2e86de", "done": "#27ae60", "failed": 
         "stopped": "#7f8c8d", "idle": "#bdc3c7"}  # fmt: skip
 
 
-def _chart(title: str, unit: str, series: list[tuple[str, str]]) -> ui.echart:
+def _chart(title: str, unit: str, series: list[tuple[str, str]], log: bool = False) -> ui.echart:
     opts = {
         "animation": False,
         "title": {"text": f"{title} [{unit}]", "left": 8, "top": 4,
@@ -95,7 +95,7 @@ def _chart(title: str, unit: str, series: list[tuple[str, str]]) -> ui.echart:
         "tooltip": {"trigger": "axis"},
         "xAxis": {"type": "value", "name": "t [s]", "nameLocation": "end",
                   "nameTextStyle": {"fontSize": 10}, "scale": True},
-        "yAxis": {"type": "value", "scale": True},
+        "yAxis": {"type": "log", "min": 0.1} if log else {"type": "value", "scale": True},
         "series": [{"type": "line", "name": label, "showSymbol": False, "data": [],
                     "lineStyle": {"width": 1.2}, "sampling": "lttb"} for _, label in series],
     }  # fmt: skip
@@ -126,15 +126,34 @@ class Panel:
         """Create the page's elements."""
         ui.add_head_html(_CSS)
         ui.add_body_html(_JS)
-        with ui.header().classes("items-center bg-slate-800 text-white py-2 px-4"):
+        with ui.header(fixed=False).classes("items-center bg-slate-800 text-white py-2 px-4"):
             ui.label("semiactive").classes("text-lg font-bold tracking-wide")
             ui.label("MR-damper suspension control panel").classes("text-sm opacity-70")
             ui.space()
-            self.header_state = ui.html("").classes("text-sm").mark("header-state").props("data-testid=" + "header-state")
-        with ui.tabs().classes("w-full bg-white text-slate-700") as tabs:
-            t_run = ui.tab("Run", icon="play_circle").mark("tab-run").props("data-testid=" + "tab-run")
-            t_past = ui.tab("Past runs", icon="history").mark("tab-past").props("data-testid=" + "tab-past")
-            t_study = ui.tab("Study", icon="science").mark("tab-study").props("data-testid=" + "tab-study")
+            self.header_state = (
+                ui.html("")
+                .classes("text-sm")
+                .mark("header-state")
+                .props("data-testid=" + "header-state")
+            )
+        with (
+            ui.tabs()
+            .props("dense align=left inline-label")
+            .classes("w-full bg-white text-slate-700 sa-card") as tabs
+        ):
+            t_run = (
+                ui.tab("Run", icon="play_circle").mark("tab-run").props("data-testid=" + "tab-run")
+            )
+            t_past = (
+                ui.tab("Past runs", icon="history")
+                .mark("tab-past")
+                .props("data-testid=" + "tab-past")
+            )
+            t_study = (
+                ui.tab("Study", icon="science")
+                .mark("tab-study")
+                .props("data-testid=" + "tab-study")
+            )
         with ui.tab_panels(tabs, value=t_run).classes("w-full bg-transparent"):
             with ui.tab_panel(t_run).classes("p-2"):
                 self._run_view()
@@ -152,7 +171,12 @@ class Panel:
             with ui.column().classes("grow gap-2"):
                 with ui.card().classes("w-full sa-card p-2"):
                     with ui.row().classes("w-full items-center"):
-                        self.status = ui.label("no run yet").classes("sa-mono").mark("status").props("data-testid=" + "status")
+                        self.status = (
+                            ui.label("no run yet")
+                            .classes("sa-mono")
+                            .mark("status")
+                            .props("data-testid=" + "status")
+                        )
                         ui.space()
                         self.rate = ui.label("").classes("sa-mono text-slate-500")
                     self.bar = ui.linear_progress(value=0, show_value=False).props(
@@ -160,8 +184,14 @@ class Panel:
                     )
                 with ui.grid(columns=2).classes("w-full gap-2"):
                     for title, unit, series in LIVE_PLOTS:
-                        self.charts.append((_chart(title, unit, series), [c for c, _ in series]))
-                self.results = ui.column().classes("w-full gap-2").mark("results").props("data-testid=" + "results")
+                        chart = _chart(title, unit, series, log=unit == "µs")
+                        self.charts.append((chart, [c for c, _ in series]))
+                self.results = (
+                    ui.column()
+                    .classes("w-full gap-2")
+                    .mark("results")
+                    .props("data-testid=" + "results")
+                )
 
     def _field(self, label: str, value: Any, mark: str, tooltip: str = "") -> ui.input:
         el = ui.input(label, value=str(value)).props("dense outlined").classes("w-full")
@@ -177,22 +207,32 @@ class Panel:
             labels = {b.name: b.label + ("" if not b.unavailable() else " (unavailable)")
                       for b in self.m.backends.values()}  # fmt: skip
             self.backend = ui.select(labels, value="simulation", on_change=self._backend_changed)
-            self.backend.props("dense outlined").classes("w-full").mark("backend").props("data-testid=" + "backend")
+            self.backend.props("dense outlined").classes("w-full").mark("backend").props(
+                "data-testid=" + "backend"
+            )
             self.backend_note = ui.label("").classes("text-xs text-red-700")
             ui.label("Controller").classes("sa-title mt-2")
-            self.controller = ui.select(list(opts), value="skyhook", on_change=self._controller_changed)
-            self.controller.props("dense outlined").classes("w-full").mark("controller").props("data-testid=" + "controller")
+            self.controller = ui.select(
+                list(opts), value="skyhook", on_change=self._controller_changed
+            )
+            self.controller.props("dense outlined").classes("w-full").mark("controller").props(
+                "data-testid=" + "controller"
+            )
             self.opt_box = ui.grid(columns=2).classes("w-full gap-1")
+            self.opt_box.style("max-height: 15rem; overflow-y: auto; padding-top: 4px")
             self._controller_changed()
             ui.label("Disturbance").classes("sa-title mt-2")
             self.road = ui.select(list(ROAD_FORMS), value="sine", on_change=self._road_changed)
-            self.road.props("dense outlined").classes("w-full").mark("road").props("data-testid=" + "road")
+            self.road.props("dense outlined").classes("w-full").mark("road").props(
+                "data-testid=" + "road"
+            )
             self.road_box = ui.grid(columns=2).classes("w-full gap-1")
             self._road_changed()
             self.upload = ui.upload(label="upload road CSV (t,road [s, m])", auto_upload=True,
                                     max_file_size=MAX_UPLOAD_BYTES, on_upload=self._uploaded)  # fmt: skip
-            self.upload.props("flat bordered hide-upload-btn accept=.csv color=blue-grey-2 "
-                              "text-color=blue-grey-9").classes("w-full").style("max-height: 5.5rem")
+            self.upload.props(
+                "flat bordered hide-upload-btn accept=.csv color=blue-grey-2 text-color=blue-grey-9"
+            ).classes("w-full").style("max-height: 5.5rem")
             self.upload.mark("upload").props("data-testid=" + "upload")
             ui.label("Vehicle and damper").classes("sa-title mt-2")
             with ui.row().classes("w-full no-wrap gap-1"):
@@ -216,10 +256,19 @@ class Panel:
                                        "file name inside the results folder (.h5 and .csv)")  # fmt: skip
             with ui.row().classes("w-full gap-2 mt-2"):
                 self.run_btn = ui.button("Run", icon="play_arrow", on_click=self.start)
-                self.run_btn.props("unelevated color=green-8").classes("grow").mark("run").props("data-testid=" + "run")
+                self.run_btn.props("unelevated color=green-8").classes("grow").mark("run").props(
+                    "data-testid=" + "run"
+                )
                 self.stop_btn = ui.button("Stop", icon="stop", on_click=self.stop)
-                self.stop_btn.props("unelevated color=red-8").classes("grow").mark("stop").props("data-testid=" + "stop")
-            self.error = ui.label("").classes("text-sm text-red-700 sa-mono").mark("error").props("data-testid=" + "error")
+                self.stop_btn.props("unelevated color=red-8").classes("grow").mark("stop").props(
+                    "data-testid=" + "stop"
+                )
+            self.error = (
+                ui.label("")
+                .classes("text-sm text-red-700 sa-mono")
+                .mark("error")
+                .props("data-testid=" + "error")
+            )
             ui.label("Same run from the command line").classes("sa-title mt-2")
             self.cli = ui.label("").classes("sa-mono text-slate-600 break-all").mark("cli")
             self.cli.props("data-testid=cli")
@@ -239,7 +288,9 @@ class Panel:
                 el.props("dense outlined stack-label")
                 el.mark(f"opt-{o.key}").props("data-testid=" + f"opt-{o.key}")
                 if o.valid:
-                    el.tooltip(f"valid: {o.valid}" + (f"; default {o.default}" if o.default else ""))
+                    el.tooltip(
+                        f"valid: {o.valid}" + (f"; default {o.default}" if o.default else "")
+                    )
                 self.option_inputs[o.key] = el
 
     def _road_changed(self, *_: Any) -> None:
@@ -329,9 +380,11 @@ class Panel:
             ui.run_javascript(f"saFrame({json.dumps(frame)}, {KEEP_POINTS})")
         self.bar.value = run.progress
         t_now = rows["t"][-1] if n else None
-        self.status.text = f"{run.id} · {run.state} · {100 * run.progress:5.1f} %" + (
-            f" · t = {t_now:.2f} s" if t_now is not None else ""
-        ) + (f" · {run.message}" if run.message else "")
+        self.status.text = (
+            f"{run.id} · {run.state} · {100 * run.progress:5.1f} %"
+            + (f" · t = {t_now:.2f} s" if t_now is not None else "")
+            + (f" · {run.message}" if run.message else "")
+        )
         self._set_state(run.state, f"{run.backend}: {run.state}")
         if run.state in ("done", "failed", "stopped") and self.shown_result != run.id:
             if self.sent < len(run.telemetry):
@@ -367,7 +420,9 @@ class Panel:
                          rows=rows, row_key="metric").props("dense flat").classes("w-full")\
                     .mark("metrics").props("data-testid=" + "metrics")  # fmt: skip
                 with ui.expansion("metrics as JSON (full precision)").classes("w-full"):
-                    ui.label(json.dumps(metrics)).classes("sa-mono break-all").mark("metrics-json").props("data-testid=" + "metrics-json")
+                    ui.label(json.dumps(metrics)).classes("sa-mono break-all").mark(
+                        "metrics-json"
+                    ).props("data-testid=" + "metrics-json")
             with ui.row().classes("w-full no-wrap gap-2"):
                 for f in figs:
                     ui.image(f"/api/files/{f}").classes("w-1/2 sa-card").mark(
@@ -380,7 +435,9 @@ class Panel:
             with ui.row().classes("w-full items-center"):
                 ui.label("Runs in the results folder").classes("sa-title")
                 ui.space()
-                ui.button("Refresh", icon="refresh", on_click=self._refresh_past).props("flat dense")
+                ui.button("Refresh", icon="refresh", on_click=self._refresh_past).props(
+                    "flat dense"
+                )
                 ui.button("Overlay selected", icon="stacked_line_chart", on_click=self._overlay)\
                     .props("unelevated dense color=blue-8").mark("overlay").props("data-testid=" + "overlay")  # fmt: skip
             cols = [("path", "file"), ("controller", "controller"), ("road", "road"),
@@ -391,7 +448,12 @@ class Panel:
                          for c, lab in cols],
                 rows=[], row_key="path", selection="multiple",
             ).props("dense flat").classes("w-full").mark("past").props("data-testid=" + "past")  # fmt: skip
-        self.overlay_box = ui.column().classes("w-full gap-2").mark("overlay-box").props("data-testid=" + "overlay-box")
+        self.overlay_box = (
+            ui.column()
+            .classes("w-full gap-2")
+            .mark("overlay-box")
+            .props("data-testid=" + "overlay-box")
+        )
         self._refresh_past()
 
     def _refresh_past(self) -> None:
@@ -452,7 +514,12 @@ class Panel:
                     "flat color=red-8"
                 )
             self.study_bar = ui.linear_progress(value=0, show_value=False).props("size=8px")
-            self.study_status = ui.label("no study started").classes("sa-mono").mark("study-status").props("data-testid=" + "study-status")
+            self.study_status = (
+                ui.label("no study started")
+                .classes("sa-mono")
+                .mark("study-status")
+                .props("data-testid=" + "study-status")
+            )
             self.study_link = ui.column()
             self.study_log = ui.label("").classes("sa-mono whitespace-pre-wrap text-slate-600")
         ui.timer(1.0, self._study_tick)
@@ -487,7 +554,9 @@ class Panel:
         if rep is not None and not self.study_link.default_slot.children:
             rel = rep.resolve().relative_to(self.m.results.resolve())
             with self.study_link:
-                ui.link("open the study report", f"/api/files/{rel}", new_tab=True).mark("study-report").props("data-testid=" + "study-report")
+                ui.link("open the study report", f"/api/files/{rel}", new_tab=True).mark(
+                    "study-report"
+                ).props("data-testid=" + "study-report")
 
 
 def register(manager: RunManager) -> None:

@@ -77,7 +77,9 @@ def parse_request(data: Any, results: Path) -> tuple[Any, Path, str]:
         raise ConfigError("request", type(data).__name__, "a JSON object")
     unknown = sorted(set(data) - set(_REQUEST_FIELDS))
     if unknown:
-        raise ConfigError(unknown[0], data[unknown[0]], "known fields: " + ", ".join(_REQUEST_FIELDS))
+        raise ConfigError(
+            unknown[0], data[unknown[0]], "known fields: " + ", ".join(_REQUEST_FIELDS)
+        )
     kwargs: dict[str, Any] = {}
     for f in ("vehicle", "damper", "controller", "road"):
         if f in data:
@@ -126,9 +128,7 @@ class Telemetry:
         """Rows ``[k, k + limit)`` as lists (NaN as None, for JSON)."""
         with self._lock:
             end = len(self._cols["t"]) if limit is None else min(len(self._cols["t"]), k + limit)
-            return {
-                c: [None if x != x else x for x in buf[k:end]] for c, buf in self._cols.items()
-            }
+            return {c: [None if x != x else x for x in buf[k:end]] for c, buf in self._cols.items()}
 
 
 @dataclass

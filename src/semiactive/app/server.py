@@ -40,6 +40,14 @@ def serve(host: str = "127.0.0.1", port: int = 8080, results: Path = Path("resul
     build(results, token)
     url = f"http://{host}:{port}/" + (f"?token={token}" if token else "")
     print(f"semiactive panel: {url}  (results: {Path(results).resolve()})", flush=True)
-    ui.run(host=host, port=port, reload=False, show=False, title="semiactive panel",
-           show_welcome_message=False, favicon="🛞", storage_secret=None,
-           reconnect_timeout=30.0)  # fmt: skip  (a busy machine must not drop the page)
+    ui.run(
+        host=host,
+        port=port,
+        reload=False,
+        show=False,
+        title="semiactive panel",
+        show_welcome_message=False,
+        favicon="🛞",
+        storage_secret=None,
+        reconnect_timeout=30.0,
+    )  # fmt: skip  (a busy machine must not drop the page)

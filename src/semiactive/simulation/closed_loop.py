@@ -24,7 +24,6 @@ from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
 
 
-
 @dataclass(frozen=True)
 class Span:
     """What :func:`run` hands its ``progress`` callback after each span of control steps.
