@@ -17,17 +17,14 @@ def _physics(metrics):
 
 
 @pytest.mark.parametrize(
-    "controller",
-    [
-        "passive",
-        "skyhook",
-        "fuzzy-pid",
-        "fuzzy-de-pid:pop=8,max_gen=2,budget=10",
-    ],  # a long budget: no clock in play
-)
-def test_spans_bit_identical(controller):
+    ("controller", "sensors"),
+    [("passive", "ideal"), ("skyhook", "ideal"), ("fuzzy-pid", "ideal"),
+     ("fuzzy-de-pid:pop=8,max_gen=2,budget=10", "ideal"),  # a long budget: no clock in play
+     ("skyhook", "car"), ("fuzzy-pid", "car+force")],
+)  # fmt: skip
+def test_spans_bit_identical(controller, sensors):
     cfg = SimulationConfig.build(controller=controller, road="iso8608:class=C,speed=20",
-                                 duration=1.5, settle=0.2, seed=3)  # fmt: skip
+                                 duration=1.5, settle=0.2, seed=3, sensors=sensors)  # fmt: skip
     ref = run(cfg)
     calls = []
     got = run(

@@ -38,6 +38,7 @@ def options_payload(manager: RunManager) -> dict[str, Any]:
         ROAD_FORMS,
         controller_options,
         damper_choices,
+        sensor_choices,
         vehicle_choices,
     )
 
@@ -52,6 +53,7 @@ def options_payload(manager: RunManager) -> dict[str, Any]:
         },  # fmt: skip
         "vehicles": vehicle_choices(manager.results),
         "dampers": damper_choices(manager.results),
+        "sensors": sensor_choices(manager.results),
         "backends": {
             b.name: {"label": b.label, "unavailable": b.unavailable()}
             for b in manager.backends.values()

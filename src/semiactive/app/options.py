@@ -188,3 +188,13 @@ def _tomls(results: Path | None, kind: str) -> list[str]:
         if is_damper == (kind == "damper"):
             out.append(str(p))
     return out
+
+
+def sensor_choices(results: Path | None = None) -> list[str]:
+    """Sensor set presets (:data:`semiactive.sensing.SENSOR_PRESETS`), then ``results/sensors/*.toml``."""
+    from semiactive.sensing import SENSOR_PRESETS
+
+    extra = []
+    if results is not None and (results / "sensors").is_dir():
+        extra = [str(p) for p in sorted((results / "sensors").glob("*.toml"))]
+    return list(SENSOR_PRESETS) + extra

@@ -20,6 +20,7 @@ from semiactive.app.options import (
     controller_spec,
     damper_choices,
     road_spec,
+    sensor_choices,
     vehicle_choices,
 )
 from semiactive.app.paths import MAX_UPLOAD_BYTES, save_upload
@@ -242,9 +243,11 @@ class Panel:
                                         label="damper").props("dense outlined").classes("w-1/2")  # fmt: skip
             self.vehicle.mark("vehicle").props("data-testid=" + "vehicle")
             self.damper.mark("damper").props("data-testid=" + "damper")
-            ui.label("Sensors: ideal (full state; sensor models are not in this build)").classes(
-                "text-xs text-slate-500"
-            ).mark("sensors").props("data-testid=" + "sensors")
+            self.sensors = ui.select(sensor_choices(self.m.results), value="ideal",
+                                     label="sensors").props("dense outlined").classes("w-full")  # fmt: skip
+            self.sensors.mark("sensors").props("data-testid=sensors")
+            self.sensors.tooltip("ideal: the controller reads the true state (an upper bound); "
+                                 "other sets: sensor outputs and Kalman estimates only")  # fmt: skip
             ui.label("Run").classes("sa-title mt-2")
             with ui.grid(columns=3).classes("w-full gap-1"):
                 self.duration = self._field("duration [s]", 10, "duration")
@@ -321,6 +324,7 @@ class Panel:
         return {
             "backend": self.backend.value, "controller": ctrl, "road": road,
             "vehicle": self.vehicle.value, "damper": self.damper.value,
+            "sensors": self.sensors.value,
             "duration": self.duration.value, "settle": self.settle.value,
             "seed": self.seed.value, "control_rate": self.rate_in.value, "out": self.out.value,
         }  # fmt: skip
@@ -355,8 +359,10 @@ class Panel:
         """The ``semiactive simulate`` command of the current form (what Run will execute)."""
         req = self.request()
         args = " ".join(f"--{k.replace('_', '-')} '{req[k]}'" for k in
-                        ("vehicle", "damper", "controller", "road", "duration", "settle", "seed",
-                         "control_rate"))  # fmt: skip
+                        ("vehicle", "damper", "sensors", "controller", "road", "duration",
+                         "settle", "seed", "control_rate"))  # fmt: skip
+        if req["sensors"] == "ideal":  # the default; keeps the line valid for CLIs without it
+            args = args.replace(" --sensors 'ideal'", "")
         return f"semiactive simulate {args} --out '{req['out']}.h5'"
 
     def tick(self) -> None:

@@ -42,7 +42,8 @@ CHANNELS: dict[str, str] = {
     "kp": "N/m", "ki": "N/(m s)", "kd": "N s/m", "de_improved": "-", "step_us": "us",
 }  # fmt: skip
 _CONFIG_FIELDS = ("vehicle", "damper", "controller", "road", "duration", "settle", "seed",
-                  "control_rate", "dt", "parallel_damping", "sample_rate", "stroke")  # fmt: skip
+                  "control_rate", "dt", "parallel_damping", "sample_rate", "stroke",
+                  "sensors")  # fmt: skip
 _REQUEST_FIELDS = (*_CONFIG_FIELDS, "out", "backend")
 
 
@@ -81,7 +82,7 @@ def parse_request(data: Any, results: Path) -> tuple[Any, Path, str]:
             unknown[0], data[unknown[0]], "known fields: " + ", ".join(_REQUEST_FIELDS)
         )
     kwargs: dict[str, Any] = {}
-    for f in ("vehicle", "damper", "controller", "road"):
+    for f in ("vehicle", "damper", "controller", "road", "sensors"):
         if f in data:
             if not isinstance(data[f], str) or not data[f].strip():
                 raise ConfigError(f, data[f], "a spec string (preset, TOML path or name:key=value)")

@@ -9,17 +9,21 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.control.base import CompiledController, ControlContext, Controller
-from semiactive.control.registry import parse_controller
+from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
-from semiactive.models.damper import SpencerDamper
-from semiactive.models.kernels import N_STATE, N_VP, pack_vehicle
-from semiactive.models.vehicle import QuarterCar
-from semiactive.roads import parse_road
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.plant import (  # noqa: F401 - re-exported (batch, older imports)
+    DISP_LIMIT,
+    STATE_NAMES,
+    Plant,
+    Sensing,
+    equilibrium_state,
+    resolve,
+    resolve_sensing,
+)
 from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
 
@@ -58,64 +62,6 @@ class Span:
 #: ``progress(span) -> bool | None`` of :func:`run`; returning False stops the run.
 Progress = Callable[[Span], "bool | None"]
 
-DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
-STATE_NAMES = (
-    "body_disp",
-    "wheel_disp",
-    "body_vel",
-    "wheel_vel",
-    "damper_y",
-    "damper_z",
-    "voltage_eff",
-)
-
-
-@dataclass(frozen=True)
-class Plant:
-    """Resolved models of one run with their packed kernel parameters."""
-
-    vehicle: QuarterCar
-    damper: SpencerDamper | None
-    parallel_damping: float
-
-    @property
-    def vp(self) -> np.ndarray:
-        """Packed vehicle vector (:func:`semiactive.models.kernels.pack_vehicle`)."""
-        v = self.vehicle
-        mr = self.damper is not None
-        c = self.parallel_damping if mr else v.cs
-        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp)
-        assert out.size == N_VP
-        return out
-
-    @property
-    def dp(self) -> np.ndarray:
-        """Packed damper vector (zeros with valid placeholders for the passive car)."""
-        if self.damper is None:
-            return SpencerDamper.preset("spencer1997").packed()
-        return self.damper.packed()
-
-    @property
-    def v_max(self) -> float:
-        """Voltage saturation [V] (0 for the passive car)."""
-        return 0.0 if self.damper is None else self.damper.v_max
-
-    @property
-    def z_limit(self) -> float:
-        """Divergence bound of the hysteretic variable [m]."""
-        return 10.0 * self.damper.z_max if self.damper is not None else 1.0
-
-
-def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
-    """Turn a configuration's specs into model, controller and road objects."""
-    vehicle = QuarterCar.resolve(config.vehicle)
-    controller = parse_controller(config.controller)
-    damper = SpencerDamper.resolve(config.damper)  # validated even when unused: typos surface
-    if not controller.uses_mr_damper:
-        damper = None
-    road = parse_road(config.road) if isinstance(config.road, str) else config.road
-    return Plant(vehicle, damper, config.parallel_damping), controller, road
-
 
 def run(
     config: SimulationConfig, *, progress: Progress | None = None, chunk: int = 100
@@ -150,6 +96,7 @@ def run(
     if progress is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
         raise ConfigError("chunk", chunk, "an integer >= 1 [control steps]")
     plant, controller, road = resolve(config)
+    sensing = resolve_sensing(config, plant, controller)
     period = 1.0 / config.control_rate
     n_ctrl = int(round(config.duration * config.control_rate))
     if n_ctrl < 2:
@@ -174,22 +121,23 @@ def run(
     out = np.zeros((n_ctrl, K.N_OUT), order="F")  # columns contiguous: results are views
     n_log = len(controller.log_names)
     log_out = np.zeros((n_ctrl, n_log))
-    s = np.zeros(N_STATE)
+    s = equilibrium_state(zr[0])
     wall0 = time.perf_counter()
     if isinstance(controller, CompiledController):
         fp, ip, st = controller.packed_arrays()
         lat = np.zeros(n_ctrl, dtype=np.int64)
+        sens = sensing.arrays(config.seed)
         if progress is None:
             status = K.closed_loop(
                 s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp,
-                ip, st, out, log_out, lat, DISP_LIMIT, plant.z_limit,
+                ip, st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sens,
             )  # fmt: skip
         else:
             status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out,
-                            log_out, lat, progress, int(chunk))  # fmt: skip
+                            log_out, lat, sens, progress, int(chunk))  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
-        sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub)
+        sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub, sensing)
         s = sim.state
         status, lat_s = _python_loop(sim, zr, controller, out, log_out, progress, int(chunk))
     wall = time.perf_counter() - wall0
@@ -211,11 +159,12 @@ def run(
         n_sub=n_sub,
         stride=stride,
         wall_time=wall,
+        sensing=sensing,
     )
 
 
-def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out, lat, progress,
-           chunk):  # fmt: skip
+def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out, lat, sens,
+           progress, chunk):  # fmt: skip
     """The compiled loop in spans of ``chunk`` steps, calling ``progress`` after each."""
     log = np.zeros(max(log_out.shape[1], 1))
     tick = tick_seconds()
@@ -224,7 +173,7 @@ def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out,
         i1 = min(i0 + chunk, n_ctrl)
         status = K.closed_loop_span(
             s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, controller.kind, fp, ip,
-            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, log,
+            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sens, log,
         )  # fmt: skip
         if status != K.STATUS_OK:
             return status
@@ -252,7 +201,7 @@ def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
         v = controller.step(m)
         lat[i] = time.perf_counter() - t0
         v = saturate(v, sim.v_max)
-        K.record(out[i], sim.state, sim.measurement_array, sim.force, v)
+        sim.record(out[i], v)
         if n_log:
             log_out[i, :] = controller.log()
         try:
