@@ -278,8 +278,15 @@ class Panel:
 
     def _backend_changed(self, *_: Any) -> None:
         why = self.m.backends[self.backend.value].unavailable()
-        self.backend_note.text = why
-        self.run_btn.set_enabled(not why) if hasattr(self, "run_btn") else None
+        self.backend_note.text = why or (
+            "rig: arm, then run; Stop always wins (damper 0 V, valve exhaust); the road's "
+            "sine frequency drives the valve"
+            if self.backend.value != "simulation"
+            else ""
+        )
+        if hasattr(self, "run_btn"):
+            self.run_btn.set_enabled(not why)
+            self.run_btn.text = "Run" if self.backend.value == "simulation" else "Run shaker"
 
     def _controller_changed(self, *_: Any) -> None:
         self.opt_box.clear()
@@ -358,6 +365,15 @@ class Panel:
     def cli_line(self) -> str:
         """The ``semiactive simulate`` command of the current form (what Run will execute)."""
         req = self.request()
+        if req["backend"] != "simulation":
+            from semiactive.app.runs import RigBackend, rig_disturbance
+
+            be = self.m.backends[req["backend"]]
+            spec = be.spec if isinstance(be, RigBackend) else req["backend"]
+            return (f"semiactive rig run --backend {spec} --rig paper-rig --controller "
+                    f"'{req['controller']}' --disturbance '{rig_disturbance(req)}' --duration "
+                    f"'{req['duration']}' --settle '{req['settle']}' --seed '{req['seed']}' "
+                    f"--record '{req['out']}.h5'")  # fmt: skip
         args = " ".join(f"--{k.replace('_', '-')} '{req[k]}'" for k in
                         ("vehicle", "damper", "sensors", "controller", "road", "duration",
                          "settle", "seed", "control_rate"))  # fmt: skip
@@ -391,12 +407,14 @@ class Panel:
             + (f" · t = {t_now:.2f} s" if t_now is not None else "")
             + (f" · {run.message}" if run.message else "")
         )
-        self._set_state(run.state, f"{run.backend}: {run.state}")
+        safety = f" · safety: {run.safety}" if run.safety else ""
+        self.status.text += safety if run.safety and run.safety not in self.status.text else ""
+        self._set_state(run.state, f"{run.backend}: {run.state}" + safety)
         if run.state in ("done", "failed", "stopped") and self.shown_result != run.id:
             if self.sent < len(run.telemetry):
                 return  # flush the last rows first
             self.shown_result = run.id
-            if run.state == "done":
+            if run.metrics is not None:  # done, or a rig run stopped safely with its record
                 self._show_results(run)
 
     def _show_results(self, run: RunRecord) -> None:

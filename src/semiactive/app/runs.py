@@ -44,7 +44,7 @@ CHANNELS: dict[str, str] = {
 _CONFIG_FIELDS = ("vehicle", "damper", "controller", "road", "duration", "settle", "seed",
                   "control_rate", "dt", "parallel_damping", "sample_rate", "stroke",
                   "sensors")  # fmt: skip
-_REQUEST_FIELDS = (*_CONFIG_FIELDS, "out", "backend")
+_REQUEST_FIELDS = (*_CONFIG_FIELDS, "out", "backend", "rig", "disturbance")
 
 
 def _number(field: str, value: Any, kind: type) -> Any:
@@ -227,33 +227,186 @@ class SimulationBackend(Backend):
         return simulate_run(run.config, progress=publish, chunk=SPAN_STEPS)
 
 
-class RigBackend(Backend):
-    """A rig backend (virtual or NI) through the rig runtime's safety state machine.
+class RecTail:
+    """Incremental reader of a rig recording (``<record>.rec``, :mod:`semiactive.rig.recording`).
 
-    The rig runtime (issue 9) is not part of this build; :meth:`unavailable` says so.
+    The runtime's recorder appends whole float64 rows every 50 ms; :meth:`read` returns the
+    complete rows added since the previous call (a partial last row waits for the next).
     """
 
-    def __init__(self, name: str, label: str) -> None:
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.columns: list[str] = []
+        self._pos = 0
+        self._buf = b""
+
+    def read(self) -> np.ndarray | None:
+        """New rows (n, len(columns)), or None before the header has been written."""
+        import json
+        import struct
+
+        try:
+            with open(self.path, "rb") as fh:
+                if not self.columns:
+                    head = fh.read(12)
+                    if len(head) < 12:
+                        return None
+                    (hlen,) = struct.unpack_from("<I", head, 8)
+                    raw = fh.read(hlen)
+                    if len(raw) < hlen:
+                        return None
+                    self.columns = list(json.loads(raw)["columns"])
+                    self._pos = 12 + hlen
+                fh.seek(self._pos)
+                data = self._buf + fh.read()
+        except OSError:
+            return None
+        self._pos += len(data) - len(self._buf)
+        width = 8 * len(self.columns)
+        n = len(data) // width
+        self._buf = data[n * width :]
+        return np.frombuffer(data[: n * width], dtype="<f8").reshape(n, len(self.columns))
+
+
+class RigBackend(Backend):
+    """A rig through the rig runtime's own command, ``semiactive rig run``, in a child process.
+
+    "Run shaker" is a run request: the runtime arms, starts, and ends in its safe state
+    (damper 0 V, valve exhaust) when the run ends or Stop is pressed -- Stop sends the
+    child SIGINT, the runtime's documented safe stop (a second one is its emergency stop).
+    The rig loop runs in its own process, so the web server never competes with it for the
+    interpreter; the panel reads live channels from the recording the runtime streams to
+    disk every 50 ms, decimated to :data:`TELEMETRY_RATE`.
+
+    Parameters
+    ----------
+    name, label : str
+        Backend name (``virtual-rig``, ``ni-rig``) and label.
+    spec : str
+        The runtime's ``--backend`` (``virtual``: a virtual rig process on loopback;
+        ``nidaqmx``).
+    """
+
+    def __init__(self, name: str, label: str, spec: str) -> None:
         self.name = name
         self.label = label
+        self.spec = spec
 
     def unavailable(self) -> str:
         try:
-            import semiactive.rig  # noqa: F401
+            from semiactive.rig.runtime import run_rig  # noqa: F401
         except ImportError:
-            return "the rig runtime (semiactive.rig, issue 9) is not installed in this build"
-        return "the rig runtime exists but the panel does not drive it yet"
+            return "the rig runtime (semiactive.rig) is not installed in this build"
+        if self.spec == "nidaqmx":
+            try:
+                import nidaqmx  # noqa: F401
+            except ImportError:
+                return "NI-DAQmx (pip install nidaqmx and NI's driver) is not installed"
+        return ""
+
+    def command(self, run: RunRecord, record: Path) -> list[str]:
+        """The ``semiactive rig run`` command line of ``run``."""
+        import sys
+
+        req, cfg = run.request, run.config
+        return [sys.executable, "-m", "semiactive", "rig", "run", "--backend", self.spec,
+                "--rig", str(req.get("rig") or "paper-rig"),
+                "--controller", str(cfg.controller), "--disturbance", rig_disturbance(req),
+                "--duration", repr(cfg.duration), "--settle", repr(cfg.settle),
+                "--seed", str(cfg.seed), "--record", str(record), "--json"]  # fmt: skip
 
     def execute(self, run: RunRecord, publish: Callable[[Any], bool]) -> Any:
-        raise ConfigError("backend", self.name, "an available backend (" + self.unavailable() + ")")
+        import json
+        import signal
+        import subprocess
+
+        from semiactive.io.results import read_table
+
+        record = run.stem.with_name(run.stem.name + ".h5")
+        record.parent.mkdir(parents=True, exist_ok=True)
+        rec = record.with_name(record.name + ".rec")
+        rec.unlink(missing_ok=True)
+        cmd = self.command(run, record)
+        log = run.stem.with_name(run.stem.name + ".rig.log")
+        with open(log, "wb") as err:
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err,
+                                    stdin=subprocess.DEVNULL)  # fmt: skip
+            tail = RecTail(rec)
+            stride, nxt, sent_stop = 1, 0, False
+            run.safety = "ARMING"
+            while True:
+                finished = proc.poll() is not None
+                rows = tail.read()
+                if rows is not None and rows.size:
+                    col = {c: i for i, c in enumerate(tail.columns)}
+                    period = rows[1, col["t"]] - rows[0, col["t"]] if rows.shape[0] > 1 else 0
+                    if period > 0:
+                        stride = max(1, int(round(1.0 / (period * TELEMETRY_RATE))))
+                    base = nxt
+                    take = np.arange((-base) % stride, rows.shape[0], stride)
+                    nxt = base + rows.shape[0]
+                    sel = rows[take]
+                    tele = {c: sel[:, col[c]] for c in (*CHANNELS,) if c in col}
+                    if "t" in tele:
+                        run.telemetry.append(tele)
+                        run.progress = min(float(rows[-1, col["t"]]) / run.config.duration, 1.0)
+                    state = int(rows[-1, col["state"]]) if "state" in col else -1
+                    run.safety = _RIG_STATES.get(state, str(state))
+                if run.stop_event.is_set() and not sent_stop and not finished:
+                    proc.send_signal(signal.SIGINT)  # the runtime's safe stop
+                    sent_stop = True
+                if finished:
+                    break
+                time.sleep(0.05)
+            out = proc.stdout.read().decode() if proc.stdout else ""
+        if proc.returncode != 0:
+            msg = log.read_text(errors="replace").strip().splitlines()
+            raise ConfigError("rig run", f"exit {proc.returncode}",
+                              "a run that completes: " + (msg[-1] if msg else "no message"))  # fmt: skip
+        metrics = json.loads(out.strip().splitlines()[-1])
+        loop = metrics.get("loop", {})
+        run.safety = f"{loop.get('final_state', '?')} (damper 0 V, valve exhaust)"
+        table = read_table(record)
+        return _RigResult(table, metrics)
+
+
+_RIG_STATES = {0: "IDLE", 1: "ARMED", 2: "RUNNING", 3: "STOPPING", 4: "FAULT", 5: "ESTOP"}
+
+
+@dataclass
+class _RigResult:
+    """A finished rig run as the run manager keeps it: its result table and metrics."""
+
+    table: Any
+    metrics: dict[str, Any]
+
+
+def rig_disturbance(req: dict[str, Any]) -> str:
+    """The rig's valve pattern of a request: ``disturbance``, else from a ``sine`` road.
+
+    Raises
+    ------
+    ConfigError
+        Neither given, or a road a shaker valve cannot follow.
+    """
+    if req.get("disturbance"):
+        return str(req["disturbance"])
+    road = str(req.get("road") or "sine:frequency=2")
+    from semiactive._spec import parse_spec
+
+    spec = parse_spec(road)
+    if spec.name == "sine":
+        return f"sine:frequency={spec.float('frequency', 2.0):g}"
+    raise ConfigError("disturbance", road, "for a rig: sine (its frequency drives the valve) or "
+                      "disturbance=sine:frequency=F|random:mean_dwell=T|file:PATH|off")  # fmt: skip
 
 
 def default_backends() -> dict[str, Backend]:
     """Simulation, virtual rig and NI rig backends."""
     return {
         "simulation": SimulationBackend(),
-        "virtual-rig": RigBackend("virtual-rig", "virtual rig"),
-        "ni-rig": RigBackend("ni-rig", "NI rig"),
+        "virtual-rig": RigBackend("virtual-rig", "virtual rig", "virtual"),
+        "ni-rig": RigBackend("ni-rig", "NI rig", "nidaqmx"),
     }
 
 
@@ -322,6 +475,11 @@ class RunManager:
         why = self.backends[backend].unavailable()
         if why:
             raise ConfigError("backend", backend, f"an available backend ({why})")
+        if isinstance(self.backends[backend], RigBackend):
+            rig_disturbance(data)  # a road a valve cannot follow fails now
+            from semiactive.rig.config import RigConfig
+
+            RigConfig.load(str(data.get("rig") or "paper-rig"))
         with self._lock:
             busy = {r.stem for r in self.runs.values() if r.state in ("queued", "running")}
             if stem in busy:
@@ -403,19 +561,27 @@ class RunManager:
         run.result = result
         run.metrics = result.metrics
         run.files = files
+        if run.stop_event.is_set():  # a rig stops safely and returns what it recorded
+            run.state, run.message = "stopped", "stopped on request; safe state: " + run.safety
+            return
         run.progress = 1.0
         run.state = "done"
 
     def _save(self, run: RunRecord, result: Any) -> list[str]:
         run.stem.parent.mkdir(parents=True, exist_ok=True)
         extra = {"panel": {"id": run.id, "backend": run.backend, "request": json_safe(run.request)}}
+        from semiactive.io.results import write_table
         from semiactive.plotting import plot_result_file
 
         root = self.results.resolve()
         files = []
         for suffix in (".h5", ".csv"):
             path = run.stem.with_name(run.stem.name + suffix)
-            result.save(path, extra_metadata=extra)
+            if isinstance(result, _RigResult):  # the runtime wrote .h5; add ours beside it
+                t = result.table
+                write_table(path, t.columns, t.units, {**t.metadata, **extra})
+            else:
+                result.save(path, extra_metadata=extra)
             files.append(str(path.relative_to(root)))
         # Time and PSD figures drawn here, in the worker, not in the server's event loop.
         figs = plot_result_file(run.stem.with_name(run.stem.name + ".h5"),
