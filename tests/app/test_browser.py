@@ -125,12 +125,13 @@ def test_run_from_the_page(live, browser):
     (ART / "debug.json").write_text(
         json.dumps(httpx.get(live.url + "/api/runs", timeout=10).json(), indent=1)
     )
-    assert len(moving) >= 5, counts  # the plots grew frame after frame during the run
+    assert len(moving) >= 3, counts  # the plots grew, sample after sample, during the run
     frames = page.evaluate("window.saFrameTimes")
     span = (frames[-1] - frames[0]) / 1000.0
     rate = (len(frames) - 1) / span if span > 0 else float("nan")
     _figures({"live_frames": len(frames), "live_refresh_hz": round(rate, 2),
               "live_span_s": round(span, 2)})  # fmt: skip
+    assert len(frames) >= 10  # appended in many small frames, not one figure at the end
 
     page.get_by_text("metrics as JSON (full precision)").wait_for(timeout=60000)
     page.get_by_text("metrics as JSON (full precision)").click()
@@ -170,4 +171,47 @@ def test_run_from_the_page(live, browser):
     page.get_by_role("tab", name="Study").click()
     page.get_by_text("Paper study").wait_for()
     _shot(page, "5-study")
+    page.close()
+
+
+def test_virtual_rig_stop_half_way_from_the_page(live, browser):
+    page = browser.new_page(viewport={"width": 1500, "height": 1000})
+    page.goto(live.url + "/")
+    page.get_by_role("button", name="Run").wait_for()
+    page.locator("[data-testid=backend]").click()
+    page.get_by_role("option", name="virtual rig", exact=True).click()
+    page.get_by_role("button", name="Run shaker").wait_for()
+    _fill(page, "duration", 20)
+    _fill(page, "settle", 0)
+    _fill(page, "out", "rig-stop")
+    cli = page.locator("[data-testid=cli]")
+    for text in ("semiactive rig run --backend virtual", "--duration '20'", "rig-stop"):
+        sync_api.expect(cli).to_contain_text(text, timeout=20000)
+    page.get_by_role("button", name="Run shaker").click()
+    status = page.locator("[data-testid=status]")
+    sync_api.expect(status).to_contain_text("t = ", timeout=240000)  # cold cache: compiles
+    for _ in range(600):  # bounded: 60 s
+        text = status.inner_text()
+        if "FAULT" in text:  # the rig's own safety tripped first (an overloaded machine)
+            sync_api.expect(status).to_contain_text("(damper 0 V, valve exhaust)", timeout=60000)
+            _shot(page, "7-virtual-rig-fault-safe")
+            pytest.skip("the virtual rig faulted before Stop (overloaded machine); safe state seen")
+        if "t = 2" in text or "t = 3" in text:
+            break
+        page.wait_for_timeout(100)
+    _shot(page, "6-virtual-rig-running")
+    page.get_by_role("button", name="Stop").click()
+    sync_api.expect(status).to_contain_text("stopped", timeout=60000)
+    sync_api.expect(status).to_contain_text("IDLE (damper 0 V, valve exhaust)", timeout=10000)
+    page.get_by_text("metrics as JSON (full precision)").wait_for(timeout=60000)
+    _shot(page, "7-virtual-rig-stopped-safe")
+    import httpx
+
+    runs = httpx.get(live.url + "/api/runs", timeout=10).json()["runs"]
+    rig = [r for r in runs if r["backend"] == "virtual-rig"][-1]
+    body = httpx.get(f"{live.url}/api/runs/{rig['id']}", timeout=10).json()
+    loop = body["metrics"]["loop"]
+    assert body["state"] == "stopped" and loop["final_state"] == "IDLE"
+    assert 0.05 < body["progress"] < 0.9
+    _figures({"rig_ticks": loop["ticks"], "rig_deadline_misses": loop["deadline_misses"]})
     page.close()

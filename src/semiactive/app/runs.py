@@ -564,6 +564,12 @@ class RunManager:
         if run.stop_event.is_set():  # a rig stops safely and returns what it recorded
             run.state, run.message = "stopped", "stopped on request; safe state: " + run.safety
             return
+        loop = result.metrics.get("loop", {}) if isinstance(result, _RigResult) else {}
+        if loop.get("final_state") in ("FAULT", "ESTOP"):
+            faults = {k: v for k, v in loop.get("faults", {}).items() if v}
+            run.state = "failed"
+            run.message = f"rig ended in {loop['final_state']} (safe state), faults {faults}"
+            return
         run.progress = 1.0
         run.state = "done"
 
