@@ -169,7 +169,7 @@ class Panel:
         with ui.row().classes("w-full no-wrap items-start gap-3"):
             with ui.column().classes("w-96 shrink-0 gap-2"):
                 self._config_card()
-            with ui.column().classes("grow gap-2"):
+            with ui.column().classes("grow gap-2 min-w-0"):
                 with ui.card().classes("w-full sa-card p-2"):
                     with ui.row().classes("w-full items-center"):
                         self.status = (
@@ -433,7 +433,9 @@ class Panel:
                             .props("flat dense").mark(f"download-{Path(f).suffix[1:]}").props("data-testid=" + f"download-{Path(f).suffix[1:]}")  # fmt: skip
                 rows = []
                 for k, v in metrics.items():
-                    if isinstance(v, dict):
+                    if isinstance(v, dict) and any(isinstance(b, (dict, list)) for b in v.values()):
+                        v = "(nested: see the JSON below)"  # e.g. a rig run's loop block
+                    elif isinstance(v, dict):
                         v = ", ".join(f"{a}={b:.4g}" if isinstance(b, float) else f"{a}={b}"
                                       for a, b in v.items())  # fmt: skip
                     elif isinstance(v, float):
@@ -444,12 +446,12 @@ class Panel:
                          rows=rows, row_key="metric").props("dense flat").classes("w-full")\
                     .mark("metrics").props("data-testid=" + "metrics")  # fmt: skip
                 with ui.expansion("metrics as JSON (full precision)").classes("w-full"):
-                    ui.label(json.dumps(metrics)).classes("sa-mono break-all").mark(
+                    ui.label(json.dumps(metrics)).classes("sa-mono break-all w-full").mark(
                         "metrics-json"
                     ).props("data-testid=" + "metrics-json")
-            with ui.row().classes("w-full no-wrap gap-2"):
+            with ui.grid(columns=2).classes("w-full gap-2"):
                 for f in figs:
-                    ui.image(f"/api/files/{f}").classes("w-1/2 sa-card").mark(
+                    ui.image(f"/api/files/{f}").classes("w-full sa-card").mark(
                         f"figure-{Path(f).stem}"
                     )
 
