@@ -65,7 +65,10 @@ def test_api_metrics_equal_semiactive_simulate_bit_for_bit(server):
         ({"bogus": 1}, "bogus: value 1 is invalid; valid: known fields"),
         ({"out": "../escape"}, "out: value '../escape' is invalid"),
         ({"out": "/etc/passwd"}, "out: value '/etc/passwd' is invalid"),
-        ({"backend": "ni-rig"}, "backend: value 'ni-rig' is invalid; valid: an available backend"),
+        (
+            {"backend": "warp"},
+            "backend: value 'warp' is invalid; valid: one of simulation, virtual-rig",
+        ),
     ],
 )
 def test_bad_input_is_422_with_the_cli_line(server, payload, message):
@@ -129,7 +132,14 @@ def test_options_lists_registry_and_backends(server):
     body = httpx.get(f"{server.url}/api/options", timeout=10).json()
     assert list(body["controllers"]) == list(CONTROLLERS)
     assert body["backends"]["simulation"]["unavailable"] == ""
-    assert body["backends"]["virtual-rig"]["unavailable"]
+    assert body["backends"]["virtual-rig"]["unavailable"] == ""
+    try:
+        import nidaqmx  # noqa: F401
+
+        assert body["backends"]["ni-rig"]["unavailable"] == ""
+    except ImportError:
+        assert "NI-DAQmx" in body["backends"]["ni-rig"]["unavailable"]
+    assert "ideal" in body["sensors"]
 
 
 def test_token_required_off_loopback(tmp_path):
