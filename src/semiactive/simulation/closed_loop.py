@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext
-from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
@@ -26,11 +28,61 @@ from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
 
 
-def run(config: SimulationConfig) -> SimulationResult:
+@dataclass(frozen=True)
+class Span:
+    """What :func:`run` hands its ``progress`` callback after each span of control steps.
+
+    Attributes
+    ----------
+    i0, done, total : int
+        First step of this span, steps done so far, steps of the run.
+    out : ndarray (total, N_OUT)
+        Output rows (columns :data:`semiactive.simulation.kernels.OUT_COLUMNS`); rows
+        ``[0, done)`` are filled.  A view: read it, do not keep it.
+    log : ndarray (total, n_log)
+        Controller diagnostics (columns ``controller.log_names``), rows ``[0, done)`` filled.
+    log_names : tuple of str
+        Names of the ``log`` columns.
+    latency_s : ndarray (done - i0,)
+        Controller step time of this span's steps [s].
+    period : float
+        Control period (the deadline of one step) [s].
+    """
+
+    i0: int
+    done: int
+    total: int
+    out: np.ndarray
+    log: np.ndarray
+    log_names: tuple[str, ...]
+    latency_s: np.ndarray
+    period: float
+
+
+#: ``progress(span) -> bool | None`` of :func:`run`; returning False stops the run.
+Progress = Callable[[Span], "bool | None"]
+
+
+def run(
+    config: SimulationConfig, *, progress: Progress | None = None, chunk: int = 100
+) -> SimulationResult:
     """Run one closed-loop simulation described by ``config``.
 
     Built-in (compiled) controllers run inside the compiled loop; any other
     :class:`~semiactive.control.Controller` runs through the Python path.
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The run.
+    progress : callable, optional
+        ``progress(span)`` called after every ``chunk`` control steps with a :class:`Span`
+        (steps done, output rows and controller log filled so far, the span's controller
+        step times).  Returning ``False`` stops the run
+        (:class:`~semiactive.errors.RunStopped`).  The loop runs the same kernel in spans,
+        so the result is bit-identical to a run without ``progress``.
+    chunk : int
+        Control steps between two ``progress`` calls (>= 1).
 
     Raises
     ------
@@ -38,7 +90,11 @@ def run(config: SimulationConfig) -> SimulationResult:
         Invalid configuration.
     SimulationDiverged
         The state became non-finite or left physical bounds; the error names the time.
+    RunStopped
+        ``progress`` returned False.
     """
+    if progress is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
+        raise ConfigError("chunk", chunk, "an integer >= 1 [control steps]")
     plant, controller, road = resolve(config)
     sensing = resolve_sensing(config, plant, controller)
     period = 1.0 / config.control_rate
@@ -71,15 +127,20 @@ def run(config: SimulationConfig) -> SimulationResult:
     if isinstance(controller, CompiledController):
         fp, ip, st = controller.packed_arrays()
         lat = np.zeros(n_ctrl, dtype=np.int64)
-        status = K.closed_loop(
-            s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp, ip,
-            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sensing.arrays(config.seed),
-        )  # fmt: skip
+        sens = sensing.arrays(config.seed)
+        if progress is None:
+            status = K.closed_loop(
+                s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp,
+                ip, st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sens,
+            )  # fmt: skip
+        else:
+            status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out,
+                            log_out, lat, sens, progress, int(chunk))  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
         sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub, sensing)
         s = sim.state
-        status, lat_s = _python_loop(sim, zr, controller, out, log_out)
+        status, lat_s = _python_loop(sim, zr, controller, out, log_out, progress, int(chunk))
     wall = time.perf_counter() - wall0
     if status != K.STATUS_OK:
         raise SimulationDiverged(
@@ -103,12 +164,40 @@ def run(config: SimulationConfig) -> SimulationResult:
     )
 
 
-def _python_loop(sim, zr, controller, out, log_out):
+def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out, lat, sens,
+           progress, chunk):  # fmt: skip
+    """The compiled loop in spans of ``chunk`` steps, calling ``progress`` after each."""
+    log = np.zeros(max(log_out.shape[1], 1))
+    tick = tick_seconds()
+    names = tuple(controller.log_names)
+    for i0 in range(0, n_ctrl, chunk):
+        i1 = min(i0 + chunk, n_ctrl)
+        status = K.closed_loop_span(
+            s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, controller.kind, fp, ip,
+            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sens, log,
+        )  # fmt: skip
+        if status != K.STATUS_OK:
+            return status
+        span = Span(i0, i1, n_ctrl, out, log_out, names, lat[i0:i1] * tick, h * n_sub)
+        if progress(span) is False:
+            raise RunStopped(i1 * h * n_sub)
+    return K.STATUS_OK
+
+
+def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
     """The Python path: the stepper's compiled plant, the controller called from Python."""
     lat = np.zeros(sim.n_ctrl)
     n_log = log_out.shape[1]
+    names = tuple(controller.log_names)
+
+    def span(i0, i1):
+        return Span(i0, i1, sim.n_ctrl, out, log_out, names, lat[i0:i1], sim.period)
+
     m = sim.reset(road_samples=zr)
     for i in range(sim.n_ctrl):
+        if progress is not None and i > 0 and i % chunk == 0:
+            if progress(span(i - chunk, i)) is False:
+                raise RunStopped(i * sim.period)
         t0 = time.perf_counter()
         v = controller.step(m)
         lat[i] = time.perf_counter() - t0
@@ -120,6 +209,9 @@ def _python_loop(sim, zr, controller, out, log_out):
             m = sim.step(v)
         except SimulationDiverged:
             return i, lat
+    i0 = (sim.n_ctrl - 1) // chunk * chunk
+    if progress is not None and progress(span(i0, sim.n_ctrl)) is False:
+        raise RunStopped(sim.n_ctrl * sim.period)
     return K.STATUS_OK, lat
 
 
