@@ -10,7 +10,7 @@ caller passes work arrays, see :func:`de_workspace`) and can be bounded by an ev
 ``max_eval`` and a wall-clock budget ``max_time``.
 
 Algorithm (Storn and Price, J. Glob. Optim. 11, 1997, doi:10.1023/A:1008202821328)
----------------------------------------------------------------------------------
+----------------------------------------------------------------------------------
 * Generation 0 (the initial population) is member 0 = ``x_ref`` itself, with the caller's
   ``f_ref`` as its objective (not re-evaluated), and members 1..NP-1 = ``x_ref + init_spread *
   (upper - lower) * U(-1, 1)`` per coordinate, clipped to the bounds.  ``x_ref`` at the box
@@ -46,7 +46,7 @@ the caller.  ``obj`` must be an ``@numba.njit`` function.  From other compiled c
         ...
 
 Compilation and caching (measured with numba 0.68.1)
----------------------------------------------------
+----------------------------------------------------
 Passing an ``@njit`` objective as an ordinary argument to an ``@njit(cache=True)`` function
 works but defeats caching twice: the callee is never found in the cache (its signature holds
 the objective's Dispatcher type, pickled with a per-process id, so each process compiles it

@@ -9,7 +9,7 @@ The whole DE population is evaluated in one call of a compiled kernel, in parall
 candidates (``numba.prange``; ``jobs`` threads).
 
 Loss: a scaled soft-L1 (pseudo-Huber) ``2 c^2 (sqrt(1 + (r/c)^2) - 1)`` of the force residual
-r, which equals r^2 for |r| << c and grows only linearly beyond.  The fit record ransim_u ends
+r, which equals r^2 for ``|r| << c`` and grows only linearly beyond.  The fit record ransim_u ends
 with a 0.4 s fault (the actuator jerks to 0.95 m/s while the force channel saturates) whose
 unsaturated samples still carry about 80 % of the squared error of a least-squares fit.
 Checked inside ransim_u only: fitted on 10-20 s (with the fault) and scored on 0-10 s, the

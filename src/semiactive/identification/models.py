@@ -24,7 +24,7 @@
 ``spencer-ext``
     Spencer plus fluid inertia plus shear thinning (the other effect of Yang et al. 2002):
     the post-yield viscous coefficient falls with the piston speed,
-    c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q), v_c [m/s] and q [-] identified.  The fit
+    ``c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q)``, v_c [m/s] and q [-] identified.  The fit
     record shows the thinning directly: at 2.25 V the median force rises by 2360 N s/m
     between 0.05 and 0.15 m/s but by only 1040 N s/m between 0.15 and 0.3 m/s.
 

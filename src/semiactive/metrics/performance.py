@@ -182,7 +182,7 @@ def compute_metrics(
     settle : float
         Start of the evaluated part of the record [s], >= 0.
     stroke : float, optional
-        Allowed travel from static equilibrium in either direction, |zs - zu| <= stroke
+        Allowed travel from static equilibrium in either direction, ``|zs - zu| <= stroke``
         [m] (the paper's +-0.1 m gives 0.1; a damper centred at rest allows half its total
         stroke).  When given, ``stroke_exceeded`` is added.
 
@@ -197,7 +197,7 @@ def compute_metrics(
         - ``mtvv_wk``: maximum 1 s running RMS of a_w [m/s^2]
         - ``crest_factor_wk``: max|a_w| / RMS a_w [-] (NaN if a_w is identically zero)
         - ``comfort``: ISO 2631-1 Annex C label of ``rms_body_acc_wk``
-        - ``rms_susp_travel``, ``peak_susp_travel``: RMS and max |zs - zu| [m]
+        - ``rms_susp_travel``, ``peak_susp_travel``: RMS and max of ``|zs - zu|`` [m]
         - ``rms_tyre_load``: RMS of the dynamic tyre load kt*(zu - zr) [N]
         - ``tyre_load_ratio``: rms_tyre_load / ((ms + mu) g) [-]
         - ``max_tyre_load_ratio``: largest unloading max(kt*(zu - zr)) / ((ms + mu) g) [-];

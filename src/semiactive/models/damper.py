@@ -145,9 +145,9 @@ class SpencerDamper:
         return self.alpha(u) * self.A * c1 / (c0 + c1) + self.k1
 
     def stiffness_rate(self, rel_velocity: float) -> float:
-        """Largest |d z'/d z| at relative velocity ``rel_velocity`` [m/s] -> [1/s].
+        """Largest ``|d z'/d z|`` at relative velocity ``rel_velocity`` [m/s] -> [1/s].
 
-        At v_max and |z| = z_max; used for the documented step rule and checks.
+        At v_max and ``|z| = z_max``; used for the documented step rule and checks.
         """
         u = self.v_max
         zm = self.z_max
