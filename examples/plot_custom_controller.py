@@ -7,7 +7,7 @@ takes the measurements of one control step (a :class:`semiactive.control.Measure
 and returns a damper voltage [V]. The loop saturates the output to [0, v_max] and holds it
 for one control period (1 ms by default).
 
-This one is a *continuous* skyhook: it asks for the force c_sky·|v_body| whenever a passive
+This one is a *continuous* skyhook: it asks for the force ``c_sky |v_body|`` whenever a passive
 damper could produce it (v_body·v_susp > 0) and turns that force into a voltage with a
 rough, constant force-per-volt gain. It is compared with the built-in on-off skyhook and the
 passive car on ISO 8608 class C at 20 m/s. The Getting-started page walks through this file.

@@ -17,15 +17,28 @@ on the whole record with a 4 minute budget.
 """
 
 # %%
-# Find the shared data from the repository root (``../shared``; a worktree may sit one
-# level deeper). Without it, say so and stop: the rest of the gallery does not need it.
-import sys
+# Find the shared data from the repository root (``../shared``; a git worktree may sit one
+# level deeper). The root is the first folder above the working directory that holds
+# ``pyproject.toml`` (sphinx-gallery runs examples from ``examples/``). Without the data the
+# example says so and skips the fit: the rest of the gallery does not need it.
 from pathlib import Path
+
+import semiactive
+
+
+def repo_root() -> Path | None:
+    starts = [Path.cwd().resolve(), Path(semiactive.__file__).resolve().parent]
+    for start in starts:
+        for d in (start, *start.parents):
+            if (d / "pyproject.toml").is_file() and (d / "examples").is_dir():
+                return d
+    return None
 
 
 def shared_data() -> Path | None:
-    here = Path(__file__).resolve() if "__file__" in globals() else Path.cwd() / "examples" / "x"
-    root = here.parents[1]  # examples/ is at the repository root
+    root = repo_root()
+    if root is None:
+        return None
     for base in (root.parent, root.parent.parent):
         d = base / "shared" / "data"
         if (d / "dyke_mr_damper_ransim_u.csv").is_file():
@@ -34,16 +47,43 @@ def shared_data() -> Path | None:
 
 
 DATA = shared_data()
-if DATA is None:
-    print("The measured records (../shared/data relative to the repository root) are not "
-          "here; this example needs them and stops.")
-    sys.exit(0)
+print(f"measured data: {DATA}" if DATA else
+      "The measured records (../shared/data relative to the repository root) are not here; "
+      "the fit below is skipped.")  # fmt: skip
 
 # %%
-from semiactive.identification import FitSettings, identify, load_record, validate
+# Load both records (SI inside; the Dyke files give cm and cm/s). Where the shared data is
+# absent, two synthetic records of a known damper stand in, so the code below still runs;
+# the printed source names say which is which.
+import numpy as np
 
-fit_rec = load_record(DATA / "dyke_mr_damper_ransim_u.csv")
-held_rec = load_record(DATA / "dyke_mr_damper_ranran_50.csv")
+from semiactive.identification import FitSettings, identify, load_record, make_record, validate
+
+
+def synthetic(seed: int, duration: float = 10.0, fs: float = 3004.8):
+    """Random motion and 0 / 2.25 V steps through a perturbed Spencer damper, 1 % noise."""
+    from semiactive import SpencerDamper
+    from semiactive.simulation.damper_bench import simulate_damper
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration * fs)) / fs
+    f = np.linspace(0.5, 12.0, 24)
+    ph = rng.uniform(0, 2 * np.pi, f.size)
+    a = 0.004 / (1.0 + f / 4.0)
+    x = (a * np.sin(np.outer(t, 2 * np.pi * f) + ph)).sum(axis=1)
+    xd = (a * 2 * np.pi * f * np.cos(np.outer(t, 2 * np.pi * f) + ph)).sum(axis=1)
+    v = 2.25 * rng.integers(0, 2, int(duration * 4))[np.minimum((t * 4).astype(int), int(duration * 4) - 1)]
+    truth = SpencerDamper.preset("spencer1997").replace(c0a=1500.0, alpha_b=50000.0, eta=120.0)
+    force = simulate_damper(truth, t, x, xd, v)
+    force += 0.01 * force.std() * rng.standard_normal(t.size)
+    return make_record(t, x, v, force, xd, source=f"synthetic record (seed {seed})")
+
+
+if DATA is not None:
+    fit_rec = load_record(DATA / "dyke_mr_damper_ransim_u.csv")
+    held_rec = load_record(DATA / "dyke_mr_damper_ranran_50.csv")
+else:
+    fit_rec, held_rec = synthetic(1), synthetic(2)
 for rec in (fit_rec, held_rec):
     print(f"{rec.source}: {rec.n_samples} samples over {rec.duration:.1f} s, "
           f"{rec.n_excluded} excluded as saturated {dict(rec.excluded)}")
@@ -72,10 +112,9 @@ for k, v in fit.damper.to_dict().items():
 # %%
 # Measured and modelled force over one second of the held-out record.
 import matplotlib.pyplot as plt
-import numpy as np
 
 t = held_rec.t
-sel = (t >= 10.0) & (t <= 11.0)
+sel = (t >= 5.0) & (t <= 6.0)
 fig, (ax, ax_l) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained",
                                gridspec_kw={"width_ratios": [2, 1]})  # fmt: skip
 ax.plot(t[sel], held_rec.force[sel], lw=0.8, color="k", label="measured")

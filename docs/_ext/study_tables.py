@@ -28,6 +28,8 @@ from typing import Any
 #: Controllers of the build-time study: the paper's three, skyhook, DE on the acceleration.
 CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid", "fuzzy-de-pid-acc", "skyhook")
 VEHICLE = "paper-sim"
+#: Study figures copied next to the fragments (shown by "Reproducing the paper").
+FIGURES = ("rms_bar.png", "fig18_susp_travel_time.png", "de_improved.png", "de_gains.png")
 ENV = "SEMIACTIVE_DOCS_STUDY"
 
 
@@ -116,7 +118,10 @@ def write_fragments(out: Path, dest: Path) -> list[Path]:
     cols = ["de_improved_fraction", "de_generations_mean", "de_evaluations_mean",
             "de_fallback_fraction"]  # fmt: skip
     if not de.empty and all(c in de for c in cols):
-        for road, g in de.groupby("road_key", sort=False):
+        from semiactive.studies.paper import ROADS
+
+        for road in [k for k in ROADS if k in set(de.road_key)]:
+            g = de[de.road_key == road]
             rows.append([road, str(len(g)), _pct(100 * g[cols[0]].mean()), _g(g[cols[1]].mean(), 3),
                          _g(g[cols[2]].mean(), 3), _pct(100 * g[cols[3]].mean())])  # fmt: skip
     put("de_stats.md", _md_table(["road", "runs", "steps improved by DE [%]",
@@ -125,14 +130,30 @@ def write_fragments(out: Path, dest: Path) -> list[Path]:
         if rows else "*(no Fuzzy-DE-PID runs with DE statistics)*\n")  # fmt: skip
 
     report = (out / "report.md").read_text(encoding="utf-8")
-    put("differences.md", _section(report, "What differs from the paper and why"))
+    differences = _section(report, "What differs from the paper and why")
+    put("differences.md", differences)
+    put("de_verdict.md", _section(differences, "Does Fuzzy-DE-PID improve on Fuzzy-PID in our runs?", "###"))
+    put("acc_objective.md", _section(differences, "Beyond the paper: online DE on the body acceleration", "###"))
+    from semiactive.studies.figures import CAPTIONS
+
+    figs = []
+    for name in FIGURES:
+        src = out / "figures" / name
+        if src.is_file():
+            data = src.read_bytes()
+            dst = dest / name
+            if not dst.exists() or dst.read_bytes() != data:
+                dst.write_bytes(data)
+            files.append(dst)
+            figs.append(f"```{{figure}} /_generated/{name}\n:width: 100%\n\n{CAPTIONS.get(name, name)}\n```\n")
+    put("figures.md", "\n".join(figs) if figs else "*(no study figures)*\n")
 
     study = json.loads((out / "study.json").read_text(encoding="utf-8"))
     v = study.get("versions", {})
     s = study.get("settings", {})
     info = [
         f"- runs: {len(runs)} ({VEHICLE}; controllers {', '.join(CONTROLLERS)}; roads "
-        f"{', '.join(dict.fromkeys(runs.road_key))})",
+        f"{', '.join(r for r in _road_order() if r in set(runs.road_key))})",
         f"- settings (the `--quick` study): {s.get('seeds')} seeds per random road, sines "
         f"{s.get('sine_duration'):g} s with {s.get('sine_settle'):g} s settling, random roads "
         f"{s.get('random_duration'):g} s with {s.get('random_settle'):g} s settling",
@@ -142,15 +163,22 @@ def write_fragments(out: Path, dest: Path) -> list[Path]:
     return files
 
 
-def _section(md: str, title: str) -> str:
-    """The level-2 section ``title`` of a Markdown text, without its heading."""
+def _road_order() -> list[str]:
+    from semiactive.studies.paper import ROADS
+
+    return list(ROADS)
+
+
+def _section(md: str, title: str, level: str = "##") -> str:
+    """The section ``title`` (heading ``level``) of a Markdown text, without its heading."""
     lines = md.splitlines()
-    start = next((i for i, ln in enumerate(lines) if ln.strip() == f"## {title}"), None)
+    start = next((i for i, ln in enumerate(lines) if ln.strip() == f"{level} {title}"), None)
     if start is None:
         return f"*(the report has no section '{title}')*\n"
     body = []
     for ln in lines[start + 1 :]:
-        if ln.startswith("## ") or ln.startswith("# "):
+        hashes = ln.split(" ", 1)[0]
+        if ln.startswith("#") and set(hashes) == {"#"} and len(hashes) <= len(level):
             break
         body.append(ln)
     return "\n".join(body).strip() + "\n"
