@@ -41,8 +41,14 @@ class ContinuousSkyhook(PythonController):
 # Simulate it beside the built-in controllers; the same configuration fields for all three.
 from semiactive import simulate
 
-common = dict(vehicle="paper-sim", damper="paper", road="iso8608:class=C,speed=20",
-              duration=12.0, settle=2.0, seed=1)  # fmt: skip
+common = dict(
+    vehicle="paper-sim",
+    damper="paper",
+    road="iso8608:class=C,speed=20",
+    duration=12.0,
+    settle=2.0,
+    seed=1,
+)
 results = {
     "passive": simulate(controller="passive", **common),
     "skyhook (built in)": simulate(controller="skyhook", **common),
@@ -50,9 +56,11 @@ results = {
 }
 for name, r in results.items():
     m = r.metrics
-    print(f"{name:>19}: RMS body acc {m['rms_body_acc']:.3f} m/s², Wk-weighted "
-          f"{m['rms_body_acc_wk']:.3f} m/s² ({m['comfort']}), RMS travel "
-          f"{1e3 * m['rms_susp_travel']:.1f} mm, RMS dyn. tyre load {m['rms_tyre_load']:.0f} N")
+    print(
+        f"{name:>19}: RMS body acc {m['rms_body_acc']:.3f} m/s², Wk-weighted "
+        f"{m['rms_body_acc_wk']:.3f} m/s² ({m['comfort']}), RMS travel "
+        f"{1e3 * m['rms_susp_travel']:.1f} mm, RMS dyn. tyre load {m['rms_tyre_load']:.0f} N"
+    )
 
 # %%
 # The figure: a bar chart of the three comfort and handling measures relative to passive,
@@ -80,5 +88,7 @@ plt.show()
 # %%
 # The voltage your controller commanded, as recorded by the loop (after saturation):
 r = results["my controller"]
-print(f"mean voltage {r['voltage'].mean():.2f} V, at v_max {np.mean(r['voltage'] >= 2.25):.1%} "
-      f"of the steps; controller step median {r.metrics['controller_step_us']['p50']:.1f} us")
+print(
+    f"mean voltage {r['voltage'].mean():.2f} V, at v_max {np.mean(r['voltage'] >= 2.25):.1%} "
+    f"of the steps; controller step median {r.metrics['controller_step_us']['p50']:.1f} us"
+)

@@ -31,8 +31,10 @@ common = dict(
 )
 res = {k: simulate(controller=specs[k], **common) for k in ("passive", "fuzzy-pid", "fuzzy-de-pid")}
 for k, r in res.items():
-    print(f"{k:>13}: RMS body acc {r.metrics['rms_body_acc']:.4f} m/s², "
-          f"RMS travel {1e3 * r.metrics['rms_susp_travel']:.1f} mm")
+    print(
+        f"{k:>13}: RMS body acc {r.metrics['rms_body_acc']:.4f} m/s², "
+        f"RMS travel {1e3 * r.metrics['rms_susp_travel']:.1f} mm"
+    )
 
 # %%
 # What the online DE did (``metrics["de"]``, from the per-step log columns
@@ -42,8 +44,10 @@ for k, v in de.items():
     print(f"{k:>20}: {v:.3g}")
 r = res["fuzzy-de-pid"]
 step_us = r.metrics["controller_step_us"]
-print(f"controller step: median {step_us['p50']:.0f} us, p99 {step_us['p99']:.0f} us "
-      "(wall clock of the machine that built these docs)")
+print(
+    f"controller step: median {step_us['p50']:.0f} us, p99 {step_us['p99']:.0f} us "
+    "(wall clock of the machine that built these docs)"
+)
 
 # %%
 # Gains over two road periods: DE moves them away from the fuzzy schedule in most steps,
@@ -57,8 +61,9 @@ for k in ("fuzzy-pid", "fuzzy-de-pid"):
         ax.plot(rr.t[win], rr[g][win], lw=0.8, label=k)
         ax.set_ylabel(f"{g} [{unit}]")
     axes[3].plot(rr.t[win], rr["body_acc"][win], lw=0.8, label=k)
-axes[3].plot(res["passive"].t[win], res["passive"]["body_acc"][win], lw=0.8, color="0.5",
-             label="passive")
+axes[3].plot(
+    res["passive"].t[win], res["passive"]["body_acc"][win], lw=0.8, color="0.5", label="passive"
+)
 axes[3].set(ylabel="body acc. [m/s²]", xlabel="time [s]")
 axes[0].legend(ncol=2)
 axes[3].legend(ncol=3)

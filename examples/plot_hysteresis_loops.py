@@ -30,7 +30,9 @@ for v, res in loops.items():
     sel = c["t"] >= c["t"][-1] - 0.4
     ax_x.plot(100 * c["displacement"][sel], c["force"][sel], lw=1, label=f"{v:g} V")
     ax_v.plot(100 * c["velocity"][sel], c["force"][sel], lw=1)
-    print(f"{v:4.2f} V: peak force {c['force'][sel].max():+7.0f} N / {c['force'][sel].min():+7.0f} N")
+    print(
+        f"{v:4.2f} V: peak force {c['force'][sel].max():+7.0f} N / {c['force'][sel].min():+7.0f} N"
+    )
 ax_x.set(xlabel="displacement [cm]", ylabel="force [N]", title="force-displacement")
 ax_v.set(xlabel="velocity [cm/s]", title="force-velocity")
 ax_x.legend(title="command")
@@ -42,4 +44,7 @@ plt.show()
 # The yield-like force grows with the voltage through alpha = alpha_a + alpha_b u, the
 # post-yield slope through c0 and c1; at low velocity the force rolls off (the loop in the
 # force-velocity plane), which a Bingham model cannot show.
-print("force range at the last cycle [N]:", {v: round(float(np.ptp(r.columns["force"][-400:]))) for v, r in loops.items()})
+print(
+    "force range at the last cycle [N]:",
+    {v: round(float(np.ptp(r.columns["force"][-400:]))) for v, r in loops.items()},
+)

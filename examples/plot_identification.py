@@ -47,9 +47,12 @@ def shared_data() -> Path | None:
 
 
 DATA = shared_data()
-print(f"measured data: {DATA}" if DATA else
-      "The measured records (../shared/data relative to the repository root) are not here; "
-      "the fit below is skipped.")  # fmt: skip
+print(
+    f"measured data: {DATA}"
+    if DATA
+    else "The measured records (../shared/data relative to the repository root) are not here; "
+    "the fit below is skipped."
+)
 
 # %%
 # Load both records (SI inside; the Dyke files give cm and cm/s). Where the shared data is
@@ -72,7 +75,12 @@ def synthetic(seed: int, duration: float = 10.0, fs: float = 3004.8):
     a = 0.004 / (1.0 + f / 4.0)
     x = (a * np.sin(np.outer(t, 2 * np.pi * f) + ph)).sum(axis=1)
     xd = (a * 2 * np.pi * f * np.cos(np.outer(t, 2 * np.pi * f) + ph)).sum(axis=1)
-    v = 2.25 * rng.integers(0, 2, int(duration * 4))[np.minimum((t * 4).astype(int), int(duration * 4) - 1)]
+    v = (
+        2.25
+        * rng.integers(0, 2, int(duration * 4))[
+            np.minimum((t * 4).astype(int), int(duration * 4) - 1)
+        ]
+    )
     truth = SpencerDamper.preset("spencer1997").replace(c0a=1500.0, alpha_b=50000.0, eta=120.0)
     force = simulate_damper(truth, t, x, xd, v)
     force += 0.01 * force.std() * rng.standard_normal(t.size)
@@ -85,25 +93,32 @@ if DATA is not None:
 else:
     fit_rec, held_rec = synthetic(1), synthetic(2)
 for rec in (fit_rec, held_rec):
-    print(f"{rec.source}: {rec.n_samples} samples over {rec.duration:.1f} s, "
-          f"{rec.n_excluded} excluded as saturated {dict(rec.excluded)}")
+    print(
+        f"{rec.source}: {rec.n_samples} samples over {rec.duration:.1f} s, "
+        f"{rec.n_excluded} excluded as saturated {dict(rec.excluded)}"
+    )
 
 # %%
 # A short, reproducible fit: DE for 10 generations (population 5 per free parameter,
 # seeded), started from Spencer's 1997 parameters, then an L-BFGS-B polish. It stops on
 # iteration counts, not on the wall clock, so it gives the same parameters on any machine.
-settings = FitSettings(seed=1, maxiter=10, popsize=5, polish_iter=40, budget=600.0,
-                       t_start=2.0, t_end=8.0)  # fmt: skip
+settings = FitSettings(
+    seed=1, maxiter=10, popsize=5, polish_iter=40, budget=600.0, t_start=2.0, t_end=8.0
+)
 fit = identify(fit_rec, settings, base="spencer1997")
-print(f"stopped by {fit.stopped_by} after {fit.generations} generations, "
-      f"{fit.evaluations} model evaluations")
+print(
+    f"stopped by {fit.stopped_by} after {fit.generations} generations, "
+    f"{fit.evaluations} model evaluations"
+)
 
 # %%
 # Held-out validation: the nominal literature parameters against the fitted ones.
 nominal = validate("spencer1997", held_rec)
 fitted = validate(fit.damper, held_rec)
-print(f"held-out NRMSE: Spencer 1997 nominal {nominal.metrics['nrmse']:.3f}, "
-      f"fitted {fitted.metrics['nrmse']:.3f}")
+print(
+    f"held-out NRMSE: Spencer 1997 nominal {nominal.metrics['nrmse']:.3f}, "
+    f"fitted {fitted.metrics['nrmse']:.3f}"
+)
 print("fitted parameters (SI):")
 for k, v in fit.damper.to_dict().items():
     if k != "name":
@@ -115,10 +130,13 @@ import matplotlib.pyplot as plt
 
 t = held_rec.t
 sel = (t >= 5.0) & (t <= 6.0)
-fig, (ax, ax_l) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained",
-                               gridspec_kw={"width_ratios": [2, 1]})  # fmt: skip
+fig, (ax, ax_l) = plt.subplots(
+    1, 2, figsize=(10, 4), layout="constrained", gridspec_kw={"width_ratios": [2, 1]}
+)
 ax.plot(t[sel], held_rec.force[sel], lw=0.8, color="k", label="measured")
-ax.plot(t[sel], nominal.model_force[sel], lw=0.8, label=f"Spencer 1997 ({nominal.metrics['nrmse']:.3f})")
+ax.plot(
+    t[sel], nominal.model_force[sel], lw=0.8, label=f"Spencer 1997 ({nominal.metrics['nrmse']:.3f})"
+)
 ax.plot(t[sel], fitted.model_force[sel], lw=0.8, label=f"fitted ({fitted.metrics['nrmse']:.3f})")
 ax.set(xlabel="time [s]", ylabel="force [N]", title="held-out record (NRMSE in brackets)")
 ax.legend(loc="upper right", fontsize="small")
@@ -126,4 +144,7 @@ ax_l.plot(100 * held_rec.velocity[sel], held_rec.force[sel], ".", ms=1.5, color=
 ax_l.plot(100 * held_rec.velocity[sel], fitted.model_force[sel], ".", ms=1.5)
 ax_l.set(xlabel="velocity [cm/s]", ylabel="force [N]", title="force-velocity")
 plt.show()
-print("largest |error| in the window [N]:", float(np.max(np.abs(fitted.model_force[sel] - held_rec.force[sel]))))
+print(
+    "largest |error| in the window [N]:",
+    float(np.max(np.abs(fitted.model_force[sel] - held_rec.force[sel]))),
+)

@@ -25,16 +25,22 @@ from semiactive.studies.report import build_report
 from semiactive.studies.runner import run_study
 
 out = Path(os.environ.get("SEMIACTIVE_DOCS_STUDY") or tempfile.mkdtemp(prefix="study-"))
-runs = [r for r in paper_study(StudySettings.quick())
-        if r.vehicle == "paper-sim" and r.controller_key in PAPER_CONTROLLERS]  # fmt: skip
+runs = [
+    r
+    for r in paper_study(StudySettings.quick())
+    if r.vehicle == "paper-sim" and r.controller_key in PAPER_CONTROLLERS
+]
 if not os.environ.get("SEMIACTIVE_DOCS_STUDY"):
     stats = run_study(out, quick=True, runs=runs, progress=False)
     print(f"{stats['simulated']} runs simulated")
 build_report(out)
 t7 = pd.read_csv(out / "table7.csv")
 t7 = t7[t7.controller.isin(PAPER_CONTROLLERS)]
-print(t7[["road", "controller", "n", "ours_rms_body_acc", "paper_rms_body_acc"]]
-      .to_string(index=False, float_format=lambda x: f"{x:.4g}"))  # fmt: skip
+print(
+    t7[["road", "controller", "n", "ours_rms_body_acc", "paper_rms_body_acc"]].to_string(
+        index=False, float_format=lambda x: f"{x:.4g}"
+    )
+)
 
 # %%
 # Ours and the paper's side by side (logarithmic axis: the ratio reaches two orders of
@@ -50,10 +56,18 @@ for j, c in enumerate(PAPER_CONTROLLERS):
     g = t7[t7.controller == c].set_index("road").loc[roads]
     x = np.arange(len(roads)) + (j - 1) * 2.2 * w
     ax.bar(x - w / 2, g.ours_rms_body_acc, w, label=f"ours, {labels[c]}", color=f"C{j}")
-    ax.bar(x + w / 2, g.paper_rms_body_acc, w, label=f"paper, {labels[c]}", color=f"C{j}",
-           alpha=0.4, hatch="//")  # fmt: skip
-ax.set(xticks=range(len(roads)), xticklabels=roads, yscale="log",
-       ylabel="RMS body acceleration [m/s²]")  # fmt: skip
+    ax.bar(
+        x + w / 2,
+        g.paper_rms_body_acc,
+        w,
+        label=f"paper, {labels[c]}",
+        color=f"C{j}",
+        alpha=0.4,
+        hatch="//",
+    )
+ax.set(
+    xticks=range(len(roads)), xticklabels=roads, yscale="log", ylabel="RMS body acceleration [m/s²]"
+)
 ax.legend(ncol=3, fontsize="small", loc="upper left")
 plt.show()
 

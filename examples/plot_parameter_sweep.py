@@ -17,13 +17,22 @@ from semiactive import SimulationConfig
 from semiactive.simulation.batch import simulate_batch
 
 voltages = np.linspace(0.0, 2.25, 19)
-base = dict(vehicle="paper-sim", damper="paper", road="iso8608:class=C,speed=20",
-            duration=10.0, settle=2.0, seed=3)  # fmt: skip
+base = dict(
+    vehicle="paper-sim",
+    damper="paper",
+    road="iso8608:class=C,speed=20",
+    duration=10.0,
+    settle=2.0,
+    seed=3,
+)
 configs = [SimulationConfig.build(controller=f"constant:voltage={v:.4g}", **base) for v in voltages]
-configs += [SimulationConfig.build(controller=c, **base)
-            for c in ("skyhook", "skyhook:mode=continuous")]  # fmt: skip
+configs += [
+    SimulationConfig.build(controller=c, **base) for c in ("skyhook", "skyhook:mode=continuous")
+]
 results = simulate_batch(configs)
-print(f"{len(results)} runs; integration step {results[0].config['integration']['dt'] * 1e6:.0f} us")
+print(
+    f"{len(results)} runs; integration step {results[0].config['integration']['dt'] * 1e6:.0f} us"
+)
 
 # %%
 # Comfort (Wk-weighted RMS body acceleration) against handling (RMS dynamic tyre load) and
@@ -48,5 +57,7 @@ plt.show()
 
 # %%
 best = int(np.argmin(acc[:n]))
-print(f"most comfortable constant voltage: {voltages[best]:.3g} V "
-      f"({acc[best]:.3f} m/s² weighted, {travel[best]:.1f} mm RMS travel)")
+print(
+    f"most comfortable constant voltage: {voltages[best]:.3g} V "
+    f"({acc[best]:.3f} m/s² weighted, {travel[best]:.1f} mm RMS travel)"
+)

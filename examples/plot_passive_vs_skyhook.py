@@ -30,16 +30,25 @@ runs = {
 # The metrics are computed over t >= settle; units are in
 # :data:`semiactive.metrics.METRIC_UNITS`.
 keys = ("rms_body_acc", "rms_body_acc_wk", "rms_susp_travel", "rms_tyre_load", "comfort")
-print(f"{'metric':<18}" + "".join(f"{k:>14}" for k in runs))
+print(f"{'metric':<18}" + "".join(f"{k:>26}" for k in runs))
 for k in keys:
     vals = [r.metrics[k] for r in runs.values()]
-    cells = "".join(f"{v:>14.4g}" if isinstance(v, float) else f"{v:>14}" for v in vals)
+    cells = "".join(f"{v:>26.4g}" if isinstance(v, float) else f"{v:>26}" for v in vals)
     print(f"{k:<18}{cells}")
 
 # %%
-# Time histories and power spectral densities of the body acceleration. Skyhook trades
-# the body-mode peak (about 1.1 Hz) against more content above it: on-off switching at
-# the wheel-hop frequency and its harmonics is what the ISO 2631 weighting penalises.
+# Time histories and power spectral densities of the body acceleration: compare the
+# body-mode peak near 1.1 Hz with the content above it, where on-off switching adds
+# harmonics and where the ISO 2631 Wk weighting is largest (4-8 Hz). The passive car's
+# damper is already heavy for this body:
+from semiactive import QuarterCar
+
+car = QuarterCar.preset("paper-sim")
+print(
+    f"passive body damping ratio {car.body_damping_ratio:.2f}, body mode "
+    f"{car.body_frequency:.2f} Hz, wheel hop {car.wheel_frequency:.1f} Hz"
+)
+
 import matplotlib.pyplot as plt
 
 fig, (ax_t, ax_f) = plt.subplots(2, 1, figsize=(7.5, 6), layout="constrained")

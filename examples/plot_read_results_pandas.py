@@ -19,8 +19,14 @@ import pandas as pd
 from semiactive import simulate
 from semiactive.io import read_table
 
-r = simulate(vehicle="paper-sim", damper="paper", controller="skyhook",
-             road="bump:height=0.05,length=2,speed=5", duration=4.0, seed=0)  # fmt: skip
+r = simulate(
+    vehicle="paper-sim",
+    damper="paper",
+    controller="skyhook",
+    road="bump:height=0.05,length=2,speed=5",
+    duration=4.0,
+    seed=0,
+)
 folder = Path(tempfile.mkdtemp(prefix="semiactive-"))
 for suffix in (".h5", ".parquet", ".csv"):
     r.save(folder / f"bump{suffix}")
@@ -45,7 +51,13 @@ assert df_pq.equals(df)  # same columns, same values, bit for bit
 import pyarrow.parquet as pq
 
 schema_meta = pq.read_schema(folder / "bump.parquet").metadata
-print({k.decode(): v.decode()[:60] + "..." for k, v in schema_meta.items() if k.startswith(b"semiactive")})
+print(
+    {
+        k.decode(): v.decode()[:60] + "..."
+        for k, v in schema_meta.items()
+        if k.startswith(b"semiactive")
+    }
+)
 
 # %%
 # Plot straight from the DataFrame: the bump crossing.

@@ -182,6 +182,8 @@ def data_docs(api: Api) -> dict[str, str]:
         except Exception:  # noqa: BLE001 - no source: no attribute docs
             analyzers[m] = {}
     for e in api.entries.values():
+        if e.name == "__version__":
+            found[e.canonical] = "Version of the installed package (PEP 440 string)."
         if e.kind != "data" or e.canonical in found:
             continue
         for m, docs in analyzers.items():

@@ -132,8 +132,14 @@ def write_fragments(out: Path, dest: Path) -> list[Path]:
     report = (out / "report.md").read_text(encoding="utf-8")
     differences = _section(report, "What differs from the paper and why")
     put("differences.md", differences)
-    put("de_verdict.md", _section(differences, "Does Fuzzy-DE-PID improve on Fuzzy-PID in our runs?", "###"))
-    put("acc_objective.md", _section(differences, "Beyond the paper: online DE on the body acceleration", "###"))
+    put(
+        "de_verdict.md",
+        _section(differences, "Does Fuzzy-DE-PID improve on Fuzzy-PID in our runs?", "###"),
+    )
+    put(
+        "acc_objective.md",
+        _section(differences, "Beyond the paper: online DE on the body acceleration", "###"),
+    )
     from semiactive.studies.figures import CAPTIONS
 
     figs = []
@@ -145,7 +151,9 @@ def write_fragments(out: Path, dest: Path) -> list[Path]:
             if not dst.exists() or dst.read_bytes() != data:
                 dst.write_bytes(data)
             files.append(dst)
-            figs.append(f"```{{figure}} /_generated/{name}\n:width: 100%\n\n{CAPTIONS.get(name, name)}\n```\n")
+            figs.append(
+                f"```{{figure}} /_generated/{name}\n:width: 100%\n\n{CAPTIONS.get(name, name)}\n```\n"
+            )
     put("figures.md", "\n".join(figs) if figs else "*(no study figures)*\n")
 
     study = json.loads((out / "study.json").read_text(encoding="utf-8"))

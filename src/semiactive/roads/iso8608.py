@@ -43,8 +43,9 @@ __all__ = [
 
 #: Reference spatial frequency n0 [cycles/m].
 ISO8608_N0 = 0.1
-#: Default band of the synthesis [cycles/m] (wavelengths 91 m down to 0.35 m).
+#: Default band of the synthesis [cycles/m] (wavelengths 91 m down to 0.35 m): lower limit.
 ISO8608_N_MIN = 0.011
+#: Default band of the synthesis [cycles/m]: upper limit (wavelength 0.35 m).
 ISO8608_N_MAX = 2.83
 #: Class geometric means Gd(n0) [m^3] (ISO 8608 Table; 1e-6 m^3 = 1 cm^3).
 ISO8608_CLASSES: dict[str, float] = {
