@@ -3,7 +3,7 @@ Fuzzy-PID versus Fuzzy-DE-PID, with the DE statistics
 ======================================================
 
 The paper's two controllers on its 4 cm, 2 Hz sine (``paper-sim`` car, ``paper`` damper),
-with the study's tuned gain ranges (:data:`semiactive.studies.paper.TUNED_RANGES`). Fuzzy-PID
+with the study's tuned gain ranges (``semiactive.studies.paper.TUNED_RANGES``). Fuzzy-PID
 schedules (kp, ki, kd) from the body displacement error and its rate; Fuzzy-DE-PID starts an
 online differential evolution (population 30, F = 0.1, CR = 0.9, the paper's Table 1) from
 those gains at every 1 ms control step and applies the first candidate whose predicted IAE of

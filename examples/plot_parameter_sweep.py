@@ -4,7 +4,7 @@ A parameter sweep: the comfort-handling trade-off of a constant voltage
 
 Nineteen runs of the ``paper-sim`` car on ISO 8608 class C at 20 m/s, each with the MR
 damper held at one voltage between 0 and 2.25 V, plus two skyhook variants, all in **one**
-compiled, multi-threaded call of :func:`semiactive.simulation.batch.simulate_batch`. Each
+compiled, multi-threaded call of ``semiactive.simulation.batch.simulate_batch``. Each
 run is a :class:`semiactive.SimulationConfig`, the same object the CLI and the study build,
 so any point of the sweep can be rerun alone with ``semiactive simulate``. (A sweep over many
 more points, spread over processes, is what ``semiactive sweep`` is for.)

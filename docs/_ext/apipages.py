@@ -302,6 +302,7 @@ def _builder_inited(app: Any) -> None:
         log.warning("API reference: %s", p)
     write_pages(Path(app.srcdir), api)
     app.env.semiactive_api = api.canonical_names()
+    app.env.semiactive_aliases = alias_map(api)
 
 
 def _check_documented(app: Any, env: Any) -> None:
@@ -315,8 +316,51 @@ def _check_documented(app: Any, env: Any) -> None:
         log.warning("API reference: public name %s has no documented page", n)
 
 
+def alias_map(api: Api) -> dict[str, str]:
+    """Every public spelling of an object -> its canonical name.
+
+    Full names in every exporting namespace (``semiactive.SimulationConfig``) and, where a
+    name is unique in the API, the bare name (``fis_eval``), so that references written in
+    docstrings and pages resolve to the one page of the object.
+    """
+    out: dict[str, str] = {}
+    by_name: dict[str, set[str]] = {}
+    for (ns, name), e in api.entries.items():
+        out[f"{ns}.{name}"] = e.canonical
+        by_name.setdefault(name, set()).add(e.canonical)
+    for name, canon in by_name.items():
+        if len(canon) == 1 and name not in out:
+            out[name] = next(iter(canon))
+    return out
+
+
+def _missing_reference(app: Any, env: Any, node: Any, contnode: Any) -> Any:
+    """Resolve a Python reference written with an alias of a documented object."""
+    if node.get("refdomain") != "py":
+        return None
+    from sphinx.util.nodes import make_refnode
+
+    aliases = getattr(env, "semiactive_aliases", None)
+    if aliases is None:
+        aliases = env.semiactive_aliases = alias_map(collect_api())
+    target = node.get("reftarget", "")
+    parts = target.split(".")
+    # Longest aliased prefix: ``semiactive.SimulationResult.save`` -> canonical class + ".save".
+    for i in range(len(parts), 0, -1):
+        head = ".".join(parts[:i])
+        if head in aliases:
+            new = ".".join([aliases[head], *parts[i:]])
+            obj = env.get_domain("py").objects.get(new)
+            if obj is not None:
+                return make_refnode(app.builder, node["refdoc"], obj.docname, obj.node_id,
+                                    contnode, new)  # fmt: skip
+            return None
+    return None
+
+
 def setup(app: Any) -> dict[str, Any]:
     """Register the hooks (Sphinx extension entry point)."""
     app.connect("builder-inited", _builder_inited, priority=400)
     app.connect("env-check-consistency", _check_documented)
+    app.connect("missing-reference", _missing_reference)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
