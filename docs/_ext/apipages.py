@@ -102,7 +102,10 @@ def public_modules(package: str = PACKAGE) -> tuple[list[str], list[str]]:
         try:
             importlib.import_module(name)
         except Exception as exc:  # noqa: BLE001 - reported as a build warning
-            problems.append(f"{name}: import failed ({type(exc).__name__}: {exc})")
+            hint = ""
+            if isinstance(exc, ModuleNotFoundError) and not str(exc.name).startswith(package):
+                hint = f"; install the extra of {package} that provides {exc.name!r}"
+            problems.append(f"{name}: import failed ({type(exc).__name__}: {exc}){hint}")
             continue
         ok.append(name)
     return ok, problems
