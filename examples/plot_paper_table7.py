@@ -8,7 +8,7 @@ controllers on 2 Hz sines of 4, 8 and 12 cm and on a random road. This example r
 tables from the saved runs (:func:`semiactive.studies.report.build_report`) and puts ours
 beside the paper's. When the docs are built, the study ran once before the gallery
 (``docs/_ext/study_tables.py``) and this script reads the same folder; run alone it
-simulates the runs itself (about a minute on two cores) into a temporary folder.
+simulates the runs itself, in one process (a few minutes), into a temporary folder.
 
 The page "Reproducing the paper" discusses why the numbers differ.
 """
@@ -31,7 +31,8 @@ runs = [
     if r.vehicle == "paper-sim" and r.controller_key in PAPER_CONTROLLERS
 ]
 if not os.environ.get("SEMIACTIVE_DOCS_STUDY"):
-    stats = run_study(out, quick=True, runs=runs, progress=False)
+    # One process: a script run with multiprocessing would need a __main__ guard.
+    stats = run_study(out, quick=True, runs=runs, progress=False, jobs=1)
     print(f"{stats['simulated']} runs simulated")
 build_report(out)
 t7 = pd.read_csv(out / "table7.csv")

@@ -12,7 +12,8 @@ simulation vehicle and :data:`CONTROLLERS`, rebuilds the study report from the s
 * ``differences.md``: the report's section "What differs from the paper and why", verbatim;
 * ``study_info.md``: settings, number of runs, versions, the command that reruns it.
 
-The study folder is ``docs/_build/study`` (override with ``SEMIACTIVE_DOCS_STUDY``); the
+The study folder is ``docs/_build/study-<digest of the package sources>`` (override with
+``SEMIACTIVE_DOCS_STUDY``), so a local rebuild reuses runs of unchanged code only; the
 gallery example ``plot_paper_table7.py`` reads the same folder through that variable, so the
 study is simulated once per build.
 """
@@ -33,9 +34,28 @@ FIGURES = ("rms_bar.png", "fig18_susp_travel_time.png", "de_improved.png", "de_g
 ENV = "SEMIACTIVE_DOCS_STUDY"
 
 
+def source_digest() -> str:
+    """SHA-256 (12 hex digits) of the installed package's Python sources.
+
+    Saved runs are reused only by a build of the same code: the default study folder is
+    named after this digest, so editing the simulation code starts a fresh study.
+    """
+    import hashlib
+
+    import semiactive
+
+    h = hashlib.sha256()
+    root = Path(semiactive.__file__).resolve().parent
+    for p in sorted(root.rglob("*.py")):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def study_dir(srcdir: Path) -> Path:
-    """Folder of the build-time study (``$SEMIACTIVE_DOCS_STUDY`` or ``docs/_build/study``)."""
-    return Path(os.environ.get(ENV) or Path(srcdir) / "_build" / "study").resolve()
+    """Folder of the study: ``$SEMIACTIVE_DOCS_STUDY`` or ``docs/_build/study-<digest>``."""
+    default = Path(srcdir) / "_build" / f"study-{source_digest()}"
+    return Path(os.environ.get(ENV) or default).resolve()
 
 
 def study_runs() -> list[Any]:
