@@ -31,10 +31,16 @@ def test_editing_a_layout_module_changes_the_key_and_a_front_end_does_not(tmp_pa
     cli = root / "cli" / "main.py"
     cli.write_text(cli.read_text() + "\n# a front-end edit\n")
     assert _numba_cache.source_hash(root) == h0
-    meas = root / "control" / "measurements.py"
-    assert b"numba" not in meas.read_bytes()  # the old rule skipped it
-    meas.write_text(meas.read_text() + "\n# a layout edit\n")
+    # errors.py holds exception classes frozen into compiled code; the old rule ("files that
+    # mention numba") skipped it.
+    err = root / "errors.py"
+    assert b"numba" not in err.read_bytes()
+    err.write_text(err.read_text() + "\n# an edit of compiled code's dependency\n")
     assert _numba_cache.source_hash(root) != h0
+    h1 = _numba_cache.source_hash(root)
+    meas = root / "control" / "measurements.py"
+    meas.write_text(meas.read_text() + "\n# a layout edit\n")
+    assert _numba_cache.source_hash(root) != h1
 
 
 def test_relative_and_string_imports_are_followed(tmp_path):

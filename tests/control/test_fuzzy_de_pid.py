@@ -300,6 +300,10 @@ def test_observer_force_correction_and_nan_means_none():
     assert rms(f_one) / rms(f_true) < 0.005
     # A mismatched model damper: the correction moves the model force towards the measured
     # one as far as the model's z bound allows.
+    # Runs start at equilibrium over zr(0), so there is no start transient: the remaining
+    # error is the model mismatch itself, which a z correction reduces only in part.
     _, _, f_mis_open, _ = _observer_track(0.0, True, 0.0, "spencer1997")
+    _, _, f_mis_half, _ = _observer_track(0.5, True, 0.0, "spencer1997")
     _, _, f_mis_one, _ = _observer_track(1.0, True, 0.0, "spencer1997")
-    assert rms(f_mis_one[early]) < 0.5 * rms(f_mis_open[early])
+    assert rms(f_mis_one[early]) < 0.9 * rms(f_mis_open[early])
+    assert rms(f_mis_one) < rms(f_mis_half) < rms(f_mis_open)

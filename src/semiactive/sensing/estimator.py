@@ -63,7 +63,7 @@ from scipy.signal import lfilter
 from semiactive._layout import block, layout, pack
 from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
-from semiactive.models.kernels import K1, damper_ros2_step, spencer_rates
+from semiactive.models.kernels import K1, N_DP, damper_ros2_step, spencer_rates
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads.iso8608 import iso8608_gd0
 from semiactive.sensing.channels import Ch, SensorSet
@@ -80,7 +80,6 @@ NY = KfY.size
 #: The channel feeding each measurement row.
 ROW_CHANNEL = {"body_acc": Ch.body_acc, "wheel_acc": Ch.wheel_acc,
                "susp_travel": Ch.susp_travel, "road": Ch.road}  # fmt: skip
-N_DP = 15
 #: Packed estimator parameters (row-major matrices).
 EstFp = layout(
     "EstFp", ad=NX * NX, bd=NX, c=NY * NX, d=NY, k=NX * NY, mask=NY, chan=NY, hp_a=1,
