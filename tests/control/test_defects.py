@@ -9,8 +9,7 @@ from semiactive.control.dispatch import controller_step
 from semiactive.control.measurements import N_MEAS
 from semiactive.errors import ConfigError
 from semiactive.models import QuarterCar, SpencerDamper
-from semiactive.simulation import SimulationConfig, simulate
-from semiactive.simulation.batch import simulate_batch
+from semiactive.simulation import simulate
 
 
 def test_anti_windup_holds_under_gain_scheduling():
@@ -28,19 +27,6 @@ def test_anti_windup_holds_under_gain_scheduling():
         assert force.max() > 4.0  # the clamp is reached on this road
         assert force.max() <= 5.0 * (1 + 1e-12)
         assert np.ptp(r["ki"]) > 100.0  # ki is scheduled
-
-
-def test_batch_mixes_fuzzy_de_pid_with_other_controllers():
-    """Before the fix the int parameters were padded and Fuzzy-DE-PID read zeros from the end."""
-    base = dict(vehicle="paper-sim", damper="paper", road="iso8608:class=C,speed=20", duration=1.0)
-    specs = ["constant:voltage=1", "fuzzy-de-pid:pop=8,max_gen=2", "fuzzy-pid", "skyhook"]
-    cfgs = [SimulationConfig.build(**base, controller=c, seed=s) for s, c in enumerate(specs)]
-    batch = simulate_batch(cfgs, jobs=2)
-    for cfg, b in zip(cfgs, batch, strict=True):
-        single = simulate(cfg)
-        np.testing.assert_array_equal(single["voltage"], b["voltage"])
-        np.testing.assert_array_equal(single["body_acc"], b["body_acc"])
-    assert batch[1].metrics["de"]["steps"] == 1000
 
 
 def test_unknown_controller_kind_raises_in_the_kernel():
