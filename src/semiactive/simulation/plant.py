@@ -155,6 +155,26 @@ def resolve_sensing(
     period = 1.0 / config.control_rate
     est = None
     if not sensors.is_ideal:
+        est = _design(plant, sensors, period)
+    return Sensing(sensors, est, period)
+
+
+_DESIGNS: dict[str, Estimator] = {}
+
+
+def _design(plant: Plant, sensors: SensorSet, period: float) -> Estimator:
+    """:func:`design_estimator` memoised on its inputs (a study or batch designs each set once;
+    the design, a matrix exponential and a Riccati solution, is a pure function of them)."""
+    import json
+
+    key = json.dumps([plant.vehicle.to_dict(), plant.damper.to_dict() if plant.damper else None,
+                      plant.parallel_damping, sensors.to_dict(), period], sort_keys=True,
+                     default=str)  # fmt: skip
+    est = _DESIGNS.get(key)
+    if est is None:
         est = design_estimator(plant.vehicle, plant.damper, sensors, period,
                                parallel_damping=plant.parallel_damping)  # fmt: skip
-    return Sensing(sensors, est, period)
+        if len(_DESIGNS) >= 64:
+            _DESIGNS.clear()
+        _DESIGNS[key] = est
+    return est
