@@ -369,5 +369,49 @@ DAMPER_PRESETS: dict[str, dict[str, float]] = {
         "eta": 190.0,
         "v_max": 2.25,
     },  # fmt: skip
+    # Identified on the measured Dyke record ransim_u (model spencer-ext: fluid inertia,
+    # shear thinning, fitted n; sensor_delay is the record's lag, not used by simulations);
+    # provenance in DAMPER_PROVENANCE and docs/guide/damper-models.md.
+    "dyke-fit": {
+        "c0a": 9993.55584,
+        "c0b": 3589.076932,
+        "k0": 10318.86466,
+        "c1a": 24963.63041,
+        "c1b": 1319.923759,
+        "k1": 22.08201745,
+        "x0": 6.96171115,
+        "alpha_a": 7207.641195,
+        "alpha_b": 21674.88123,
+        "gamma": 1861250.841,
+        "beta": 129975484.8,
+        "A": 301.0,
+        "n": 3.206168119,
+        "eta": 141.0341631,
+        "v_max": 2.25,
+        "m_e": 4.853068993,
+        "v_c": 0.04712408071,
+        "q": 0.9283860762,
+        "sensor_delay": 0.0002237716742,
+    },
 }
-"""MR damper presets (SI): ``spencer1997``, ``paper`` (Table 4), ``vehicle-scale``."""
+"""MR damper presets (SI): ``spencer1997``, ``paper`` (Table 4), ``vehicle-scale``,
+``dyke-fit`` (identified on measured data, :data:`DAMPER_PROVENANCE`)."""
+
+DAMPER_PROVENANCE: dict[str, dict[str, Any]] = {
+    "dyke-fit": {
+        "data": "dyke_mr_damper_ransim_u.csv (S. Dyke, NEES-2012-1158, doi:10.4231/D3V11VM6X)",
+        "data_sha256": "27448d7f912dda5ef2bf719b0a77bcfb503c260a71a472ca37ad3b37db7dde04",
+        "command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
+        "--model spencer-ext --max-evaluations 6000 --seed 0 --t-end 10 --out dyke-fit.toml",
+        "source_version": "git 480b33f (branch h12-core2)",
+        "fit_window_s": [0.0, 10.0],
+        "nrmse_fit_window": 0.138,
+        "nrmse_check_ransim_u_10_19.5s": 0.143,
+        "nrmse_check_ransim_u_10_20s_with_fault": 0.433,
+        "held_out_file": "dyke_mr_damper_ranran_50.csv",
+        "held_out_sha256": "beedbf5599828ba017650b1ac4486d2757d51a01ac5a5f1df77db6a0b1355f2e",
+        "held_out_nrmse": 0.208,
+        "held_out_nrmse_free_offset": 0.203,
+    },
+}
+"""Where identified presets come from: data checksum, command, errors (NRMSE [-])."""

@@ -1,0 +1,29 @@
+"""The shipped ``dyke-fit`` damper: its provenance checks out against the measured records."""
+
+import pytest
+from conftest import FIT_FILE, HELD_OUT_FILE, needs_shared_data
+
+from semiactive import simulate
+from semiactive.identification.data import file_sha256, load_record
+from semiactive.identification.validate import validate
+from semiactive.models.damper import DAMPER_PROVENANCE, SpencerDamper
+
+
+def test_dyke_fit_scores_as_its_provenance_says():
+    needs_shared_data()
+    prov = DAMPER_PROVENANCE["dyke-fit"]
+    assert file_sha256(FIT_FILE) == prov["data_sha256"]
+    assert file_sha256(HELD_OUT_FILE) == prov["held_out_sha256"]
+    held = validate("dyke-fit", load_record(HELD_OUT_FILE)).metrics
+    assert held["nrmse"] == pytest.approx(prov["held_out_nrmse"], abs=1e-3)
+    assert held["nrmse_free_offset"] == pytest.approx(prov["held_out_nrmse_free_offset"], abs=1e-3)
+    check = validate("dyke-fit", load_record(FIT_FILE).segment(10.0, 19.5)).metrics
+    assert check["nrmse"] == pytest.approx(prov["nrmse_check_ransim_u_10_19.5s"], abs=1e-3)
+
+
+def test_dyke_fit_runs_in_the_closed_loop():
+    d = SpencerDamper.preset("dyke-fit")
+    assert d.model == "spencer-ext" and d.m_e > 0
+    r = simulate(damper="dyke-fit", controller="skyhook", road="sine:amplitude=0.02,frequency=2",
+                 duration=1.0)  # fmt: skip
+    assert r["damper_force"].std() > 0 and r.config["damper"]["m_e"] == d.m_e
