@@ -134,7 +134,7 @@ def simulate_damper(
         raise ConfigError("dt", dt, "> 0 [s]")
     n_sub = max(1, math.ceil(ts / h_max - 1e-9))
     h = ts / n_sub
-    st = np.array([x[0], 0.0, 0.0])  # y = x(0), z = 0, u = 0
+    st = np.array([x[0], 0.0, 0.0, 0.0])  # y = x(0), z = 0, u = 0; [3]: capped steps
     force = np.zeros(m)
     acc = np.gradient(xd, ts) if acceleration is None else acceleration
     acc = np.ascontiguousarray(acc, dtype=float)
@@ -143,6 +143,17 @@ def simulate_damper(
     bad = simulate_damper_kernel(x, xd, acc, v, n_sub, h, d.packed(), st, force)
     if bad >= 0:
         raise SimulationDiverged(float(t[bad]), {"y": st[0], "z": st[1], "u": st[2]})
+    if st[3] > 0:
+        import warnings
+
+        from semiactive.models.kernels import MAX_SPLIT
+
+        warnings.warn(
+            f"{int(st[3])} integration steps hit the sub-step cap MAX_SPLIT = {MAX_SPLIT}: "
+            "z moved further than the accuracy rule allows; use a smaller dt",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return force
 
 
