@@ -54,8 +54,9 @@ def identify_command(
         str,
         Opt(
             help="Model: spencer-ext (default: fluid inertia m_e*x'' [kg], shear-thinning c0 and "
-            "fitted exponent n; best held-out error), spencer-inertia (inertia and n) or spencer "
-            "(Spencer 1997). Every model runs in every command."
+            "fitted exponent n; best held-out error), spencer-ext2 (and a falling-voltage driver rate "
+            "eta_down [1/s]), spencer-inertia (inertia and n) or spencer (Spencer 1997). Every "
+            "model runs in every command."
         ),
     ] = "spencer-ext",
     seed: Annotated[int, Opt(help="Seed of differential evolution.")] = 0,

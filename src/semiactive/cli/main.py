@@ -102,10 +102,18 @@ Opt = typer.Option
 def simulate(
     vehicle: Annotated[
         str,
-        Opt(help="Vehicle preset (paper-sim, paper-rig) or TOML file (ms, mu, ks, kt, cs in SI)."),
+        Opt(
+            help="Vehicle preset (paper-sim, paper-rig, paper-sim-physical) or TOML file (ms, mu, "
+            "ks, kt, cs in SI; optional contact, stops, stroke), with options "
+            "NAME:contact=linear|unilateral,stops=none|progressive,stroke=S [m]."
+        ),
     ] = "paper-sim",
     damper: Annotated[
-        str, Opt(help="MR damper preset (spencer1997, paper, vehicle-scale) or TOML file (SI).")
+        str,
+        Opt(
+            help="MR damper preset (spencer1997, paper, vehicle-scale, dyke-fit) or TOML file "
+            "(SI; any model written by semiactive identify)."
+        ),
     ] = "paper",
     controller: Annotated[
         str,
