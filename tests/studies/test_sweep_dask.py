@@ -173,3 +173,22 @@ def test_killed_sweep_resumes_to_one_row_per_run(tmp_path, scheduler):
     assert 0 < info["reused"] < info["total"]
     df = S.load_rows(out)
     assert len(df) == info["total"] == len(st.runs()) and df.run_id.is_unique
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_finished_rows(tmp_path, scheduler):
+    st_path = tmp_path / "study.toml"
+    st_path.write_text(SLOW.replace("seed = [1, 2, 3, 4, 5, 6]", "seed = [21, 22, 23, 24, 25, 26]"))
+    out = tmp_path / "ctrl-c"
+    _wait_workers(scheduler["address"], 2)
+    proc = subprocess.Popen([sys.executable, "-m", "semiactive", "sweep", str(st_path), "--out",
+                             str(out), "--scheduler", scheduler["address"], "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # fmt: skip
+    _wait_chunks(out, 1, proc)
+    assert proc.poll() is None, "the sweep finished before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "interrupted"
+    df = S.load_rows(out)  # consolidated on the way out
+    assert 0 < len(df) < len(S.load_study(st_path).runs()) and df.run_id.is_unique
