@@ -170,12 +170,19 @@ def bench_cmd(
     agreement_duration: Annotated[
         float, Opt(help="Run time of the rig-vs-simulate run [s].")
     ] = 10.0,
+    kill9: Annotated[
+        int, Opt(help="Instead: kill -9 a runtime N times and report the rig's watchdog.")
+    ] = 0,
 ) -> None:
     """Loop timing on the virtual rig over loopback (period error, misses, lost packets)."""
 
     def body() -> None:
-        from semiactive.rig.bench import rig_bench
+        from semiactive.rig.bench import kill9_figures, rig_bench
 
+        if kill9:
+            figs = kill9_figures(kill9, controller=controller, realtime=realtime)
+            sys.stdout.write(json.dumps(figs, indent=None if json_ else 1) + "\n")
+            return
         fig = rig_bench(duration=duration, controller=controller, realtime=realtime,
                         agreement_duration=agreement_duration)  # fmt: skip
         sys.stdout.write(json.dumps(fig, indent=None if json_ else 1, default=str) + "\n")

@@ -84,3 +84,66 @@ def rig_bench(duration: float = 60.0, controller: str = "fuzzy-de-pid",
                         "deadline_misses": res.loop.deadline_misses}  # fmt: skip
     out["machine"]["loadavg_end"] = os.getloadavg()
     return out
+
+
+def kill9_figures(trials: int = 3, controller: str = "fuzzy-de-pid", realtime: bool = False,
+                  run_for: float = 2.0) -> list[dict[str, Any]]:  # fmt: skip
+    """kill -9 of a runtime process on the virtual rig, ``trials`` times.
+
+    Each trial starts ``semiactive rig virtual --once`` and ``semiactive rig run`` against
+    it, kills the runtime with SIGKILL after ``run_for`` seconds and reports the rig's
+    ``safe_state`` event (``since_last_command_ms``) and the ticks the runtime answered
+    that its recording lacks.  Loopback only; every process is ended.
+    """
+    import json
+    import signal
+    import subprocess
+    import sys
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from semiactive.rig.config import PAPER_RIG_TOML
+    from semiactive.rig.recording import companion_path, read_recording
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="semiactive-kill9-") as d:
+        toml = Path(d) / "rig.toml"
+        toml.write_text(PAPER_RIG_TOML)
+        for trial in range(trials):
+            rig_cmd = [sys.executable, "-m", "semiactive", "rig", "virtual", "--rig", str(toml),
+                       "--port", "0", "--once", "--idle-timeout", "60"]  # fmt: skip
+            rig = subprocess.Popen(rig_cmd + (["--realtime"] if realtime else []),
+                                   stdout=subprocess.PIPE, text=True)  # fmt: skip
+            rt = None
+            try:
+                port = json.loads(rig.stdout.readline())["port"]
+                rec = Path(d) / f"run{trial}.h5"
+                cmd = [sys.executable, "-m", "semiactive", "rig", "run", "--rig", str(toml),
+                       "--backend", f"127.0.0.1:{port}", "--controller", controller,
+                       "--duration", "60", "--record", str(rec)]  # fmt: skip
+                rt = subprocess.Popen(cmd + (["--realtime"] if realtime else []),
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+                ev = None
+                for line in rig.stdout:
+                    e = json.loads(line)
+                    if e["event"] == "reset":
+                        time.sleep(run_for)
+                        rt.send_signal(signal.SIGKILL)
+                        rt.wait(timeout=10)
+                    if e["event"] == "safe_state":
+                        ev = e
+                        break
+                table = read_recording(companion_path(rec))
+                out.append({"trial": trial, "reason": ev["reason"],
+                            "since_last_command_ms": ev["since_last_command_ms"],
+                            "rows": len(table["t"]),
+                            "lost_ticks": int(ev["last_ack_seq"] - table["seq"][-1])})  # fmt: skip
+            finally:
+                for p in (rt, rig):
+                    if p is not None and p.poll() is None:
+                        p.kill()
+                    if p is not None:
+                        p.wait(timeout=10)
+                rig.stdout.close()
+    return out
