@@ -125,7 +125,9 @@ F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on t
 F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
 
 #: Runtime state of the safe-output rule and the stuck detector.
-RtState = layout("RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=8, same=8)
+RtState = layout(
+    "RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=8, same=8, cal=N_CHANNELS
+)  # fmt: skip
 #: Limits packed for :func:`control_tick`.
 RtLimits = layout(
     "RtLimits", travel_limit=1, acc_limit=1, hold_ticks=1, stuck_ticks=1, v_max=1,
@@ -201,7 +203,9 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         does not update the estimator (the estimates of the previous tick stand).
     """
     faults = 0
-    cal = np.full(N_CHANNELS, np.nan)
+    cal = rs[RtState.cal : RtState.cal + N_CHANNELS]  # a view: nothing allocated per tick
+    for c in range(N_CHANNELS):
+        cal[c] = np.nan
     for i in range(8):
         row[RecRow.ai + i] = raw[i]
         row[RecRow.true + i] = truth[i]
