@@ -198,3 +198,19 @@ def test_ci_builds_the_docs_with_warnings_as_errors():
     assert '".[docs]"' in line and " -W " in line and "-b html docs" in line
     py = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     assert re.search(r"^docs = \[", py, re.M)
+
+
+_PY_BLOCK = re.compile(r"```python\n(.*?)```", re.S)
+
+
+def test_python_snippets_of_the_pages_parse():
+    """Code shown in the pages is at least valid Python (the examples run in the build)."""
+    for p in sorted(DOCS.rglob("*.md")):
+        rel = p.relative_to(DOCS).as_posix()
+        if any(rel.startswith(d + "/") for d in GENERATED_DIRS):
+            continue
+        for block in _PY_BLOCK.findall(p.read_text(encoding="utf-8")):
+            try:
+                ast.parse(block)
+            except SyntaxError as exc:  # pragma: no cover - the failure message
+                pytest.fail(f"{rel}: python block does not parse: {exc}\n{block}")
