@@ -23,6 +23,7 @@ fuzzy-de-pid       the fuzzy-pid options and pop, f, cr, max_gen, every, horizon
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -102,7 +103,7 @@ def _fuzzy_pid(spec: Spec, fis: Any) -> Controller:
 
 def _int(spec: Spec, key: str, default: int) -> int:
     v = spec.float(key, default)
-    if v != int(v):
+    if not math.isfinite(v) or v != int(v):
         raise SpecError(
             f"{spec.text!r}: option '{key}' must be an integer, got {spec.options[key]!r}"
         )
