@@ -284,6 +284,9 @@ class Panel:
             if self.backend.value != "simulation"
             else ""
         )
+        self.backend_note.classes(
+            replace="text-xs " + ("text-red-700" if why else "text-slate-500")
+        )
         if hasattr(self, "run_btn"):
             self.run_btn.set_enabled(not why)
             self.run_btn.text = "Run" if self.backend.value == "simulation" else "Run shaker"
