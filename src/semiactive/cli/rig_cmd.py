@@ -48,10 +48,16 @@ def virtual_cmd(
     rig: Annotated[str, Opt(help="Rig TOML file or paper-rig.")] = "paper-rig",
     port: Annotated[int, Opt(help="UDP port (0: any free port, printed in the first line).")] = 0,
     host: Annotated[str, Opt(help="Address to bind (loopback by default).")] = "127.0.0.1",
-    faults: Annotated[str, Opt(help="Faults to inject: drop=P,nan=P,stuck=QUANTITY@T [s],delay=D [ms],seed=N.")] = "",
+    faults: Annotated[
+        str, Opt(help="Faults to inject: drop=P,nan=P,stuck=QUANTITY@T [s],delay=D [ms],seed=N.")
+    ] = "",
     once: Annotated[bool, Opt(help="Exit after one session.")] = False,
-    idle_timeout: Annotated[float | None, Opt(help="Exit after this long without a host [s].")] = None,
-    realtime: Annotated[bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")] = False,
+    idle_timeout: Annotated[
+        float | None, Opt(help="Exit after this long without a host [s].")
+    ] = None,
+    realtime: Annotated[
+        bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")
+    ] = False,
 ) -> None:
     """Simulate the rig in real time over UDP; state changes as JSON lines on stdout."""
 
@@ -68,14 +74,28 @@ def virtual_cmd(
 def run_cmd(
     rig: Annotated[str, Opt(help="Rig TOML file or paper-rig.")] = "paper-rig",
     backend: Annotated[str, Opt(help="virtual | nidaqmx | replay:PATH | HOST:PORT.")] = "virtual",
-    controller: Annotated[str, Opt(help="Built-in controller spec (as for simulate), e.g. fuzzy-de-pid.")] = "passive",
-    disturbance: Annotated[str, Opt(help="Valve pattern: sine:frequency=F [Hz] | random:mean_dwell=T [s] | file:PATH | off.")] = "sine:frequency=2",
+    controller: Annotated[
+        str, Opt(help="Built-in controller spec (as for simulate), e.g. fuzzy-de-pid.")
+    ] = "passive",
+    disturbance: Annotated[
+        str,
+        Opt(
+            help="Valve pattern: sine:frequency=F [Hz] | random:mean_dwell=T [s] | file:PATH | off."
+        ),
+    ] = "sine:frequency=2",
     duration: Annotated[float, Opt(help="Run time [s].")] = 30.0,
     settle: Annotated[float, Opt(help="Time excluded from the metrics [s].")] = 0.0,
     seed: Annotated[int, Opt(help="Seed of the controller and random disturbances.")] = 0,
-    record: Annotated[Path | None, Opt(help="Result file (.h5/.csv/.parquet); <record>.rec is streamed.")] = None,
+    record: Annotated[
+        Path | None, Opt(help="Result file (.h5/.csv/.parquet); <record>.rec is streamed.")
+    ] = None,
     faults: Annotated[str, Opt(help="Faults for --backend virtual (see rig virtual).")] = "",
-    json_: Annotated[bool, Opt("--json", help="Print the metrics and the loop block as JSON.")] = False,
+    json_: Annotated[
+        bool, Opt("--json", help="Print the metrics and the loop block as JSON.")
+    ] = False,
+    realtime: Annotated[
+        bool, Opt(help="Request SCHED_FIFO and locked memory (Linux, if permitted).")
+    ] = False,
 ) -> None:
     """Run one experiment: the paper's sequence as one command; Ctrl-C stops safely."""
 
@@ -87,10 +107,10 @@ def run_cmd(
 
         cfg = RigConfig.load(rig)
         text = rig_text(rig)
-        be = make_backend(backend, cfg, text, faults)
+        be = make_backend(backend, cfg, text, faults, realtime)
         res = run_rig(cfg, be, controller=controller, disturbance=disturbance, duration=duration,
                       record=None if record is None else str(record), seed=seed, settle=settle,
-                      rig_text=text)  # fmt: skip
+                      rig_text=text, realtime=realtime)  # fmt: skip
         m = dict(res.metrics)
         if json_:
             sys.stdout.write(json.dumps(m, default=str) + "\n")
@@ -124,7 +144,9 @@ def recover_cmd(
 def report_cmd(
     folder: Annotated[Path, typer.Argument(help="Folder of rig result files (.h5).")],
     out: Annotated[Path | None, Opt(help="Output folder (default: FOLDER/report).")] = None,
-    no_sim: Annotated[bool, Opt("--no-sim", help="Skip the simulations beside the rig runs.")] = False,
+    no_sim: Annotated[
+        bool, Opt("--no-sim", help="Skip the simulations beside the rig runs.")
+    ] = False,
 ) -> None:
     """Table 9 (RMS body acceleration by disturbance and controller, CIs) and figures."""
 
@@ -142,13 +164,27 @@ def bench_cmd(
     duration: Annotated[float, Opt(help="Run time [s].")] = 60.0,
     controller: Annotated[str, Opt(help="Controller spec.")] = "fuzzy-de-pid",
     json_: Annotated[bool, Opt("--json", help="Print JSON.")] = False,
+    realtime: Annotated[
+        bool, Opt(help="Request SCHED_FIFO for the loop and the rig (Linux, if permitted).")
+    ] = False,
+    agreement_duration: Annotated[
+        float, Opt(help="Run time of the rig-vs-simulate run [s].")
+    ] = 10.0,
+    kill9: Annotated[
+        int, Opt(help="Instead: kill -9 a runtime N times and report the rig's watchdog.")
+    ] = 0,
 ) -> None:
     """Loop timing on the virtual rig over loopback (period error, misses, lost packets)."""
 
     def body() -> None:
-        from semiactive.rig.bench import rig_bench
+        from semiactive.rig.bench import kill9_figures, rig_bench
 
-        fig = rig_bench(duration=duration, controller=controller)
+        if kill9:
+            figs = kill9_figures(kill9, controller=controller, realtime=realtime)
+            sys.stdout.write(json.dumps(figs, indent=None if json_ else 1) + "\n")
+            return
+        fig = rig_bench(duration=duration, controller=controller, realtime=realtime,
+                        agreement_duration=agreement_duration)  # fmt: skip
         sys.stdout.write(json.dumps(fig, indent=None if json_ else 1, default=str) + "\n")
 
     _handle(body)()

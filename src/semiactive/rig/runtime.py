@@ -22,7 +22,8 @@ Safety state machine (:class:`StateMachine`)::
 Outputs by state: RUNNING applies the controller (through the safe-output rule); every
 other state sends damper 0 and valve exhaust, STOPPING/FAULT with ``CMD_STOP``, ESTOP with
 ``CMD_ESTOP``.  FAULT is entered at once on travel or acceleration beyond the safety
-limits, and after ``safety.fault_ticks`` consecutive faulty ticks.
+limits or when the rig reports SAFE by itself (its watchdog), after
+``safety.fault_ticks`` consecutive faulty ticks, and when the rig stays silent.
 
 Safe-output rule: a faulty tick (lost sample, NaN or out-of-range input, stuck sensor,
 non-finite controller output) does not run the controller; it holds the last valid command
@@ -99,7 +100,9 @@ class StateMachine:
         new = State.ESTOP if event == "estop" else TRANSITIONS.get((self.state, event))
         if new is None:
             allowed = sorted(e for (s, e) in TRANSITIONS if s == self.state) + ["estop"]
-            raise ConfigError("rig.state", f"{self.state.name} --{event}-->", "events " + ", ".join(allowed))
+            raise ConfigError(
+                "rig.state", f"{self.state.name} --{event}-->", "events " + ", ".join(allowed)
+            )
         self.history.append((self.state, event, new))
         self.state = new
         return new
@@ -111,18 +114,20 @@ class StateMachine:
 
 
 # Fault bits of a tick, and their names (the ``faults`` counts of the loop summary).
-F_LOST, F_NAN, F_RANGE, F_STUCK, F_TRAVEL, F_ACC, F_NONFINITE, F_OVERRUN, F_LATE = (
-    1 << i for i in range(9)
+F_LOST, F_NAN, F_RANGE, F_STUCK, F_TRAVEL, F_ACC, F_NONFINITE, F_OVERRUN, F_LATE, F_RIG_SAFE = (
+    1 << i for i in range(10)
 )
 FAULT_NAMES = ("lost", "nan", "out_of_range", "stuck", "travel", "acceleration",
-               "nonfinite_command", "overrun", "late")  # fmt: skip
+               "nonfinite_command", "overrun", "late", "rig_safe")  # fmt: skip
 #: :meth:`Backend.read` results besides a gap count >= 0.
 TIMEOUT, END = -1, -2
 F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on these
 F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
 
 #: Runtime state of the safe-output rule and the stuck detector.
-RtState = layout("RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=8, same=8)
+RtState = layout(
+    "RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=8, same=8, cal=N_CHANNELS
+)  # fmt: skip
 #: Limits packed for :func:`control_tick`.
 RtLimits = layout(
     "RtLimits", travel_limit=1, acc_limit=1, hold_ticks=1, stuck_ticks=1, v_max=1,
@@ -198,7 +203,9 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         does not update the estimator (the estimates of the previous tick stand).
     """
     faults = 0
-    cal = np.full(N_CHANNELS, np.nan)
+    cal = rs[RtState.cal : RtState.cal + N_CHANNELS]  # a view: nothing allocated per tick
+    for c in range(N_CHANNELS):
+        cal[c] = np.nan
     for i in range(8):
         row[RecRow.ai + i] = raw[i]
         row[RecRow.true + i] = truth[i]
@@ -392,7 +399,8 @@ def _warm_up(args: tuple) -> None:
 def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             disturbance: str = "sine:frequency=2", duration: float = 10.0,
             record: str | None = None, seed: int = 0, settle: float = 0.0,
-            rig_text: str = "", stop_after: float | None = None) -> RigRun:  # fmt: skip
+            rig_text: str = "", stop_after: float | None = None,
+            realtime: bool = False) -> RigRun:  # fmt: skip
     """Run one experiment on ``backend`` (see the module docstring).
 
     Parameters
@@ -418,6 +426,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         The rig TOML text (stored in the metadata).
     stop_after : float, optional
         Request a stop after this time [s] as Ctrl-C would (tests).
+    realtime : bool
+        Request SCHED_FIFO and locked memory for this process (Linux, where permitted;
+        :func:`semiactive.rig.timing.tune_process`).
 
     Returns
     -------
@@ -451,7 +462,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             raise ConfigError("record", record, "a file ending in " + ", ".join(SUFFIXES))
     ctrl = parse_controller(controller) if isinstance(controller, str) else controller
     if not isinstance(ctrl, CompiledController):
-        raise ConfigError("controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)")
+        raise ConfigError(
+            "controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)"
+        )
     ea = estimator_arrays(cfg)
     estimator = ea.estimator  # None for ideal
     period = cfg.period
@@ -483,16 +496,26 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         "kind": "rig",
         "rig_config": cfg.to_dict(),
         "rig_toml": rig_text,
-        "calibration": {c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset}
-                        for c in cfg.channels},  # fmt: skip
-        "config": {"controller": ctrl.config(),
-                   "controller_spec": controller if isinstance(controller, str) else None,
-                   "disturbance": disturbance, "duration": duration,
-                   "settle": settle, "seed": seed, "control_rate": cfg.loop_rate,
-                   "vehicle": cfg.vehicle.to_dict(), "damper": cfg.damper.to_dict()},  # fmt: skip
+        "calibration": {
+            c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset} for c in cfg.channels
+        },  # fmt: skip
+        "config": {
+            "controller": ctrl.config(),
+            "controller_spec": controller if isinstance(controller, str) else None,
+            "disturbance": disturbance,
+            "duration": duration,
+            "settle": settle,
+            "seed": seed,
+            "control_rate": cfg.loop_rate,
+            "vehicle": cfg.vehicle.to_dict(),
+            "damper": cfg.damper.to_dict(),
+        },  # fmt: skip
         "run": {"settle": settle, "backend": backend.info()},
-        "sensing": {"estimator": cfg.estimator, "sensors": dict(cfg.sensors),
-                    "design": ea.to_dict()},  # fmt: skip
+        "sensing": {
+            "estimator": cfg.estimator,
+            "sensors": dict(cfg.sensors),
+            "design": ea.to_dict(),
+        },  # fmt: skip
         "versions": versions(),
     }
     tmpdir = None
@@ -505,7 +528,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
 
     sm = StateMachine()
     stats = LoopStats()
-    stats.process = tune_process(False)
+    stats.process = tune_process(realtime)
     fault_counts = np.zeros(len(FAULT_NAMES), dtype=np.int64)
     pe = np.full(n_ticks, np.nan)
     budget_ns = cfg.safety.overrun_fraction * period * 1e9
@@ -516,11 +539,13 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     deadline_misses = 0
     try:
         sm.fire("arm")
+        recorder.start()  # before the rig starts: its watchdog runs from the RESET on
         backend.start(period)
         if estimator is None and not backend.provides_truth:
-            raise ConfigError("estimator.kind", "ideal", "kalman (this backend measures no true states)")
+            raise ConfigError(
+                "estimator.kind", "ideal", "kalman (this backend measures no true states)"
+            )
         backend.first_sample(chan, truth)
-        recorder.start()
         sm.fire("start")
         seq0 = backend.seq
         prev_arr = backend.arrival_ns
@@ -542,7 +567,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             if have and backend.late_commands != prev_late:
                 faults |= F_LATE
                 prev_late = backend.late_commands
-            if running and (faults & F_SEVERE or rs[RtState.bad_run] >= fault_ticks):
+            if have and backend.rig_state == W.RIG_SAFE:
+                faults |= F_RIG_SAFE  # the rig went safe on its own (its watchdog): stop too
+            if running and (faults & (F_SEVERE | F_RIG_SAFE) or rs[RtState.bad_run] >= fault_ticks):
                 sm.fire("fault")
                 running = False
             if running:
@@ -641,7 +668,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     stats.lost_packets = int(backend.lost)
     stats.late_packets = int(backend.late_packets)
     stats.faults = {n: int(c) for n, c in zip(FAULT_NAMES, fault_counts, strict=True)}
-    stats.safe_state_events = [e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"]
+    stats.safe_state_events = [
+        e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"
+    ]
     stats.rig_events = [e for e in getattr(backend, "events", []) if e.get("event") != "safe_state"]
     stats.final_state = sm.state.name
     stats.transitions = [f"{a.name}-{e}->{b.name}" for a, e, b in sm.history]
