@@ -105,10 +105,8 @@ def test_run_from_the_page(live, browser):
     page.get_by_role("button", name="Run").click()
 
     counts = []
-    (ART / "console.txt").write_text("")
     for _ in range(600):  # bounded: 60 s
         page.wait_for_timeout(100)
-        (ART / "console.txt").write_text("\n".join(console))
         n = page.evaluate(
             "Math.max(0, ...Object.values(window.saStore).map(s => s ? s[0].length : 0))"
         )
@@ -118,14 +116,10 @@ def test_run_from_the_page(live, browser):
         if "done" in page.locator("[data-testid=status]").inner_text():
             break
     assert counts[-1] > 0
-    moving = [b for a, b in zip(counts, counts[1:], strict=False) if b > a]
-    print("points per 100 ms:", counts)
-    import httpx
-
-    (ART / "debug.json").write_text(
-        json.dumps(httpx.get(live.url + "/api/runs", timeout=10).json(), indent=1)
-    )
-    assert len(moving) >= 3, counts  # the plots grew, sample after sample, during the run
+    points = page.evaluate("window.saCounts")  # points on the plots after each frame
+    grew = [b for a, b in zip(points, points[1:], strict=False) if b > a]
+    assert len(grew) >= 10, points  # the plots grew frame after frame during the run
+    (ART / "console.txt").write_text("\n".join(console))  # page reloads would show here
     frames = page.evaluate("window.saFrameTimes")
     span = (frames[-1] - frames[0]) / 1000.0
     rate = (len(frames) - 1) / span if span > 0 else float("nan")
@@ -195,7 +189,9 @@ def test_virtual_rig_stop_half_way_from_the_page(live, browser):
         if "FAULT" in text:  # the rig's own safety tripped first (an overloaded machine)
             sync_api.expect(status).to_contain_text("(damper 0 V, valve exhaust)", timeout=60000)
             _shot(page, "7-virtual-rig-fault-safe")
-            pytest.skip("the virtual rig faulted before Stop (overloaded machine); safe state seen")
+            pytest.skip(
+                f"the virtual rig faulted before Stop; safe state seen: {status.inner_text()}"
+            )
         if "t = 2" in text or "t = 3" in text:
             break
         page.wait_for_timeout(100)

@@ -36,6 +36,7 @@ _JS = """
 <script>
 window.saStore = {};
 window.saFrameTimes = [];
+window.saCounts = [];
 window.saReset = function (ids) {
   for (const id of ids) {
     window.saStore[id] = null;
@@ -58,7 +59,9 @@ window.saFrame = function (frame, keep) {
   }
   const now = performance.now();
   window.saFrameTimes.push(now);
-  if (window.saFrameTimes.length > 400) window.saFrameTimes.shift();
+  const first = Object.values(window.saStore).find((st) => st && st.length);
+  window.saCounts.push(first ? first[0].length : 0);  // points shown after each frame
+  if (window.saFrameTimes.length > 400) { window.saFrameTimes.shift(); window.saCounts.shift(); }
 };
 </script>
 """
