@@ -16,8 +16,8 @@ Large-amplitude options (``contact``, ``stops``, ``stroke``; spec keys
   ``zu - zr`` exceeds the static deflection ``(ms + mu)*g/kt`` and lands again when it
   returns below it.  ``linear`` (the paper's car) lets the tyre pull.
 * ``stops = "progressive"``: bump and rebound stops beyond the travel limit ``stroke``
-  (|zs - zu| > stroke, measured from static equilibrium): a force
-  ``k_stop*e + k3_stop*e^3``, e = |zs - zu| - stroke, against the travel, with
+  (``|zs - zu| > stroke``, measured from static equilibrium): a force
+  ``k_stop*e + k3_stop*e^3``, ``e = |zs - zu| - stroke``, against the travel, with
   ``k_stop = STOP_STIFFNESS_RATIO*ks`` and ``k3_stop = k_stop/STOP_SOFT_LENGTH^2`` (the
   stop doubles its stiffness over the first 10 mm: a stiff elastomer stop, not a clip).
   ``none`` leaves the travel free (the travel check of the metrics still reports it).
@@ -65,7 +65,7 @@ class QuarterCar:
     stops : str
         Travel limits: ``none`` or ``progressive`` bump/rebound stops beyond ``stroke``.
     stroke : float
-        Travel limit |zs - zu| from static equilibrium [m] (the stops' onset and the
+        Travel limit ``|zs - zu|`` from static equilibrium [m] (the stops' onset and the
         travel check of the metrics).
     name : str
         Preset name or file the parameters came from (informational).
