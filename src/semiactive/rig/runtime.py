@@ -52,7 +52,8 @@ from semiactive.control.dispatch import controller_step
 from semiactive.errors import ConfigError
 from semiactive.rig import protocol as W
 from semiactive.rig.plant import Q_BODY_ACC, Q_FORCE, Q_PLATE, Q_TRAVEL
-from semiactive.rig.sensing_adapter import EST_OUT, N_CHANNELS, estimator_step
+from semiactive.rig.sensing_adapter import N_CHANNELS, estimator_step
+from semiactive.simulation.kernels import write_estimates
 
 
 class State(enum.IntEnum):
@@ -264,13 +265,7 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
         meas[M.U_EFF] = truth[6]
     elif (faults & (F_LOST | F_NAN)) == 0:
         estimator_step(efp, est, cal, rs[RtState.v_prev], eo)
-        meas[M.ZS] = eo[EST_OUT.body_disp]
-        meas[M.ZU] = eo[EST_OUT.wheel_disp]
-        meas[M.VS] = eo[EST_OUT.body_vel]
-        meas[M.VU] = eo[EST_OUT.wheel_vel]
-        meas[M.TRAVEL_VEL] = eo[EST_OUT.susp_vel]
-        meas[M.ROAD] = eo[EST_OUT.road]
-        meas[M.FORCE] = eo[EST_OUT.damper_force]
+        write_estimates(eo, meas)  # the simulation loop's own mapping
     row[RecRow.damper_force] = meas[M.FORCE]  # load cell where fitted, else the estimate
     row[RecRow.body_disp] = meas[M.ZS]
     row[RecRow.wheel_disp] = meas[M.ZU]

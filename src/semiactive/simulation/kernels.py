@@ -59,6 +59,20 @@ def true_channels(s, zr, force, der, truth):
     truth[Ch.command] = s[U]
 
 
+@numba.njit(cache=True, inline="always")
+def write_estimates(eo, meas):
+    """Copy the estimator's outputs ``eo`` (:data:`EstOut`) into the state slots of the
+    measurement vector ``meas``: what a controller reads where the sensor set is not ideal.
+    The simulation loop and the rig runtime both call this one mapping."""
+    meas[M.ZS] = eo[EstOut.body_disp]
+    meas[M.ZU] = eo[EstOut.wheel_disp]
+    meas[M.VS] = eo[EstOut.body_vel]
+    meas[M.VU] = eo[EstOut.wheel_vel]
+    meas[M.TRAVEL_VEL] = eo[EstOut.susp_vel]
+    meas[M.FORCE] = eo[EstOut.damper_force]
+    meas[M.ROAD] = eo[EstOut.road]
+
+
 @numba.njit(cache=True)
 def observe(s, t, zr, dt, vp, dp, der, ideal, sfp, sst, srng, efp, est, v_prev, truth, y, eo,
             meas):  # fmt: skip
@@ -88,13 +102,7 @@ def observe(s, t, zr, dt, vp, dp, der, ideal, sfp, sst, srng, efp, est, v_prev, 
     else:
         sensor_step(sfp, sst, srng, truth, y)
         estimator_step(efp, est, y, v_prev, eo)
-        meas[M.ZS] = eo[EstOut.body_disp]
-        meas[M.ZU] = eo[EstOut.wheel_disp]
-        meas[M.VS] = eo[EstOut.body_vel]
-        meas[M.VU] = eo[EstOut.wheel_vel]
-        meas[M.TRAVEL_VEL] = eo[EstOut.susp_vel]
-        meas[M.FORCE] = eo[EstOut.damper_force]
-        meas[M.ROAD] = eo[EstOut.road]
+        write_estimates(eo, meas)
     for c in range(N_CHANNELS):
         meas[M.CHANNEL_SLOTS[c]] = y[c]
     return force
