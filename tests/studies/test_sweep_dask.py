@@ -41,10 +41,22 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _env() -> dict[str, str]:
+    """The environment of a child process that imports the same ``semiactive`` as this one.
+
+    pytest puts ``src`` first on the path, but a child ``python -m`` would otherwise import
+    the installed copy, whose source hash (``pkg:...``, not ``git:...``) gives other run ids.
+    """
+    import semiactive
+
+    src = str(Path(semiactive.__file__).resolve().parents[1])
+    path = os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])
+    return {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": path}
+
+
 def _spawn(*args: str) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen([sys.executable, "-m", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True, env=env)  # fmt: skip
+                            stderr=subprocess.DEVNULL, start_new_session=True, env=_env())  # fmt: skip
 
 
 def _kill(p: subprocess.Popen) -> None:
@@ -164,7 +176,7 @@ def test_killed_sweep_resumes_to_one_row_per_run(tmp_path, scheduler):
     proc = subprocess.Popen([sys.executable, "-m", "semiactive", "sweep", str(st_path), "--out",
                              str(out), "--scheduler", scheduler["address"], "--json"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)  # fmt: skip
+                            start_new_session=True, env=_env())  # fmt: skip
     _wait_chunks(out, 2, proc)
     assert proc.poll() is None, "the sweep finished before it could be killed"
     _kill(proc)
@@ -183,7 +195,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_rows(tmp_path, scheduler):
     proc = subprocess.Popen([sys.executable, "-m", "semiactive", "sweep", str(st_path), "--out",
                              str(out), "--scheduler", scheduler["address"], "--json"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)  # fmt: skip
+                            start_new_session=True, env=_env())  # fmt: skip
     _wait_chunks(out, 1, proc)
     assert proc.poll() is None, "the sweep finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)
