@@ -71,6 +71,7 @@ from typing import Any
 
 import numba
 import numpy as np
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from semiactive._layout import layout, pack, unpack
 from semiactive.control import measurements as M
@@ -193,8 +194,11 @@ def rollout_iae(x, data):
         s[i] = data[D.s0 + i]
     for i in range(PidState.size):
         pst[i] = data[D.pid + i]
-    vp = data[D.vp : D.vp + N_VP]
-    dp = data[D.dp : D.dp + N_DP]
+    # Parameters as tuples (values, not memory): the compiler then knows they cannot change
+    # while the scratch rows of ``data`` are written, hoists every model option's test out of
+    # the loop and keeps the parameters in registers (3x faster than reading the array).
+    vp = to_fixed_tuple(data[D.vp : D.vp + N_VP], N_VP)
+    dp = to_fixed_tuple(data[D.dp : D.dp + N_DP], N_DP)
     dt = data[D.dt]
     h = data[D.h]
     nh = int(data[D.nh])

@@ -141,10 +141,9 @@ def suspension_stop_force(x, vp):
     Zero inside the stroke |x| <= stroke; beyond it k*e + k3*e^3 with e = |x| - stroke,
     pushing back towards the stroke (a force on the body of sign -sign(x), like the spring).
     """
-    e = abs(x) - vp[VehicleVp.stroke]
-    if vp[VehicleVp.stops] == 0.0 or e <= 0.0:
-        return 0.0
-    f = e * (vp[VehicleVp.stop_k] + vp[VehicleVp.stop_k3] * e * e)
+    # Branch-free (max, select, the 0/1 flag as a factor): see vehicle_rhs.
+    e = max(abs(x) - vp[VehicleVp.stroke], 0.0)
+    f = vp[VehicleVp.stops] * e * (vp[VehicleVp.stop_k] + vp[VehicleVp.stop_k3] * e * e)
     return f if x > 0.0 else -f
 
 
@@ -157,11 +156,8 @@ def tyre_force(zu, zr, vp):
     deviation is bounded below by -kt*tyre_static.
     """
     f = -vp[KT] * (zu - zr)
-    if vp[VehicleVp.contact] != 0.0:
-        lo = -vp[KT] * vp[VehicleVp.tyre_static]
-        if f < lo:
-            f = lo
-    return f
+    lo = -vp[KT] * vp[VehicleVp.tyre_static]
+    return max(f, lo) if vp[VehicleVp.contact] != 0.0 else f  # a select, not a branch
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -207,13 +203,13 @@ def vehicle_rhs(s, zr, v, vp, dp, out):
     out[ZU] = s[VU]
     fs = -spring - force
     fu = spring + force + tyre_force(s[ZU], zr, vp)
-    me = vp[VehicleVp.m_e]
-    if me != 0.0:
-        # ms*as = fs - me*r, mu*au = fu + me*r, r = as - au  =>  r in closed form.
-        r = (fs * vp[INV_MS] - fu * vp[INV_MU]) * vp[VehicleVp.inertia_gain]
-        fs -= me * r
-        fu += me * r
-        force += me * r
+    # ms*as = fs - me*r, mu*au = fu + me*r, r = as - au  =>  r in closed form.  Computed
+    # without a branch (me = 0 adds exact zeros): a branch here, like those of the stops and
+    # the contact, cost the online DE's rollout a third of its speed.
+    r = vp[VehicleVp.m_e] * ((fs * vp[INV_MS] - fu * vp[INV_MU]) * vp[VehicleVp.inertia_gain])
+    fs -= r
+    fu += r
+    force += r
     out[VS] = fs * vp[INV_MS]
     out[VU] = fu * vp[INV_MU]
     return force, jzz, cz, fz

@@ -80,7 +80,8 @@ class VirtualRig:
         self.port = self.sock.getsockname()[1]
         self.host = host
         plant = Plant(cfg.vehicle, cfg.damper, 0.0)
-        self.vp, self.dp = plant.vp, plant.dp
+        # Tuples, as the simulation loop passes them (same compiled code; see simulation.kernels).
+        self.vp, self.dp = tuple(plant.vp), tuple(plant.dp)
         self.h, self.n_sub = choose_step(cfg.period, cfg.vehicle, cfg.damper, None)
         self.shp = P.pack_shaker(cfg)
         self.cmap = P.channel_map(cfg)

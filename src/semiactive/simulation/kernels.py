@@ -12,11 +12,25 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from semiactive._layout import layout, names
 from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
-from semiactive.models.kernels import N_STATE, VS, VU, ZS, ZU, U, Y, Z, ros2_step, vehicle_rhs
+from semiactive.models.kernels import (
+    N_DP,
+    N_STATE,
+    N_VP,
+    VS,
+    VU,
+    ZS,
+    ZU,
+    U,
+    Y,
+    Z,
+    ros2_step,
+    vehicle_rhs,
+)
 from semiactive.sensing.channels import CHANNEL_NAMES, CHANNELS, MEAS_COLUMNS, N_CHANNELS, Ch
 from semiactive.sensing.estimator import N_EST_OUT, EstOut, estimator_step
 from semiactive.sensing.kernels import sensor_step
@@ -248,11 +262,15 @@ def closed_loop_span(
     y = np.zeros(N_CHANNELS)
     eo = np.zeros(N_EST_OUT)
     n_log = log_out.shape[1]
+    # Parameters as tuples (values, not memory): the compiler keeps them in registers and
+    # hoists the model options' tests out of the loop (see fuzzy_de_pid.rollout_iae).
+    vpt = to_fixed_tuple(vp, N_VP)
+    dpt = to_fixed_tuple(dp, N_DP)
     tc = h * n_sub
     v = out[i0 - 1, Out.voltage] if i0 > 0 else 0.0  # the command held since the last step
     for i in range(i0, i1):
         j = i * n_sub
-        force = observe(s, i * tc, road[j], tc, vp, dp, der, ideal, sfp, sst, srng, efp, est, v,
+        force = observe(s, i * tc, road[j], tc, vpt, dpt, der, ideal, sfp, sst, srng, efp, est, v,
                         truth, y, eo, meas)  # fmt: skip
         t0 = ticks()
         v = controller_step(kind, fp, ip, cstate, meas, log)
@@ -263,7 +281,7 @@ def closed_loop_span(
         record(out[i], s, road[j], truth, meas, force, v)
         for q in range(n_log):
             log_out[i, q] = log[q]
-        ok = advance(s, road, j, n_sub, h, v, vp, dp, k1, k2, tmp)
+        ok = advance(s, road, j, n_sub, h, v, vpt, dpt, k1, k2, tmp)
         if not ok or state_out_of_bounds(s, disp_limit, z_limit):
             return i
     return STATUS_OK

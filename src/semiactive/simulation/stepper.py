@@ -91,7 +91,8 @@ class QuarterCarSim:
         self.period = 1.0 / config.control_rate
         self.n_ctrl = int(round(config.duration * config.control_rate))
         self.h, self.n_sub = h, n_sub
-        self._vp, self._dp = plant.vp, plant.dp
+        # Tuples, as the compiled loop passes them: the same machine code, the same bits.
+        self._vp, self._dp = tuple(plant.vp), tuple(plant.dp)
         self._work = [np.zeros(N_STATE) for _ in range(4)]
         self._meas = np.zeros(N_MEAS)
         self._truth = np.zeros(N_CHANNELS)
