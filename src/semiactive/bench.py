@@ -147,23 +147,34 @@ def bench_fuzzy_engine(quick: bool) -> dict[str, Any]:
 
 
 def bench_fuzzy_de_pid(duration: float = 10.0) -> dict[str, Any]:
-    """Closed-loop Fuzzy-DE-PID at 1 kHz with the paper's DE settings: latency and speed."""
+    """Closed-loop Fuzzy-DE-PID at 1 kHz with the paper's DE settings: latency and speed.
+
+    Measured with the ``car`` sensors, i.e. with the Kalman estimator in the loop, and with
+    the ``ideal`` set on the ISO road for comparison.  The top-level figures are the worst
+    over the ``car`` runs (what the targets are about).
+    """
     from semiactive.simulation import simulate
 
     out: dict[str, Any] = {}
-    for road in ("sine:amplitude=0.04,frequency=2", "iso8608:class=C,speed=20"):
+    cases = [("sine:amplitude=0.04,frequency=2", "car"), ("iso8608:class=C,speed=20", "car"),
+             ("iso8608:class=C,speed=20", "ideal")]  # fmt: skip
+    for road, sensors in cases:
         kw = dict(vehicle="paper-sim", damper="paper", controller="fuzzy-de-pid", road=road,
-                  duration=duration, seed=1)  # fmt: skip
+                  duration=duration, seed=1, sensors=sensors)  # fmt: skip
         simulate(**{**kw, "duration": 1.0})  # compile / warm
         t0 = time.perf_counter()
         r = simulate(**kw)
         wall = time.perf_counter() - t0
-        out[road] = {
+        out[f"{road} [{sensors}]"] = {
             "controller_step_us": r.metrics["controller_step_us"],
             "deadline_misses": r.metrics["deadline_misses"],
             "de": r.metrics["de"],
             "realtime_factor": duration / wall,
         }
+    car = [v for k, v in out.items() if k.endswith("[car]")]
+    out["step_p50_us"] = max(v["controller_step_us"]["p50"] for v in car)
+    out["step_p99_us"] = max(v["controller_step_us"]["p99"] for v in car)
+    out["realtime_factor"] = min(v["realtime_factor"] for v in car)
     return out
 
 
@@ -287,6 +298,9 @@ TARGETS: dict[tuple[str, str], tuple[str, float, str]] = {
     ("startup", "cold_start_s"): ("<=", 8.0, "cold start, simulate --controller passive [s]"),
     ("startup", "warm_start_s"): ("<=", 1.0, "warm start [s]"),
     ("startup", "help_s"): ("<=", 0.5, "semiactive --help [s]"),
+    ("fuzzy_de_pid", "step_p50_us"): ("<=", 250.0, "Fuzzy-DE-PID step p50, car sensors [us]"),
+    ("fuzzy_de_pid", "step_p99_us"): ("<=", 1000.0, "Fuzzy-DE-PID step p99, car sensors [us]"),
+    ("fuzzy_de_pid", "realtime_factor"): (">=", 5.0, "Fuzzy-DE-PID closed loop, real-time factor"),
 }  # fmt: skip
 """Targets shown by ``semiactive bench``: (benchmark, figure) -> (op, target, label).
 Other benchmarks register theirs with one line each."""

@@ -18,8 +18,31 @@ def _runs(seeds, duration, settle):
 
 def test_source_hash_format_and_content_hash():
     h = provenance.source_hash()
-    assert re.fullmatch(r"git:[0-9a-f]{12}(\+dirty\.[0-9a-f]{8})?|pkg:[0-9a-f]{16}", h), h
-    assert re.fullmatch(r"pkg:[0-9a-f]{16}", provenance.content_hash())
+    assert re.fullmatch(r"pkg:[0-9a-f]{16}", h), h
+    assert h == provenance.content_hash()
+    v = provenance.source_version()
+    assert re.fullmatch(r"git:[0-9a-f]{12}(\+dirty\.[0-9a-f]{8})?|installed:.+", v), v
+
+
+def test_source_hash_is_the_same_for_a_copy_of_the_package_elsewhere(tmp_path):
+    # An installed wheel and a checkout of the same sources must give the same identity
+    # (a resumed sweep reuses its runs); an edit must change it.
+    import shutil
+    import subprocess
+    import sys
+
+    dst = tmp_path / "site" / "semiactive"
+    shutil.copytree(provenance.package_root(), dst,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))  # fmt: skip
+    code = "from semiactive.studies.provenance import source_hash; print(source_hash())"
+    env = {"PYTHONPATH": str(dst.parent), "PATH": "/usr/bin:/bin", "NUMBA_DISABLE_JIT": "1"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, cwd=tmp_path).stdout.strip()  # fmt: skip
+    assert out == provenance.source_hash()
+    (dst / "presets_extra.toml").write_text("x = 1\n")
+    out2 = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True, cwd=tmp_path).stdout.strip()  # fmt: skip
+    assert out2 != out
 
 
 def test_spec_hash_depends_on_spec_and_source():

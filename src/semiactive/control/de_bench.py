@@ -33,8 +33,8 @@ def _quantiles(us: np.ndarray) -> dict[str, float]:
             "max": float(us.max())}  # fmt: skip
 
 
-def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
-            repeat: int = 3) -> dict[str, Any]:  # fmt: skip
+def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1, repeat: int = 3,
+            sensors: str = "car") -> dict[str, Any]:  # fmt: skip
     """Time the default (no budget) Fuzzy-DE-PID needs per control step [us].
 
     The default run is deterministic, so every repetition does exactly the same work at
@@ -52,6 +52,9 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
         Seed of the road and the DE.
     repeat : int
         Identical runs whose per-step minimum is taken.
+    sensors : str
+        Sensor set; the default ``car`` puts the Kalman estimator in the loop (the target
+        of the benchmark), ``ideal`` gives the full-state upper bound.
 
     Returns
     -------
@@ -66,7 +69,7 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
     from semiactive.simulation import simulate
 
     kw = dict(vehicle="paper-sim", damper="paper", controller="fuzzy-de-pid", road=road,
-              duration=duration, seed=seed)  # fmt: skip
+              duration=duration, seed=seed, sensors=sensors)  # fmt: skip
     simulate(**{**kw, "duration": 1.0})  # compile / warm
     lat, walls, cpus, runs = [], [], [], []
     for _ in range(max(1, int(repeat))):
@@ -83,6 +86,7 @@ def de_need(duration: float = 10.0, road: str = _ROAD, seed: int = 1,
     status = r["de_status"]
     return {
         "road": road,
+        "sensors": sensors,
         "duration_s": duration,
         "budget": None,
         "repeat": len(runs),

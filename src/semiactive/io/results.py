@@ -559,10 +559,13 @@ def versions() -> dict[str, str | None]:
     Returns
     -------
     dict
-        Keys ``python``, ``numpy``, ``scipy``, ``numba``, ``semiactive`` and
-        ``platform``; a package that is not installed maps to ``None``.
+        Keys ``python``, ``numpy``, ``scipy``, ``numba``, ``semiactive``, ``platform``,
+        and the source that made the result: ``source_hash`` (identity of the package's
+        files) and ``source_version`` (git commit or installed version), see
+        :mod:`semiactive.studies.provenance`; a package that is not installed maps to ``None``.
     """
     import semiactive
+    from semiactive.studies.provenance import source_hash, source_version
 
     return {
         "python": platform.python_version(),
@@ -571,4 +574,6 @@ def versions() -> dict[str, str | None]:
         "numba": _dist_version("numba"),
         "semiactive": semiactive.__version__,
         "platform": platform.platform(),
+        "source_hash": source_hash(),
+        "source_version": source_version(),
     }

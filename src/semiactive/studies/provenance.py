@@ -3,14 +3,16 @@
 Every saved run records :func:`source_hash` beside its full specification (duration
 included).  A saved run is reused only when both match (:func:`same_provenance`).
 
-* In a git checkout the source hash is ``git:<commit>`` for a clean package tree, or
-  ``git:<commit>+dirty.<digest>`` when files of the package differ from the commit, where
-  ``<digest>`` hashes the differences (``git diff HEAD`` and untracked files of the
-  package), so two different uncommitted states never share a hash.
-* Otherwise (an installed package) it is ``pkg:<digest>``, a hash over the package's
-  ``.py`` files.
+* :func:`source_hash` is ``pkg:<digest>``, a SHA-256 over the package's files (sources and
+  the data files it ships, such as tuned controller TOMLs): the identity of the code that
+  made a result.  It is the same for a git checkout, an editable install and an installed
+  wheel of the same sources, so a sweep resumed from another install mode of the same code
+  reuses its runs; any edit, committed or not, changes it.
+* :func:`source_version` is the human-readable version recorded beside it:
+  ``git:<commit>`` for a clean package tree, ``git:<commit>+dirty.<digest>`` when files of
+  the package differ from the commit, or ``installed:<version>`` outside a checkout.
 
-:func:`content_hash` is the ``pkg:`` form, computable everywhere; a Dask worker compares it
+:func:`content_hash` is the same digest as :func:`source_hash`; a Dask worker compares it
 with the client's to refuse running different code under the client's name.
 """
 
@@ -23,7 +25,10 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-__all__ = ["content_hash", "package_root", "same_provenance", "source_hash", "spec_hash"]
+__all__ = [
+    "content_hash", "package_root", "same_provenance", "source_hash", "source_version",
+    "spec_hash",
+]  # fmt: skip
 
 
 def package_root() -> Path:
@@ -35,10 +40,16 @@ def package_root() -> Path:
 
 @functools.lru_cache(maxsize=1)
 def content_hash() -> str:
-    """``pkg:`` + SHA-256 (16 hex digits) over the package's ``.py`` files and their paths."""
+    """``pkg:`` + SHA-256 (16 hex digits) over the package's files and their paths.
+
+    Every file under the package except byte code and caches (``__pycache__``, ``*.pyc``,
+    numba's ``*.nbi``/``*.nbc``): the sources and the data the package ships.
+    """
     root = package_root()
     h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
+    skip = {".pyc", ".pyo", ".nbi", ".nbc"}
+    files = (p for p in root.rglob("*") if p.is_file() and p.suffix not in skip)
+    for p in sorted(f for f in files if "__pycache__" not in f.parts):
         h.update(str(p.relative_to(root).as_posix()).encode())
         h.update(b"\0")
         h.update(p.read_bytes())
@@ -55,21 +66,28 @@ def _git(root: Path, *args: str) -> str | None:
     return out.stdout.decode("utf-8", "replace")
 
 
-@functools.lru_cache(maxsize=1)
 def source_hash() -> str:
-    """Hash of the source that produces results (module docstring).
+    """Identity of the source that produces results: ``pkg:<digest16>`` (module docstring)."""
+    return content_hash()
+
+
+@functools.lru_cache(maxsize=1)
+def source_version() -> str:
+    """Human-readable version of the source (module docstring).
 
     Returns
     -------
     str
-        ``git:<commit12>``, ``git:<commit12>+dirty.<digest8>`` or ``pkg:<digest16>``.
+        ``git:<commit12>``, ``git:<commit12>+dirty.<digest8>`` or ``installed:<version>``.
     """
     root = package_root()
     commit = _git(root, "rev-parse", "HEAD")
     # The package must be tracked by that repository (not a venv inside some other checkout).
     tracked = _git(root, "ls-files", "--", "__init__.py")
     if not commit or not tracked or not tracked.strip():
-        return content_hash()
+        import semiactive
+
+        return f"installed:{getattr(semiactive, '__version__', 'unknown')}"
     commit = commit.strip()[:12]
     diff = _git(root, "diff", "HEAD", "--", ".") or ""
     untracked = _git(root, "ls-files", "--others", "--exclude-standard", "--", ".") or ""

@@ -579,8 +579,7 @@ def warm_up(specs: list[str]) -> None:
         if name in done:
             continue
         done.add(name)
-        spec = s if name != "fuzzy-de-pid" else "fuzzy-de-pid:budget=1"
-        cfg = SimulationConfig.build(controller=spec, duration=1.0)
+        cfg = SimulationConfig.build(controller=s, duration=1.0)
         run(cfg)
         if name != "fuzzy-de-pid":
             simulate_batch([cfg, cfg], jobs=1)
