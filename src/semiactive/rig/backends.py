@@ -30,6 +30,7 @@ import numpy as np
 
 from semiactive.errors import ConfigError, SemiactiveError
 from semiactive.rig import protocol as W
+from semiactive.rig import timing
 
 
 class RigConnectionError(SemiactiveError):
@@ -124,6 +125,7 @@ class UdpBackend(Backend):
         self.cmd_seq = 0
         self.period_ns = 1_000_000
         self.expect_ns = 0
+        self._polling = False  # socket in non-blocking mode (read() polls near a deadline)
 
     # -- spawned virtual rig ------------------------------------------------------------
     def _spawn(self, rig_toml: str) -> tuple[str, int]:
@@ -217,17 +219,24 @@ class UdpBackend(Backend):
         """
         self.expect_ns += self.period_ns
         give_up = self.expect_ns + self.period_ns // 2
+        wake = self.expect_ns - timing.POLL  # block until then, poll after (rig.timing)
         sock = self.sock
         p = self.sview[0]
         while True:
-            left = give_up - time.perf_counter_ns()
+            now = time.perf_counter_ns()
+            left = give_up - now
             if left <= 0:
                 self.timeouts += 1
                 return -1
-            sock.settimeout(left * 1e-9)
             try:
+                if now < wake:
+                    sock.settimeout((wake - now) * 1e-9)
+                    self._polling = False
+                elif not self._polling:
+                    sock.setblocking(False)
+                    self._polling = True
                 n = sock.recv_into(self.rbuf)
-            except (TimeoutError, ConnectionRefusedError):
+            except (TimeoutError, BlockingIOError, InterruptedError, ConnectionRefusedError):
                 continue
             now = time.perf_counter_ns()
             if n != W.SENSOR_SIZE or not W.check_buffer(

@@ -8,7 +8,9 @@ configuration over the recorded plate.  Reports the period error percentiles [us
 ratio to the period, deadline misses (count and fraction), lost packets, the controller's
 step time, the ratio of the controller's p99 period error to the reference's, and the RMS
 body-acceleration ratio rig/simulate.  The machine's load average is printed as context
-(it feeds no figure).
+(it feeds no figure).  First of all it measures the machine's own floor for a loop of
+this shape (:func:`semiactive.rig.floor.platform_floor`) and reports each loop's p99 period
+error over that floor.
 """
 
 from __future__ import annotations
@@ -57,6 +59,10 @@ def rig_bench(duration: float = 60.0, controller: str = "fuzzy-de-pid",
     cfg = RigConfig.from_toml_text(PAPER_RIG_TOML)
     out: dict[str, Any] = {"duration_s": duration, "controller": controller, "realtime": realtime,
                            "machine": {"cpus": os.cpu_count(), "loadavg_start": load0}}  # fmt: skip
+    from semiactive.rig.floor import platform_floor
+
+    # The machine's own floor for a loop of this shape (rig.floor): what the OS costs alone.
+    out["platform_floor"] = platform_floor(min(duration, 10.0), cfg.period)
     for name, ctrl in (("reference_passive", "passive"), ("controller", controller)):
         res = run_rig(cfg, UdpBackend(spawn=True, rig_toml=PAPER_RIG_TOML, realtime=realtime),
                       controller=ctrl, disturbance="sine:frequency=2", duration=duration,
@@ -67,15 +73,19 @@ def rig_bench(duration: float = 60.0, controller: str = "fuzzy-de-pid",
         out["controller"]["period_error_us"]["p99"]
         / out["reference_passive"]["period_error_us"]["p99"]
     )
+    floor_p99 = out["platform_floor"]["period_error_us"]["p99"]
+    for name in ("reference_passive", "controller"):
+        out[name]["p99_over_platform_floor"] = out[name]["period_error_us"]["p99"] / floor_p99
     text = (PAPER_RIG_TOML.replace("actuation_delay = 1", "actuation_delay = 0")
             .replace("lag = 0.003", "lag = 0.0"))  # fmt: skip
     acfg = RigConfig.from_toml_text(text)
+    settle = min(2.0, agreement_duration / 2)
     res = run_rig(acfg, UdpBackend(spawn=True, rig_toml=text, realtime=realtime),
                   controller=controller, disturbance="sine:frequency=2",
-                  duration=agreement_duration, settle=2.0, rig_text=text, realtime=realtime)  # fmt: skip
+                  duration=agreement_duration, settle=settle, rig_text=text, realtime=realtime)  # fmt: skip
     sim = simulate_like(res.table)
     t = res.table["t"]
-    sel = t >= 2.0
+    sel = t >= settle
     rig_rms = float(np.sqrt(np.mean(res.table["body_acc"][sel] ** 2)))
     sim_rms = float(sim.metrics["rms_body_acc"])
     out["agreement"] = {"controller": controller, "duration_s": agreement_duration,

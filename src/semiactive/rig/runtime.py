@@ -534,6 +534,10 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     deadline_misses = 0
     try:
         sm.fire("arm")
+        # Before the rig starts (a full collection takes milliseconds): frozen objects are
+        # never scanned again, and collection stays off for the run (see below).
+        gc.collect()
+        gc.freeze()
         recorder.start()  # before the rig starts: its watchdog runs from the RESET on
         backend.start(period)
         if estimator is None and not backend.provides_truth:
@@ -653,6 +657,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
                 sm.fire("done")
     finally:
         gc.enable()
+        gc.unfreeze()
         try:
             backend.close()
         finally:

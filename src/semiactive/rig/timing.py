@@ -1,10 +1,16 @@
 """Waiting for absolute deadlines on a desktop OS (used by the virtual rig and the runtime).
 
 ``time.sleep`` overshoots by the kernel's timer slack (50 us by default on Linux) plus the
-scheduling delay; :func:`sleep_until` sleeps to shortly before the deadline and spins the
-rest, and :func:`tune_process` lowers the timer slack to 1 ns (``prctl(PR_SET_TIMERSLACK)``)
-and, only when asked, requests ``SCHED_FIFO`` and locks memory (Linux; silently skipped
-where not permitted -- the result says what was granted).
+scheduling delay, and on a virtual machine by the time the hypervisor takes to run an idle
+virtual CPU again: on the 2-core development VM, ``sleep_until`` with 100 us of spinning
+was late by p99 735 us (max 4 ms) at 1 kHz, spinning the whole period by p99 10 us (max
+84 us).  So :func:`sleep_until` sleeps only to :data:`SPIN` before the deadline and spins
+the rest; the default spins a whole 1 kHz period (one core busy while a rig loop runs, the
+price of a 1 kHz loop on a general-purpose OS without a hardware clock).  The runtime's
+UDP backend polls its socket the same way (:class:`semiactive.rig.backends.UdpBackend`).
+:func:`tune_process` lowers the timer slack to 1 ns (``prctl(PR_SET_TIMERSLACK)``) and,
+only when asked, requests ``SCHED_FIFO`` and locks memory (Linux; silently skipped where
+not permitted -- the result says what was granted).
 """
 
 from __future__ import annotations
@@ -15,19 +21,24 @@ import os
 import sys
 import time
 
-SPIN = 100_000  # [ns] spun before a deadline instead of sleeping
+SPIN = 1_000_000  # [ns] spun before a deadline instead of sleeping (module docstring)
+POLL = 1_000_000  # [ns] the UDP backend polls its socket this long before a sample is due
 _PR_SET_TIMERSLACK = 29
 
 
-def sleep_until(deadline_ns: int) -> int:
-    """Return at ``deadline_ns`` (``time.perf_counter_ns`` clock) or later; returns the time."""
+def sleep_until(deadline_ns: int, spin_ns: int | None = None) -> int:
+    """Return at ``deadline_ns`` (``time.perf_counter_ns`` clock) or later; returns the time.
+
+    Sleeps until ``spin_ns`` (default :data:`SPIN`) before the deadline, then spins.
+    """
+    spin = SPIN if spin_ns is None else spin_ns
     while True:
         now = time.perf_counter_ns()
         left = deadline_ns - now
         if left <= 0:
             return now
-        if left > SPIN:
-            time.sleep((left - SPIN) * 1e-9)
+        if left > spin:
+            time.sleep((left - spin) * 1e-9)
 
 
 def tune_process(realtime: bool = False) -> dict[str, bool]:

@@ -22,6 +22,7 @@ State changes are logged as JSON lines on stdout: ``{"event": ..., "t": rig time
 from __future__ import annotations
 
 import collections
+import gc
 import json
 import socket
 import sys
@@ -117,10 +118,21 @@ class VirtualRig:
         buf = bytearray(2048)
         try:
             while True:
+                # No garbage collection inside a session's real-time loop: a full collection
+                # of this process's objects takes milliseconds.  Frozen objects are never
+                # scanned again, and the loop allocates little; collection resumes after.
+                # Collected before waiting for the host, whose watchdog runs from the reset.
+                gc.collect()
+                gc.freeze()
                 addr = self._wait_reset(buf)
                 if addr is None:
                     break
-                self._session(addr)
+                gc.disable()
+                try:
+                    self._session(addr)
+                finally:
+                    gc.enable()
+                    gc.unfreeze()
                 if self.once:
                     break
         except KeyboardInterrupt:
