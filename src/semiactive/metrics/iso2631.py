@@ -25,9 +25,9 @@ from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from semiactive.errors import ConfigError, check_positive
+from semiactive.metrics._sos import sosfilt
 
 __all__ = [
     "COMFORT_BANDS",
@@ -215,6 +215,8 @@ def _bilinear_section(
     """Bilinear biquad pre-warped so that the response is exact at f_warp [Hz]."""
     wm = 2.0 * math.pi * f_warp
     fs_eff = wm / (2.0 * math.tan(wm / (2.0 * fs)))
+    from scipy import signal  # lazily (start-up cost, see metrics._sos); low fs only
+
     bz, az = signal.bilinear(b, a, fs=fs_eff)
     bz, az = np.atleast_1d(bz) / az[0], az / az[0]
     return np.concatenate([np.pad(bz, (0, 3 - bz.size)), np.pad(az, (0, 3 - az.size))])
@@ -292,7 +294,7 @@ def apply_weighting(a: ArrayLike, fs: float, weighting: str = "wk") -> NDArray[n
         Weighted acceleration a_w [m/s^2], same shape as ``a``.
     """
     sos = weighting_sos(fs, weighting)
-    return signal.sosfilt(sos, _finite_array("a", a), axis=-1)
+    return sosfilt(sos, _finite_array("a", a))
 
 
 def rms(x: ArrayLike) -> float:

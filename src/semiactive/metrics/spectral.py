@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from semiactive.errors import ConfigError, check_positive
 from semiactive.metrics.iso2631 import _signal_1d
@@ -54,6 +53,8 @@ def psd(
         raise ConfigError("nperseg", nperseg, f"an integer in [2, {arr.size}] [samples]")
     elif not 2 <= nperseg <= arr.size:
         raise ConfigError("nperseg", nperseg, f"an integer in [2, {arr.size}] [samples]")
+    from scipy import signal  # lazily: scipy.signal costs about a second of start-up
+
     f, pxx = signal.welch(
         arr,
         fs=fs,

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.signal import lfilter
 
 from semiactive.errors import ConfigError, check_positive
 from semiactive.roads.profiles import _as_times, _check_seed, _fmt, _interp_periodic
@@ -444,6 +443,8 @@ def _filter_chain(road: Iso8608Road, seed: int, side: int, n_blocks: int) -> np.
         [_rng(seed, _TAG_FILTER, side, b).standard_normal(_BLOCK) for b in range(n_blocks)]
     )
     noise *= math.sqrt(var * (1.0 - a * a))
+    from scipy.signal import lfilter  # lazily: scipy.signal costs about a second of start-up
+
     chain, _ = lfilter([1.0], [1.0, -a], noise, zi=[a * _filter_start(road, seed)])
     chain.flags.writeable = False
     return chain

@@ -57,8 +57,6 @@ from typing import Any
 
 import numba
 import numpy as np
-import scipy.linalg
-from scipy.signal import lfilter
 
 from semiactive._layout import block, layout, pack
 from semiactive.errors import ConfigError
@@ -123,12 +121,16 @@ def highpass(x: np.ndarray, cutoff_hz: float, dt: float) -> np.ndarray:
     """
     a = highpass_coefficient(cutoff_hz, dt)
     x = np.asarray(x, dtype=float)
+    from scipy.signal import lfilter
+
     mid = lfilter([a, -a], [1.0, -a], x - x[0])
     return lfilter([a, -a], [1.0, -a], mid)
 
 
 def _discretise(a: np.ndarray, b: np.ndarray, qc: np.ndarray, dt: float):
     """Zero-order-hold (Ad, Bd) and Van Loan's Qd = int_0^dt e^{As} Qc e^{A^T s} ds."""
+    import scipy.linalg  # lazily: scipy costs a second of start-up to commands without sensors
+
     n = a.shape[0]
     m = np.zeros((n + 1, n + 1))
     m[:n, :n] = a
@@ -343,6 +345,8 @@ def design_estimator(
         ch = sensors.channels[row]
         r_used[i, i] = max(ch.noise_rms**2 + ch.lsb**2 / 12.0, _R_FLOOR[row] ** 2)
     if rows:
+        import scipy.linalg
+
         cs = cm[idx]
         p = scipy.linalg.solve_discrete_are(ad.T, cs.T, qd, r_used)
         ks = p @ cs.T @ np.linalg.inv(cs @ p @ cs.T + r_used)
