@@ -356,15 +356,16 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     """
     _, jzz, cz, fz = vehicle_rhs(s, zr0, v, vp, dp, k1)
     m = n_split(h, jzz, k1[Z], vp[DZ_LIM]) if vp[MR] != 0.0 else 1
-    if m == 1:
-        _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp)
-        return 1
-    hs = h / m
+    # One loop for the plain and the split step, so the inlined right-hand side is compiled
+    # twice, not four times (compile time of the cold start); the first sub-step reuses the
+    # derivative above (the same state and road), so the bits are those of separate paths.
+    hs = h if m == 1 else h / m
     for q in range(m):
-        za = zr0 + (zr1 - zr0) * (q / m)
-        zb = zr0 + (zr1 - zr0) * ((q + 1) / m)
-        _, jq, cq, fq = vehicle_rhs(s, za, v, vp, dp, k1)
-        _ros2_vehicle_from_k1(s, jq, cq, fq, zb, v, hs, vp, dp, k1, k2, tmp)
+        if q > 0:
+            za = zr0 + (zr1 - zr0) * (q / m)
+            _, jzz, cz, fz = vehicle_rhs(s, za, v, vp, dp, k1)
+        zb = zr1 if m == 1 else zr0 + (zr1 - zr0) * ((q + 1) / m)
+        _ros2_vehicle_from_k1(s, jzz, cz, fz, zb, v, hs, vp, dp, k1, k2, tmp)
     return m
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from semiactive._layout import layout, names
@@ -34,6 +36,7 @@ from semiactive.models.kernels import (
 from semiactive.sensing.channels import CHANNEL_NAMES, CHANNELS, MEAS_COLUMNS, N_CHANNELS, Ch
 from semiactive.sensing.estimator import N_EST_OUT, EstOut, estimator_step
 from semiactive.sensing.kernels import sensor_step
+from semiactive.sensing.mode import SensingMode
 from semiactive.simulation.clock import ticks
 
 #: One output row per control step: true states, then the sensor outputs (``meas_<channel>``,
@@ -103,23 +106,56 @@ def observe(s, t, zr, dt, vp, dp, der, ideal, sfp, sst, srng, efp, est, v_prev, 
     true_channels(s, zr, force, der, truth)
     meas[M.T] = t
     meas[M.DT] = dt
-    if ideal != 0:
-        for c in range(N_CHANNELS):
-            y[c] = truth[c]
-        meas[M.ZS] = s[ZS]
-        meas[M.ZU] = s[ZU]
-        meas[M.VS] = s[VS]
-        meas[M.VU] = s[VU]
-        meas[M.TRAVEL_VEL] = s[VS] - s[VU]
-        meas[M.FORCE] = force
-        meas[M.ROAD] = zr
-    else:
-        sensor_step(sfp, sst, srng, truth, y)
-        estimator_step(efp, est, y, v_prev, eo)
-        write_estimates(eo, meas)
+    _sense(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas)
     for c in range(N_CHANNELS):
         meas[M.CHANNEL_SLOTS[c]] = y[c]
     return force
+
+
+@numba.njit(cache=True, inline="always")
+def _full_state(s, zr, force, truth, y, meas):
+    """The ``ideal`` set: sensor outputs are the true channels, the state slots the true state."""
+    for c in range(N_CHANNELS):
+        y[c] = truth[c]
+    meas[M.ZS] = s[ZS]
+    meas[M.ZU] = s[ZU]
+    meas[M.VS] = s[VS]
+    meas[M.VU] = s[VU]
+    meas[M.TRAVEL_VEL] = s[VS] - s[VU]
+    meas[M.FORCE] = force
+    meas[M.ROAD] = zr
+
+
+@numba.njit(cache=True, inline="always")
+def _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+    """Sensor model, then the estimator; its estimates fill the state slots."""
+    sensor_step(sfp, sst, srng, truth, y)
+    estimator_step(efp, est, y, v_prev, eo)
+    write_estimates(eo, meas)
+
+
+def _sense(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+    """Typing stub of :func:`_sense_overload` (compiled code only)."""
+    raise NotImplementedError  # pragma: no cover
+
+
+@overload(_sense, prefer_literal=True)
+def _sense_overload(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+    # A SensingMode member is a literal: compile only its branch (semiactive.sensing.mode).
+    if isinstance(ideal, types.IntegerLiteral):
+        if ideal.literal_value != 0:
+            return lambda ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, \
+                meas: _full_state(s, zr, force, truth, y, meas)  # fmt: skip
+        return lambda ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, \
+            meas: _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas)  # fmt: skip
+
+    def generic(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+        if ideal != 0:
+            _full_state(s, zr, force, truth, y, meas)
+        else:
+            _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas)
+
+    return generic
 
 
 @numba.njit(cache=True)
@@ -130,7 +166,8 @@ def measure(s, t, zr, dt, vp, dp, der, meas):
     eo = np.empty(N_EST_OUT)
     e = np.empty(0)
     r = np.empty(4, dtype=np.uint64)
-    return observe(s, t, zr, dt, vp, dp, der, 1, e, e, r, e, e, 0.0, truth, y, eo, meas)
+    return observe(s, t, zr, dt, vp, dp, der, SensingMode.IDEAL, e, e, r, e, e, 0.0, truth, y, eo,
+                   meas)  # fmt: skip
 
 
 @numba.njit(cache=True)

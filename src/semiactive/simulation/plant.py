@@ -22,6 +22,7 @@ from semiactive.models.vehicle import QuarterCar
 from semiactive.roads import parse_road
 from semiactive.sensing.channels import SensorSet, new_sensor_state
 from semiactive.sensing.estimator import EstFp, Estimator, design_estimator
+from semiactive.sensing.mode import SensingMode
 from semiactive.simulation.config import SimulationConfig
 
 DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
@@ -104,7 +105,8 @@ class Sensing:
         The noise stream is seeded from ``seed`` and a constant of its own, so it is
         reproducible and independent of the road's and the controller's streams.
         """
-        ideal = 1 if self.sensors.is_ideal else 0
+        # A SensingMode member: the loop compiles only the branch it runs (sensing.mode).
+        ideal = SensingMode.IDEAL if self.sensors.is_ideal else SensingMode.MEASURED
         sfp = self.sensors.packed(self.period)
         rng = rng_new(int(np.random.SeedSequence([int(seed), _SENSOR_STREAM]).generate_state(1)[0]))
         if self.estimator is None:
