@@ -236,7 +236,10 @@ class UdpBackend(Backend):
                     sock.setblocking(False)
                     self._polling = True
                 n = sock.recv_into(self.rbuf)
-            except (TimeoutError, BlockingIOError, InterruptedError, ConnectionRefusedError):
+            except BlockingIOError:
+                timing.polite_spin()
+                continue
+            except (TimeoutError, InterruptedError, ConnectionRefusedError):
                 continue
             now = time.perf_counter_ns()
             if n != W.SENSOR_SIZE or not W.check_buffer(

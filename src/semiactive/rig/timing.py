@@ -6,7 +6,8 @@ virtual CPU again: on the 2-core development VM, ``sleep_until`` with 100 us of 
 was late by p99 735 us (max 4 ms) at 1 kHz, spinning the whole period by p99 10 us (max
 84 us).  So :func:`sleep_until` sleeps only to :data:`SPIN` before the deadline and spins
 the rest; the default spins a whole 1 kHz period (one core busy while a rig loop runs, the
-price of a 1 kHz loop on a general-purpose OS without a hardware clock).  The runtime's
+price of a 1 kHz loop on a general-purpose OS without a hardware clock), yielding to any
+other runnable task at every turn (:func:`polite_spin`).  The runtime's
 UDP backend polls its socket the same way (:class:`semiactive.rig.backends.UdpBackend`).
 :func:`tune_process` lowers the timer slack to 1 ns (``prctl(PR_SET_TIMERSLACK)``) and,
 only when asked, requests ``SCHED_FIFO`` and locks memory (Linux; silently skipped where
@@ -39,6 +40,22 @@ def sleep_until(deadline_ns: int, spin_ns: int | None = None) -> int:
             return now
         if left > spin:
             time.sleep((left - spin) * 1e-9)
+        else:
+            polite_spin()
+
+
+def polite_spin() -> None:
+    """One turn of a busy wait: offer the CPU to any other runnable task, never idle it.
+
+    ``sched_yield`` returns at once when nothing else waits for this CPU, so the loop stays
+    awake (the point of spinning: an idle virtual CPU wakes up late), but a browser or a
+    test runner sharing the machine still gets its turn instead of being starved.
+    """
+    if _YIELD is not None:
+        _YIELD()
+
+
+_YIELD = getattr(os, "sched_yield", None)
 
 
 def tune_process(realtime: bool = False) -> dict[str, bool]:
