@@ -152,8 +152,12 @@ def test_result_table_to_pandas_and_save(tmp_path, columns) -> None:
 
 def test_versions() -> None:
     v = versions()
-    assert set(v) == {"python", "numpy", "scipy", "numba", "semiactive", "platform"}
+    assert set(v) == {"python", "numpy", "scipy", "numba", "semiactive", "platform",
+                      "source_hash", "source_version"}  # fmt: skip
     assert v["semiactive"] == semiactive.__version__
+    from semiactive.studies.provenance import source_hash
+
+    assert v["source_hash"] == source_hash()
     assert v["numpy"] == np.__version__
     json.dumps(v)
 

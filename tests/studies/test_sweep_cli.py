@@ -57,8 +57,9 @@ def test_shipped_studies_validate_and_dry_run(tmp_path):
         assert r.exit_code == 0, r.output
     full = invoke("sweep", str(ROOT / "studies" / "online-de.toml"), "--out", str(tmp_path),
                   "--dry-run")  # fmt: skip
-    # 3 roads x 10 seeds x (8 controllers + 2 DE objectives x 7 model variants)
-    assert full.output.startswith(f"{3 * 10 * (8 + 2 * 7)} runs")
+    # 3 roads x 10 seeds x (8 controllers + 2 DE objectives x 7 model variants
+    # + the car-sensor arm: 4 controllers)
+    assert full.output.startswith(f"{3 * 10 * (8 + 2 * 7 + 4)} runs")
 
 
 def test_slurm_dry_run_prints_the_job_script(tmp_path):
