@@ -7,7 +7,7 @@ import pytest
 
 from semiactive.control import PythonController
 from semiactive.errors import ConfigError, SimulationDiverged, SpecError
-from semiactive.simulation import SimulationConfig, simulate
+from semiactive.simulation import SimulationConfig, run, simulate
 
 ROAD = "sine:amplitude=0.04,frequency=2"
 
@@ -79,9 +79,12 @@ def test_settle_must_be_shorter_than_duration():
 
 
 def test_divergence_stops_with_time():
-    # A 50 m road sine throws the car beyond any physical bound.
+    # Negative parallel damping (past the validation) pumps energy in: the state grows
+    # exponentially and the run stops at the car's divergence bound, naming time and state.
+    # (A 50 m road sine, the former example, is no divergence: the bound scales with the road.)
+    cfg = SimulationConfig.build(controller="constant:voltage=0", duration=2.0)
     with pytest.raises(SimulationDiverged, match=r"diverged at t = [0-9.]+ s \(state: body_disp="):
-        simulate(controller="passive", road="sine:amplitude=50,frequency=1", duration=2.0)
+        run(cfg.model_copy(update={"parallel_damping": -4000.0}))
 
 
 def test_deterministic_for_a_seed():

@@ -77,8 +77,9 @@ def print_metrics(metrics: dict[str, Any], as_json: bool) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from semiactive.metrics import METRIC_UNITS
+    from semiactive.simulation.result import metric_units
 
+    units = metric_units()
     table = Table(title="metrics")
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -90,7 +91,7 @@ def print_metrics(metrics: dict[str, Any], as_json: bool) -> None:
             )
         elif isinstance(v, float):
             v = f"{v:.5g}"
-        table.add_row(k, str(v), METRIC_UNITS.get(k, ""))
+        table.add_row(k, str(v), units.get(k, ""))
     Console().print(table)
 
 
@@ -149,7 +150,10 @@ def simulate(
             help="Output rows per second [Hz] (divides the control rate; default one row per control step)."
         ),
     ] = None,
-    stroke: Annotated[float, Opt(help="Suspension stroke for the stroke check [m].")] = 0.1,
+    stroke: Annotated[
+        float | None,
+        Opt(help="Travel limit of the stroke check [m] (default: the vehicle's stroke)."),
+    ] = None,
     sensors: Annotated[
         str,
         Opt(
@@ -184,6 +188,11 @@ def simulate(
     if out is not None:
         result.save(out)
     print_metrics(result.metrics, json_)
+    from semiactive.simulation.result import capped_warning
+
+    warning = capped_warning(result.metrics)
+    if warning is not None:
+        typer.echo(warning, err=True)  # stderr: --json output on stdout stays one object
 
 
 @app.command("damper")

@@ -29,7 +29,6 @@ from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.plant import (
-    DISP_LIMIT,
     STATE_NAMES,
     equilibrium_state,
     resolve,
@@ -40,13 +39,14 @@ from semiactive.simulation.result import SimulationResult
 
 @numba.njit(cache=True, parallel=True)
 def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out,
-                  lat, disp_limit, z_limit, status, ideal, sfp, sst, srng, efp, est):  # fmt: skip
+                  lat, lim, status, ideal, sfp, sst, srng, efp, est,
+                  counts):  # fmt: skip
     # kind is one scalar for the call (runs grouped by kind): the loop compiles per kind.
     for r in numba.prange(s.shape[0]):
         status[r] = K.closed_loop(
             s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind, fp[r], ip[r],
-            cstate[r], out[r], log_out[r], lat[r], disp_limit, z_limit[r], ideal[r], sfp[r],
-            sst[r], srng[r], efp[r], est[r],
+            cstate[r], out[r], log_out[r], lat[r], lim[r], ideal[r], sfp[r],
+            sst[r], srng[r], efp[r], est[r], counts[r],
         )  # fmt: skip
 
 
@@ -126,7 +126,8 @@ def simulate_batch(
     vp = np.stack([p.vp for p, _, _ in setups])
     dp = np.stack([p.dp for p, _, _ in setups])
     v_max = np.array([p.v_max for p, _, _ in setups])
-    z_limit = np.array([p.z_limit for p, _, _ in setups])
+    lim = np.stack([p.limits(zr) for (p, _, _), zr in zip(setups, roads, strict=True)])
+    counts = np.zeros((len(configs), K.RunCount.size), dtype=np.int64)
     fp, ip, cst = _pad(fps, np.float64), _pad(ips, np.int64), _pad(sts, np.float64)
     groups: dict[int, list[int]] = {}
     for i, (_, c, _) in enumerate(setups):
@@ -145,14 +146,15 @@ def simulate_batch(
             g = np.array(idx)
             # Fancy indexing copies; the group's results are written back below.
             sg, og, lg, tg, stg = s[g], out[g], log_out[g], lat[g], status[g]
-            sstg = sst[g]
+            sstg, cg = sst[g], counts[g]
             _batch_kernel(
                 sg, vp[g], dp[g], np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h, v_max[g],
                 Kind(kind_id),  # a member: the loop compiles for this kind only
-                fp[g], ip[g], cst[g], og, lg, tg, DISP_LIMIT, z_limit[g], stg, ideal[g], sfp[g],
-                sstg, srng[g], efp[g], est[g],
+                fp[g], ip[g], cst[g], og, lg, tg, lim[g], stg, ideal[g],
+                sfp[g], sstg, srng[g], efp[g], est[g], cg,
             )  # fmt: skip
             s[g], out[g], log_out[g], lat[g], status[g], sst[g] = sg, og, lg, tg, stg, sstg
+            counts[g] = cg
         wall = time.perf_counter() - wall0
     finally:
         numba.set_num_threads(old)
@@ -170,6 +172,7 @@ def simulate_batch(
             config=c, plant=plant, controller=ctrl, road=road, out=out[i],
             log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
             n_sub=n_sub, stride=1, wall_time=wall / n, sensing=sensing[i],
+            capped_steps=int(counts[i, K.RunCount.capped_steps]),
         )  # fmt: skip
 
     with ThreadPoolExecutor(max_workers=n_threads) as pool:

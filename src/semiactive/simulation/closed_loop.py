@@ -89,7 +89,8 @@ def run(
     ConfigError, SpecError
         Invalid configuration.
     SimulationDiverged
-        The state became non-finite or left physical bounds; the error names the time.
+        The state became non-finite or left physical bounds (:meth:`Plant.disp_limit`,
+        scaled to the car and the road); the error names the time and the state.
     RunStopped
         ``progress`` returned False.
     """
@@ -123,6 +124,8 @@ def run(
     n_log = len(controller.log_names)
     log_out = np.zeros((n_ctrl, n_log))
     s = equilibrium_state(zr[0])
+    lim = plant.limits(zr)
+    counts = np.zeros(K.RunCount.size, dtype=np.int64)
     wall0 = time.perf_counter()
     if isinstance(controller, CompiledController):
         fp, ip, st = controller.packed_arrays()
@@ -131,16 +134,18 @@ def run(
         if progress is None:
             status = K.closed_loop(
                 s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp,
-                ip, st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sens,
+                ip, st, out, log_out, lat, lim, *sens, counts,
             )  # fmt: skip
         else:
             status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out,
-                            log_out, lat, sens, progress, int(chunk))  # fmt: skip
+                            log_out, lat, sens, progress, int(chunk), lim,
+                            counts)  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
         sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub, sensing)
         s = sim.state
         status, lat_s = _python_loop(sim, zr, controller, out, log_out, progress, int(chunk))
+        counts[K.RunCount.capped_steps] = sim.capped_steps
     wall = time.perf_counter() - wall0
     if status != K.STATUS_OK:
         raise SimulationDiverged(
@@ -161,11 +166,12 @@ def run(
         stride=stride,
         wall_time=wall,
         sensing=sensing,
+        capped_steps=int(counts[K.RunCount.capped_steps]),
     )
 
 
 def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out, lat, sens,
-           progress, chunk):  # fmt: skip
+           progress, chunk, lim, counts):  # fmt: skip
     """The compiled loop in spans of ``chunk`` steps, calling ``progress`` after each."""
     log = np.zeros(max(log_out.shape[1], 1))
     tick = tick_seconds()
@@ -174,7 +180,7 @@ def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out,
         i1 = min(i0 + chunk, n_ctrl)
         status = K.closed_loop_span(
             s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, controller.kind, fp, ip,
-            st, out, log_out, lat, DISP_LIMIT, plant.z_limit, *sens, log,
+            st, out, log_out, lat, lim, *sens, log, counts,
         )  # fmt: skip
         if status != K.STATUS_OK:
             return status

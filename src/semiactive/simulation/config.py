@@ -55,8 +55,11 @@ class SimulationConfig(BaseModel):
         Output rows per second [Hz] (must divide the control rate); None = one row per
         control step.  Metrics always use every control step.
     stroke : float or None
-        Suspension stroke limit for the stroke check [m] (default 0.1 m, REFERENCE
-        section 1).
+        Travel limit of the stroke check (``stroke_exceeded``) [m].  Precedence: a value
+        given here overrides; None (the default) takes the vehicle's ``stroke``
+        (``paper-sim``: the paper's 0.1 m, REFERENCE section 1; ``paper-rig``: 37 mm, half
+        the 74 mm stroke of its damper; ``--vehicle paper-sim:stroke=0.08``: 0.08 m).  The
+        result's configuration records the limit used.
     sensors : str or SensorSet
         Sensor set: a preset (``ideal``, the default and an upper bound: the controller
         reads the true state; ``car``, ``car+force``, ``paper-rig``), a TOML file (its
@@ -78,7 +81,7 @@ class SimulationConfig(BaseModel):
     dt: float | None = None
     parallel_damping: float = 0.0
     sample_rate: float | None = None
-    stroke: float | None = 0.1
+    stroke: float | None = None
     sensors: Any = "ideal"
 
     @field_validator("duration", "control_rate")

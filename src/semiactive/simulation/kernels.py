@@ -18,6 +18,7 @@ from semiactive._layout import layout, names
 from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
 from semiactive.models.kernels import (
+    MAX_SPLIT,
     N_DP,
     N_STATE,
     N_VP,
@@ -60,6 +61,15 @@ N_OUT = Out.size
 MEAS0 = getattr(Out, MEAS_COLUMNS[CHANNEL_NAMES[0]])
 
 STATUS_OK = -1
+
+#: Per-run counters of the closed loop (one small int64 vector, advanced in place across
+#: spans): ``capped_steps`` counts the integration steps whose sub-step count hit
+#: :data:`semiactive.models.kernels.MAX_SPLIT` (z moved further than the accuracy rule allows
+#: even after the largest subdivision; reported as the ``capped_steps`` metric).
+RunCount = layout("RunCount", capped_steps=1)
+#: Divergence bounds of a run [m] (:meth:`semiactive.simulation.plant.Plant.limits`): the
+#: suspension travel |zs - zu|, the tyre compression zr - zu and extension zu - zr, and |z|.
+Limits = layout("Limits", travel=1, tyre_compression=1, tyre_extension=1, z=1)
 
 
 @numba.njit(cache=True)
@@ -134,23 +144,44 @@ def measure(s, t, zr, dt, vp, dp, der, meas):
 
 
 @numba.njit(cache=True)
-def advance(s, road, j0, n_sub, h, v, vp, dp, k1, k2, tmp):
+def advance_counted(s, road, j0, n_sub, h, v, vp, dp, k1, k2, tmp):
     """Integrate ``n_sub`` ROS2 steps from grid index ``j0`` with voltage ``v`` held.
 
-    Returns True while the state stays finite.
+    Returns
+    -------
+    int
+        The number of those steps whose subdivision hit :data:`MAX_SPLIT` (>= 0), or -1
+        when the state is no longer finite.  The count is a sum of comparisons, not a
+        branch: the step loop stays as lean as before.
     """
+    capped = 0
     for k in range(n_sub):
-        ros2_step(s, road[j0 + k], road[j0 + k + 1], v, h, vp, dp, k1, k2, tmp)
+        m = ros2_step(s, road[j0 + k], road[j0 + k + 1], v, h, vp, dp, k1, k2, tmp)
+        capped += m >= MAX_SPLIT
     for i in range(N_STATE):
         if not np.isfinite(s[i]):
-            return False
-    return True
+            return -1
+    return capped
 
 
 @numba.njit(cache=True)
-def state_out_of_bounds(s, disp_limit, z_limit):
-    """True when displacements or z leave physically possible bounds (divergence)."""
-    return abs(s[ZS]) > disp_limit or abs(s[ZU]) > disp_limit or abs(s[Z]) > z_limit
+def advance(s, road, j0, n_sub, h, v, vp, dp, k1, k2, tmp):
+    """:func:`advance_counted` without the count: True while the state stays finite."""
+    return advance_counted(s, road, j0, n_sub, h, v, vp, dp, k1, k2, tmp) >= 0
+
+
+@numba.njit(cache=True)
+def state_out_of_bounds(s, zr, lim):
+    """True when the car or z leave physically possible bounds (divergence).
+
+    ``lim`` (:data:`Limits`, :meth:`semiactive.simulation.plant.Plant.limits`) bounds the
+    suspension travel |zs - zu|, the tyre compression zr - zu and extension zu - zr over
+    the road height ``zr`` [m], and |z| [m].  Travel and tyre deflection together bound zs
+    and zu, so a blow-up of the car shows in one of them.
+    """
+    e = s[ZU] - zr
+    return (abs(s[ZS] - s[ZU]) > lim[Limits.travel] or -e > lim[Limits.tyre_compression]
+            or e > lim[Limits.tyre_extension] or abs(s[Z]) > lim[Limits.z])  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -184,7 +215,7 @@ def record(row, s, zr, truth, meas, force, v):
 @numba.njit(cache=True)
 def closed_loop(
     s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
-    disp_limit, z_limit, ideal, sfp, sst, srng, efp, est,
+    lim, ideal, sfp, sst, srng, efp, est, counts,
 ):  # fmt: skip
     """Run ``n_ctrl`` control steps of the built-in controller ``kind``.
 
@@ -211,12 +242,14 @@ def closed_loop(
         Controller diagnostics per step.
     lat : ndarray (n_ctrl,) int64
         Controller step latency [ticks].
-    disp_limit, z_limit : float
-        Divergence bounds for |zs|, |zu| [m] and |z| [m].
+    lim : ndarray (Limits.size,)
+        Divergence bounds (:data:`Limits`, :func:`state_out_of_bounds`).
     ideal, sfp, sst, srng, efp, est :
         Sensing of the run (:meth:`semiactive.simulation.plant.Sensing.arrays`): the
         ``ideal`` flag, sensor parameters, state and generator, estimator parameters and
         state; the states advance in place.
+    counts : ndarray (RunCount.size,) int64
+        Run counters (:data:`RunCount`), incremented in place.
 
     Returns
     -------
@@ -227,19 +260,19 @@ def closed_loop(
     log = np.zeros(max(log_out.shape[1], 1))
     return closed_loop_span(
         s, vp, dp, road, 0, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
-        disp_limit, z_limit, ideal, sfp, sst, srng, efp, est, log,
+        lim, ideal, sfp, sst, srng, efp, est, log, counts,
     )  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True)
 def closed_loop_span(
     s, vp, dp, road, i0, i1, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out, lat,
-    disp_limit, z_limit, ideal, sfp, sst, srng, efp, est, log,
+    lim, ideal, sfp, sst, srng, efp, est, log, counts,
 ):  # fmt: skip
     """Control steps ``i0 <= i < i1`` of :func:`closed_loop` (the loop body of both).
 
     Everything that persists from one control step to the next lives in the arguments
-    (``s``, ``cstate``, the sensing states, ``log``) or in the rows already written (the
+    (``s``, ``cstate``, the sensing states, ``log``, ``counts``) or in the rows already written (the
     previous command, ``out[i0 - 1]``), so running ``[0, n)`` in consecutive spans gives
     the same bits as one call: :func:`semiactive.simulation.run` uses this to report
     progress and to stop between spans.  ``out``, ``log_out`` and ``lat`` are indexed by
@@ -281,7 +314,8 @@ def closed_loop_span(
         record(out[i], s, road[j], truth, meas, force, v)
         for q in range(n_log):
             log_out[i, q] = log[q]
-        ok = advance(s, road, j, n_sub, h, v, vpt, dpt, k1, k2, tmp)
-        if not ok or state_out_of_bounds(s, disp_limit, z_limit):
+        capped = advance_counted(s, road, j, n_sub, h, v, vpt, dpt, k1, k2, tmp)
+        if capped < 0 or state_out_of_bounds(s, road[j + n_sub], lim):
             return i
+        counts[RunCount.capped_steps] += capped
     return STATUS_OK

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from semiactive._layout import pack
 from semiactive.control.base import Controller
 from semiactive.control.registry import parse_controller
 from semiactive.control.rng import rng_new
@@ -24,7 +25,12 @@ from semiactive.sensing.channels import SensorSet, new_sensor_state
 from semiactive.sensing.estimator import EstFp, Estimator, design_estimator
 from semiactive.simulation.config import SimulationConfig
 
-DISP_LIMIT = 10.0  # [m]; a quarter car beyond this has diverged
+DISP_LIMIT = 10.0
+"""Former fixed divergence bound of |zs|, |zu| [m]; kept for old imports only: the loops use
+:meth:`Plant.disp_limit`, scaled to the car and the road."""
+DIVERGENCE_FACTOR = 20.0
+"""Multiple of the car's length scale (:meth:`Plant.disp_limit`) beyond which a run has
+diverged [-]."""
 STATE_NAMES = (
     "body_disp",
     "wheel_disp",
@@ -67,6 +73,48 @@ class Plant:
     def v_max(self) -> float:
         """Voltage saturation [V] (0 for the passive car)."""
         return 0.0 if self.damper is None else self.damper.v_max
+
+    def disp_limit(self, road: np.ndarray | None = None) -> float:
+        """Divergence bound of the suspension travel |zs - zu| and the tyre deflection
+        |zu - zr| [m]: :data:`DIVERGENCE_FACTOR` times the largest length of the run,
+        ``max(stroke, static tyre deflection, road range)``.
+
+        Why this rule: the travel of a physical car stays within a few of these lengths
+        (with ``stops=progressive`` the stops hold it near ``stroke``; the paper's linear car
+        exceeds it by the road's amplitude times its transmissibility, about 1/(2 zeta) at
+        resonance); the tyre compression stays within a few static deflections.  Measured
+        on the harshest built-in roads (bump 0.1 m, random 9 cm, ISO 8608 classes D and E,
+        12 cm sines; four controllers, ``paper-sim``, ``paper-rig``, linear and
+        ``contact=unilateral,stops=progressive``) the travel and the tyre compression reach
+        at most 1.5 of these lengths (the tests check harsh runs stay below a quarter of
+        the bound), so twenty times is far from any physical run, yet 4 to 10 times below
+        the former fixed 10 m: an unstable configuration, whose state grows exponentially,
+        stops soon after it leaves the physical range.  A flying wheel (``contact =
+        unilateral``) is the exception: its height zu - zr is a ballistic flight (measured
+        up to 2 m for ``paper-rig`` on the 12 cm, 2 Hz sine near its body mode), which
+        gravity bounds by itself, so :meth:`limits` leaves the tyre extension free then
+        (a blow-up still shows in the travel, and a non-finite state in any case).
+
+        Parameters
+        ----------
+        road : ndarray, optional
+            Road elevation of the run on the integration grid [m] (its range enters the
+            scale; none: 0).
+        """
+        v = self.vehicle
+        span = float(np.ptp(road)) if road is not None and np.size(road) else 0.0
+        return DIVERGENCE_FACTOR * max(v.stroke, v.static_tyre_deflection, span)
+
+    def limits(self, road: np.ndarray | None = None) -> np.ndarray:
+        """Packed divergence bounds of a run (:data:`semiactive.simulation.kernels.Limits`):
+        travel and tyre compression :meth:`disp_limit`, tyre extension the same for the
+        linear tyre and unbounded for ``contact = unilateral`` (see :meth:`disp_limit`),
+        |z| :attr:`z_limit`."""
+        from semiactive.simulation.kernels import Limits
+
+        d = self.disp_limit(road)
+        up = np.inf if self.vehicle.contact == "unilateral" else d
+        return pack(Limits, travel=d, tyre_compression=d, tyre_extension=up, z=self.z_limit)
 
     @property
     def z_limit(self) -> float:

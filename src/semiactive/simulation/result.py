@@ -21,6 +21,40 @@ CONTRACT_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+#: Units of the metrics :meth:`SimulationResult.from_run` adds to those of
+#: :func:`semiactive.metrics.compute_metrics` (:data:`semiactive.metrics.METRIC_UNITS`).
+RUN_METRIC_UNITS: dict[str, str] = {
+    "controller_step_us": "us",
+    "deadline_misses": "-",
+    "capped_steps": "-",
+    "realtime_factor": "-",
+}
+
+
+def metric_units() -> dict[str, str]:
+    """Unit of every metric a simulation result can carry (compute_metrics' and the run's)."""
+    from semiactive.metrics import METRIC_UNITS
+
+    return {**METRIC_UNITS, **RUN_METRIC_UNITS}
+
+
+def capped_warning(metrics: dict[str, Any]) -> str | None:
+    """One-line warning when integration steps hit the sub-step cap, else None."""
+    n = int(metrics.get("capped_steps") or 0)
+    if n <= 0:
+        return None
+    from semiactive.models.kernels import MAX_SPLIT
+
+    return (f"warning: {n} integration steps hit the sub-step cap MAX_SPLIT = {MAX_SPLIT}: z "
+            "moved further than the accuracy rule allows; use a smaller --dt")  # fmt: skip
+
+
+def effective_stroke(config: Any, vehicle: Any) -> float:
+    """Travel limit of the stroke check [m]: ``config.stroke`` when set (an explicit
+    override), else the vehicle's ``stroke`` (its stops' onset, e.g. 37 mm for paper-rig)."""
+    return float(config.stroke) if config.stroke is not None else float(vehicle.stroke)
+
+
 def latency_stats(latency_s: np.ndarray, period: float) -> tuple[dict[str, float], int]:
     """Controller step latency percentiles [us] and the number of deadline misses."""
     us = np.asarray(latency_s, dtype=float) * 1e6
@@ -41,7 +75,9 @@ class SimulationResult:
         Unit of each column.
     metrics : dict
         Scalar metrics over t >= settle (see :data:`semiactive.metrics.METRIC_UNITS`) plus
-        ``controller_step_us`` and ``deadline_misses``.
+        ``controller_step_us``, ``deadline_misses``, ``capped_steps`` (integration steps
+        whose subdivision hit ``MAX_SPLIT``: 0 on a run within the accuracy rule) and
+        ``realtime_factor`` (:data:`RUN_METRIC_UNITS`).
     config : dict
         The resolved configuration (models, controller, road, settings, integration step).
     latency_s : ndarray
@@ -60,7 +96,7 @@ class SimulationResult:
     @classmethod
     def from_run(
         cls, *, config, plant, controller, road, out, log_out, latency_s, step, n_sub, stride,
-        wall_time, sensing=None,
+        wall_time, sensing=None, capped_steps=0,
     ) -> SimulationResult:  # fmt: skip
         """Assemble the result of :func:`semiactive.simulation.run` (internal)."""
         from semiactive.metrics import compute_metrics, tyre_load
@@ -75,16 +111,18 @@ class SimulationResult:
             columns[name] = np.ascontiguousarray(log_out[:, q])
             units[name] = controller.log_units.get(name, "-")
         period = 1.0 / config.control_rate
+        stroke = effective_stroke(config, plant.vehicle)
         metrics = dict(
             compute_metrics(
                 columns["t"], columns["body_acc"], columns["susp_travel"], columns["tyre_defl"],
                 kt=plant.vehicle.kt, ms=plant.vehicle.ms, mu=plant.vehicle.mu,
-                settle=config.settle, stroke=config.stroke,
+                settle=config.settle, stroke=stroke,
             )
         )  # fmt: skip
         stats, misses = latency_stats(latency_s, period)
         metrics["controller_step_us"] = stats
         metrics["deadline_misses"] = misses
+        metrics["capped_steps"] = int(capped_steps)
         extra = getattr(controller, "summary", None)
         if callable(extra):
             metrics.update(extra(columns))
@@ -100,7 +138,7 @@ class SimulationResult:
             "control_rate": config.control_rate,
             "parallel_damping": config.parallel_damping,
             "sample_rate": config.sample_rate,
-            "stroke": config.stroke,
+            "stroke": stroke,
             "sensing": sensing.to_dict() if sensing is not None else None,
             "integration": {
                 "method": "ROS2 (Rosenbrock-W)",

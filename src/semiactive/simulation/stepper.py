@@ -29,7 +29,6 @@ from semiactive.simulation import kernels as K
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.plant import (
-    DISP_LIMIT,
     STATE_NAMES,
     Sensing,
     equilibrium_state,
@@ -105,6 +104,9 @@ class QuarterCarSim:
         self.zr = np.zeros(0)
         self.force = 0.0
         self.last_voltage = 0.0
+        self.limits = plant.limits()  # divergence bounds; reset() adds the road's range
+        #: Integration steps since :meth:`reset` whose subdivision hit ``MAX_SPLIT``.
+        self.capped_steps = 0
 
     @property
     def done(self) -> bool:
@@ -145,6 +147,8 @@ class QuarterCarSim:
         self.state[:] = equilibrium_state(self.zr[0])
         self._sense = self.sensing.arrays(s)
         self.last_voltage = 0.0
+        self.limits = self.plant.limits(self.zr)
+        self.capped_steps = 0
         self.k = 0
         return self._observe()
 
@@ -159,7 +163,8 @@ class QuarterCarSim:
         Raises
         ------
         SimulationDiverged
-            The state became non-finite or left physical bounds.
+            The state became non-finite or left physical bounds
+            (:meth:`semiactive.simulation.plant.Plant.disp_limit`).
         """
         if self.zr.size == 0:
             raise ConfigError("QuarterCarSim", "not reset", "call reset() before step()")
@@ -170,12 +175,14 @@ class QuarterCarSim:
         v = saturate(voltage, self.v_max)
         self.last_voltage = v
         k1, k2, tmp, _ = self._work
-        ok = K.advance(self.state, self.zr, self.k * self.n_sub, self.n_sub, self.h, v, self._vp,
-                       self._dp, k1, k2, tmp)  # fmt: skip
-        if not ok or K.state_out_of_bounds(self.state, DISP_LIMIT, self.plant.z_limit):
+        j = self.k * self.n_sub
+        capped = K.advance_counted(self.state, self.zr, j, self.n_sub, self.h, v, self._vp,
+                                   self._dp, k1, k2, tmp)  # fmt: skip
+        if capped < 0 or K.state_out_of_bounds(self.state, self.zr[j + self.n_sub], self.limits):
             raise SimulationDiverged(
                 (self.k + 1) * self.period, dict(zip(STATE_NAMES, self.state.tolist(), strict=True))
             )
+        self.capped_steps += capped
         self.k += 1
         if self.done:
             return Measurement.from_array(self._meas)
