@@ -17,7 +17,7 @@ from semiactive.studies.figures import (
     controller_color,
     make_figures,
 )
-from semiactive.studies.paper import ROADS, RunSpec, controllers
+from semiactive.studies.paper import PHYSICAL_VEHICLE, ROADS, RunSpec, controllers
 from semiactive.studies.report import build_report, simulate_command
 from semiactive.studies.runner import run_study
 
@@ -36,6 +36,11 @@ def _specs() -> list[RunSpec]:
                 runs.append(RunSpec("paper-sim", road, ROADS[road][0], key, spec, seed, 2.0, 1.0))
     runs.append(RunSpec("paper-rig", "sine-4cm", ROADS["sine-4cm"][0], "passive", "passive", 1,
                         2.0, 1.0))  # fmt: skip
+    # Flags: the 12 cm sine drives the linear car beyond its +-0.1 m and lifts the wheel;
+    # the physical car (lift-off, stops) runs beside it.
+    for veh, road in (("paper-sim", "sine-12cm"), (PHYSICAL_VEHICLE, "sine-12cm"),
+                      (PHYSICAL_VEHICLE, "sine-4cm")):  # fmt: skip
+        runs.append(RunSpec(veh, road, ROADS[road][0], "passive", "passive", 1, 2.0, 1.0))
     return runs
 
 
@@ -104,6 +109,40 @@ def test_markdown_has_paper_values_beside_ours(study: Path, built: tuple[Path, P
     assert re.search(r"`random-9cm`: Fuzzy-DE-PID (lowers|raises) .* t-test p = ", md)
     for name in FIGURE_NAMES:
         assert f"(figures/{name})" in md
+
+
+def _md_row(lines: list[str], section: str, prefix: str) -> list[str]:
+    """Cells of the first table row starting with ``prefix`` after the heading ``section``."""
+    i = next(k for k, ln in enumerate(lines) if ln.startswith(section))
+    row = next(ln for ln in lines[i:] if ln.startswith(prefix))
+    return [c.strip() for c in row.strip().strip("|").split("|")]
+
+
+def test_table7_rows_flag_travel_and_lift_off(study: Path, built: tuple[Path, Path]) -> None:
+    import pandas as pd
+
+    lines = built[0].read_text(encoding="utf-8").splitlines()
+    t7 = "### Table 7"
+    ok = _md_row(lines, t7, "| sine-4cm | Passive |")
+    big = _md_row(lines, t7, "| sine-12cm | Passive |")
+    # Last two cells: peak travel [mm] and flags, read from the runs' own metrics.
+    csv = pd.read_csv(study / "table7.csv").set_index(["road", "controller"])
+    for cells, road in ((ok, "sine-4cm"), (big, "sine-12cm")):
+        r = csv.loc[(road, "passive")]
+        assert float(cells[-2]) == pytest.approx(r.peak_susp_travel * 1e3, abs=0.06)
+    assert float(big[-2]) > 100.0 > float(ok[-2])  # the paper-sim stroke: +-0.1 m
+    assert big[-1] == "T L" and bool(csv.loc[("sine-12cm", "passive")].stroke_exceeded)
+    assert ok[-1] == "" and not bool(csv.loc[("sine-4cm", "passive")].stroke_exceeded)
+    # The physical block: the same rows on the car with lift-off and stops.
+    phys = "### Physical car"
+    assert any(ln.startswith(phys) for ln in lines)
+    p12 = _md_row(lines, phys, "| sine-12cm | Passive |")
+    p4 = _md_row(lines, phys, "| sine-4cm | Passive |")
+    assert "L" in p12[-1].split() and p4[-1] == ""
+    assert (study / "table7_physical.csv").is_file()
+    # Each flagged table explains its markers with the vehicle's travel limit.
+    text = "\n".join(lines)
+    assert "Flags: **T** the peak suspension travel exceeds the travel limit ±100 mm" in text
 
 
 def test_rebuild_does_not_simulate(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
+from semiactive.models.vehicle import QuarterCar
 from semiactive.studies import runner
 from semiactive.studies.paper import (
     PAPER_TABLE7,
     PAPER_TABLE8,
+    PHYSICAL_VEHICLE,
     ROADS,
     RunSpec,
     StudySettings,
@@ -14,7 +16,7 @@ from semiactive.studies.paper import (
     paper_study,
 )
 from semiactive.studies.runner import is_complete, run_path, run_study
-from semiactive.studies.tables import load_runs, paired_tests, table7, table8
+from semiactive.studies.tables import load_runs, paired_tests, row_flags, table7, table8
 
 
 def tiny_runs():
@@ -61,10 +63,19 @@ def test_paper_values_are_the_papers():
 
 def test_study_definition():
     full, quick = paper_study(), paper_study(StudySettings.quick())
-    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 9 controllers, then the sensing
-    # block: 2 random roads x 5 controllers x seeds with car sensors (paper-sim only)
-    assert len(full) == 2 * (3 + 2 * 10) * 9 + 2 * 5 * 10
-    assert len(quick) == 2 * (3 + 2 * 3) * 9 + 2 * 5 * 3
+    # 2 vehicles x (3 sines x 1 + 2 random roads x seeds) x 9 controllers, the physical block:
+    # Tables 7/8's rows (3 sines + random-9cm x seeds) x the paper's 3 controllers, then the
+    # sensing block: 2 random roads x 5 controllers x seeds with car sensors (paper-sim only)
+    assert len(full) == 2 * (3 + 2 * 10) * 9 + 3 * (3 + 10) + 2 * 5 * 10
+    assert len(quick) == 2 * (3 + 2 * 3) * 9 + 3 * (3 + 3) + 2 * 5 * 3
+    phys = [r for r in quick if r.vehicle == PHYSICAL_VEHICLE]
+    assert {r.road_key for r in phys} == set(PAPER_TABLE7)
+    assert {r.controller_key for r in phys} == {"passive", "fuzzy-pid", "fuzzy-de-pid"}
+    assert all(r.sensors == "ideal" for r in phys)
+    # The preset is the spec the issue names: paper-sim with lift-off and progressive stops.
+    a = QuarterCar.resolve(PHYSICAL_VEHICLE).to_dict()
+    b = QuarterCar.resolve("paper-sim:contact=unilateral,stops=progressive").to_dict()
+    assert {**a, "name": ""} == {**b, "name": ""}
     assert {r.sensors for r in full} == {"ideal", "car"}
     assert all(r.controller_key.endswith("@car") == (r.sensors == "car") for r in full)
     assert len({r.run_id for r in full}) == len(full)
@@ -86,7 +97,8 @@ def test_resume_and_tables(tmp_path, monkeypatch):
     assert len(df) == len(runs)
     t7 = table7(df)
     assert list(t7.columns) == ["road", "controller", "ours_rms_body_acc", "ours_ci95_low",
-                                "ours_ci95_high", "n", "paper_rms_body_acc"]  # fmt: skip
+                                "ours_ci95_high", "n", "paper_rms_body_acc", "peak_susp_travel",
+                                "stroke_exceeded", "lift_off", "marks"]  # fmt: skip
     row = t7[(t7.road == "sine-4cm") & (t7.controller == "passive")].iloc[0]
     assert row.paper_rms_body_acc == 0.3244 and row.ours_rms_body_acc > 1.0
     rnd = t7[(t7.road == "random-9cm") & (t7.controller == "passive")].iloc[0]
@@ -134,3 +146,32 @@ def test_parallel_workers_give_the_same_results(tmp_path):
 
 def test_runner_module_constants():
     assert runner.RUNS == "runs"
+
+
+def test_table7_flags_from_the_runs_metrics():
+    # Synthetic rows (no simulation): a flag is set when any run of the row has it.
+    import pandas as pd
+
+    base = {"vehicle": "paper-sim", "road": "x", "controller": "passive", "seed": 1,
+            "rms_body_acc": 1.0, "peak_susp_travel": 0.05, "stroke_exceeded": False,
+            "lift_off_count": 0}  # fmt: skip
+    rows = []
+    for road, ctrl, seed, peak, exc, lift in (
+        ("sine-4cm", "passive", 1, 0.05, False, 0),  # within the stroke, wheel on the road
+        ("sine-12cm", "passive", 1, 0.15, True, 12),  # beyond the stroke, lifts off
+        ("random-9cm", "passive", 1, 0.08, False, 0),
+        ("random-9cm", "passive", 2, 0.11, True, 0),  # one seed of three exceeds
+        ("random-9cm", "passive", 3, 0.09, False, 0),
+        ("sine-8cm", "passive", 1, 0.09, False, 3),  # lift-off only
+    ):
+        rows.append({**base, "road_key": road, "controller_key": ctrl, "seed": seed,
+                     "peak_susp_travel": peak, "stroke_exceeded": exc, "lift_off_count": lift})  # fmt: skip
+    t7 = table7(pd.DataFrame(rows)).set_index("road")
+    assert t7.loc["sine-4cm"].marks == "" and not t7.loc["sine-4cm"].stroke_exceeded
+    assert t7.loc["sine-12cm"].marks == "T L" and t7.loc["sine-12cm"].peak_susp_travel == 0.15
+    assert t7.loc["random-9cm"].marks == "T" and t7.loc["random-9cm"].peak_susp_travel == 0.11
+    assert t7.loc["sine-8cm"].marks == "L" and t7.loc["sine-8cm"].lift_off
+    # Older results without the metrics: unknown, not flagged.
+    old = pd.DataFrame([{"peak_susp_travel": 0.2}])
+    assert row_flags(old) == {"peak_susp_travel": 0.2, "stroke_exceeded": None,
+                              "lift_off": None, "marks": ""}  # fmt: skip

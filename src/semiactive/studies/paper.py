@@ -9,6 +9,11 @@ run over several seeds.  The paper's tables use the ``ideal`` sensor set (the co
 the true state); a separate block (:func:`sensing_block`) reruns five controllers with the
 ``car`` sensor set on the random roads.  Vehicles: ``paper-sim`` (Table 3) and ``paper-rig`` (Table 5), both
 with the ``paper`` damper (no model parameters of the rig's Lord RD-8041-1 are published).
+Both are the paper's linear car (the tyre can pull, no stops), so Tables 7/8 compare like
+with like; the physical block (:func:`physical_block`) runs the rows of Tables 7/8 again on
+``paper-sim-physical`` (``paper-sim:contact=unilateral,stops=progressive``: the wheel lifts
+off, progressive stops at +-0.1 m), and the report flags every row whose peak travel exceeds
+the stroke or whose wheel lifts off.
 
 The Fuzzy-PID gain ranges were tuned once, by :func:`semiactive.studies.tuning.tune_fuzzy_pid`
 on ISO 8608 class D at 15 m/s (a road that is in none of the tables), and are fixed here; the
@@ -73,6 +78,14 @@ ROADS: dict[str, tuple[str, bool]] = {
 }
 PAPER_ROADS = ("sine-4cm", "sine-8cm", "sine-12cm", "random-9cm")
 VEHICLES = ("paper-sim", "paper-rig")
+
+# The physical block (beyond the paper): Tables 7/8's rows (PAPER_ROADS x PAPER_CONTROLLERS)
+# on the physical car.  ``paper-sim-physical`` is the preset of
+# ``paper-sim:contact=unilateral,stops=progressive`` (stroke 0.1 m; the same parameters, see
+# models.vehicle.VEHICLE_PRESETS): a preset name keeps run ids valid file names.
+PHYSICAL_VEHICLE = "paper-sim-physical"
+PHYSICAL_CONTROLLERS = PAPER_CONTROLLERS
+PHYSICAL_ROADS = PAPER_ROADS
 
 # Paper Table 7 (RMS body acceleration, m/s^2) and Table 8 (improvement, %), REFERENCE s. 3.
 PAPER_TABLE7: dict[str, dict[str, float]] = {
@@ -150,7 +163,26 @@ def paper_study(settings: StudySettings | None = None) -> list[RunSpec]:
             for ckey, cspec in ctrls.items():
                 for seed in seeds:
                     runs.append(RunSpec(veh, road_key, road, ckey, cspec, seed, dur, settle))
-    return runs + sensing_block(st)
+    return runs + physical_block(st) + sensing_block(st)
+
+
+def physical_block(settings: StudySettings | None = None) -> list[RunSpec]:
+    """Runs of the physical block: the rows of Tables 7/8 (:data:`PHYSICAL_ROADS` x
+    :data:`PHYSICAL_CONTROLLERS`, the study's seeds and durations) on
+    :data:`PHYSICAL_VEHICLE`, the car with lift-off and bump/rebound stops."""
+    st = settings or StudySettings()
+    ctrls = controllers()
+    runs = []
+    for road_key in PHYSICAL_ROADS:
+        road, random = ROADS[road_key]
+        seeds = range(1, st.seeds + 1) if random else (1,)
+        dur = st.random_duration if random else st.sine_duration
+        settle = st.random_settle if random else st.sine_settle
+        for ckey in PHYSICAL_CONTROLLERS:
+            for seed in seeds:
+                runs.append(RunSpec(PHYSICAL_VEHICLE, road_key, road, ckey, ctrls[ckey], seed, dur,
+                                    settle))  # fmt: skip
+    return runs
 
 
 def sensing_block(settings: StudySettings | None = None) -> list[RunSpec]:

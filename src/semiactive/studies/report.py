@@ -39,6 +39,7 @@ from semiactive.studies.paper import (
     PAPER_CONTROLLERS,
     PAPER_TABLE7,
     PAPER_TABLE8,
+    PHYSICAL_VEHICLE,
     ROADS,
     TUNED_RANGES,
     RunSpec,
@@ -314,7 +315,7 @@ class _Data:
         return self.meta[f]
 
     def vehicles(self) -> list[str]:
-        return _order(self.df.vehicle.unique(), ("paper-sim", "paper-rig"))
+        return _order(self.df.vehicle.unique(), ("paper-sim", "paper-rig", PHYSICAL_VEHICLE))
 
     def roads(self) -> list[str]:
         return _order(self.df.road_key.unique(), ROADS)
@@ -497,6 +498,8 @@ def _write_tables(out: Path, df: pd.DataFrame) -> list[str]:
         "table8.csv": lambda: _table8(df, "paper-sim"),
         "table7_rig.csv": lambda: _table7(df, "paper-rig"),
         "table8_rig.csv": lambda: _table8(df, "paper-rig"),
+        "table7_physical.csv": lambda: _table7(df, PHYSICAL_VEHICLE),
+        "table8_physical.csv": lambda: _table8(df, PHYSICAL_VEHICLE),
         "all_controllers.csv": lambda: T.all_controllers(df),
         "paired_tests.csv": lambda: T.paired_tests(df),
         "runs.csv": lambda: df,
@@ -517,8 +520,31 @@ def _table7_rows(t7: pd.DataFrame, with_ratio: bool = True) -> list[list[str]]:
                _ci(r.ours_ci95_low, r.ours_ci95_high), str(int(r.n)), _g(r.paper_rms_body_acc)]  # fmt: skip
         if with_ratio:
             row.append(_f(r.ours_rms_body_acc / r.paper_rms_body_acc, 1))
+        row += [_f(getattr(r, "peak_susp_travel", float("nan")) * 1e3),
+                str(getattr(r, "marks", "") or "")]  # fmt: skip
         rows.append(row)
     return rows
+
+
+def _flag_note(d: _Data, vehicle: str, t7: pd.DataFrame) -> str:
+    """Footnote of a Table 7: what the markers mean for this vehicle (stroke, contact, stops)."""
+    cfg = (d.sample(vehicle=vehicle) or {}).get("config", {})
+    veh = cfg.get("vehicle") or {}
+    stroke = cfg.get("stroke")
+    limit = f"±{stroke * 1e3:g} mm" if isinstance(stroke, int | float) else "the stroke"
+    physical = veh.get("contact") == "unilateral" and veh.get("stops") == "progressive"
+    travel = ("the travel runs into the progressive stops" if veh.get("stops") == "progressive"
+              else "a physical car would hit its stops there")  # fmt: skip
+    lift = ("the wheel lifts off (total tyre load zero) and lands again"
+            if veh.get("contact") == "unilateral" else
+            "the total tyre load reaches zero: the wheel would lift off, and this linear car's "
+            "tyre pulls it down instead (the model lets it)")  # fmt: skip
+    flagged = int((t7.get("marks", pd.Series(dtype=str)).fillna("") != "").sum())
+    tail = ("the car models both, so these rows stay physical" if physical else
+            "a flagged row is outside the range this linear car describes")  # fmt: skip
+    return (f"Flags: **{T.FLAG_TRAVEL}** the peak suspension travel exceeds the travel limit "
+            f"{limit} in at least one run ({travel}); **{T.FLAG_LIFT_OFF}** in at least one "
+            f"run {lift}.  {flagged} of {len(t7)} rows flagged; {tail}.")  # fmt: skip
 
 
 def _table8_rows(t8: pd.DataFrame) -> list[list[str]]:
@@ -529,6 +555,7 @@ def _table8_rows(t8: pd.DataFrame) -> list[list[str]]:
 
 _T7_HEAD = ["road", "controller", "ours RMS body acc. [m/s²]", "95 % CI", "runs",
             "paper [m/s²]"]  # fmt: skip
+_T7_TAIL = ["peak travel [mm]", "flags"]
 _T8_HEAD = ["road", "ours vs Fuzzy-PID [%]", "paper vs Fuzzy-PID [%]", "ours vs passive [%]",
             "paper vs passive [%]"]  # fmt: skip
 
@@ -537,12 +564,15 @@ def _tables(doc: _Doc, d: _Data, notes: Sequence[str] = ()) -> None:
     df = d.df
     doc.h(2, "Tables")
     doc.p("CSV versions of every table are in the study folder (`table7.csv`, `table8.csv`, "
-          "`table7_rig.csv`, `table8_rig.csv`, `all_controllers.csv`, `paired_tests.csv`, "
-          "`runs.csv`).")  # fmt: skip
+          "`table7_rig.csv`, `table8_rig.csv`, `table7_physical.csv`, `table8_physical.csv`, "
+          "`all_controllers.csv`, `paired_tests.csv`, `runs.csv`).")  # fmt: skip
     if notes:
         doc.ul(notes)
     doc.h(3, "Table 7: RMS body acceleration, ours beside the paper's")
-    doc.table([*_T7_HEAD, "ours / paper"], _table7_rows(_table7(df, "paper-sim")))
+    t7 = _table7(df, "paper-sim")
+    doc.table([*_T7_HEAD, "ours / paper", *_T7_TAIL], _table7_rows(t7))
+    if not t7.empty:
+        doc.p(_flag_note(d, "paper-sim", t7))
     doc.h(3, "Table 8: improvement of Fuzzy-DE-PID, ours beside the paper's")
     doc.p("Improvement = (baseline − Fuzzy-DE-PID) / baseline × 100 on the mean RMS body "
           "acceleration; positive means Fuzzy-DE-PID is better.")  # fmt: skip
@@ -550,9 +580,25 @@ def _tables(doc: _Doc, d: _Data, notes: Sequence[str] = ()) -> None:
     doc.h(3, "Test-rig vehicle (paper-rig)")
     doc.p("The paper gives no simulated values for its rig; the paper column repeats its "
           "simulation Table 7 for orientation only.")  # fmt: skip
-    doc.table([*_T7_HEAD[:-1], "paper, simulation [m/s²]"],
-              _table7_rows(_table7(df, "paper-rig"), with_ratio=False))  # fmt: skip
+    t7 = _table7(df, "paper-rig")
+    doc.table([*_T7_HEAD[:-1], "paper, simulation [m/s²]", *_T7_TAIL],
+              _table7_rows(t7, with_ratio=False))  # fmt: skip
+    if not t7.empty:
+        doc.p(_flag_note(d, "paper-rig", t7))
     doc.table(_T8_HEAD, _table8_rows(_table8(df, "paper-rig")))
+    t7 = _table7(df, PHYSICAL_VEHICLE)
+    if not t7.empty:
+        doc.h(3, f"Physical car ({PHYSICAL_VEHICLE}): the same rows with lift-off and stops")
+        doc.p(f"`{PHYSICAL_VEHICLE}` is `paper-sim:contact=unilateral,stops=progressive`: the "
+              "paper's car whose tyre cannot pull (the wheel lifts off and lands again) and "
+              "whose travel meets progressive bump and rebound stops at ±0.1 m.  Tables 7/8 "
+              "above keep the paper's linear car; here the rows the linear car cannot "
+              "describe (flagged above) are simulated as a physical car would respond.  The "
+              "paper column repeats its (linear) Table 7 for orientation.")  # fmt: skip
+        doc.table([*_T7_HEAD[:-1], "paper, linear car [m/s²]", *_T7_TAIL],
+                  _table7_rows(t7, with_ratio=False))  # fmt: skip
+        doc.p(_flag_note(d, PHYSICAL_VEHICLE, t7))
+        doc.table(_T8_HEAD, _table8_rows(_table8(df, PHYSICAL_VEHICLE)))
     doc.h(3, "All controllers")
     doc.p("Means over seeds.  Comfort: ISO 2631-1 Annex C label of the Wk-weighted RMS "
           "(most frequent over seeds).  Travel limit exceeded: fraction of runs whose peak "

@@ -17,7 +17,7 @@ import pandas as pd
 from scipy import stats
 
 from semiactive.io.results import read_metadata
-from semiactive.studies.paper import PAPER_TABLE7, PAPER_TABLE8, RunSpec
+from semiactive.studies.paper import PAPER_TABLE7, PAPER_TABLE8, PHYSICAL_VEHICLE, RunSpec
 
 METRIC_COLUMNS = ("rms_body_acc", "rms_body_acc_wk", "vdv_wk", "rms_susp_travel",
                   "peak_susp_travel", "rms_tyre_load", "tyre_load_ratio", "max_tyre_load_ratio")  # fmt: skip
@@ -97,14 +97,44 @@ def summary(df: pd.DataFrame, metric: str = "rms_body_acc") -> pd.DataFrame:
 
 
 TABLE7_COLUMNS = ("road", "controller", "ours_rms_body_acc", "ours_ci95_low", "ours_ci95_high",
-                  "n", "paper_rms_body_acc")  # fmt: skip
+                  "n", "paper_rms_body_acc", "peak_susp_travel", "stroke_exceeded", "lift_off",
+                  "marks")  # fmt: skip
+#: Markers of the ``marks`` column of :func:`table7` (the flags of a row).
+FLAG_TRAVEL = "T"
+"""Peak suspension travel beyond the stroke (``stroke_exceeded``) in at least one run."""
+FLAG_LIFT_OFF = "L"
+"""The total tyre load reached zero (``lift_off_count`` > 0) in at least one run: the wheel
+lifts off (``contact = unilateral``) or, on the paper's linear car, the tyre pulls it down."""
+
+
+def row_flags(g: pd.DataFrame) -> dict[str, Any]:
+    """Peak travel [m] and the travel / lift-off flags of the runs ``g`` of one table row.
+
+    A flag is None (and not marked) when the runs do not carry the metric (older results).
+    """
+    exceeded = bool(g["stroke_exceeded"].astype(bool).any()) if "stroke_exceeded" in g else None
+    lift = None
+    if "lift_off_count" in g and g["lift_off_count"].notna().any():
+        lift = bool((g["lift_off_count"].fillna(0) > 0).any())
+    marks = [m for m, on in ((FLAG_TRAVEL, exceeded), (FLAG_LIFT_OFF, lift)) if on]
+    peak = float(g["peak_susp_travel"].max()) if "peak_susp_travel" in g else float("nan")
+    return {"peak_susp_travel": peak, "stroke_exceeded": exceeded, "lift_off": lift,
+            "marks": " ".join(marks)}  # fmt: skip
+
+
 TABLE8_COLUMNS = ("road", "ours_vs_fuzzy_pid_pct", "paper_vs_fuzzy_pid_pct", "ours_vs_passive_pct",
                   "paper_vs_passive_pct")  # fmt: skip
 
 
 def table7(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
-    """RMS body acceleration [m/s^2] per road and controller, ours beside the paper's."""
-    s = summary(df[df.vehicle == vehicle])
+    """RMS body acceleration [m/s^2] per road and controller, ours beside the paper's.
+
+    Each row also carries the largest peak travel over its runs [m] and its flags
+    (:func:`row_flags`): ``stroke_exceeded`` (the vehicle's stroke, unless the runs set
+    another), ``lift_off`` and ``marks``, the markers :data:`FLAG_TRAVEL`, :data:`FLAG_LIFT_OFF` of the set flags.
+    """
+    dv = df[df.vehicle == vehicle]
+    s = summary(dv)
     rows = []
     for road, paper in PAPER_TABLE7.items():
         for ctrl in ("fuzzy-de-pid", "fuzzy-pid", "passive"):
@@ -112,9 +142,10 @@ def table7(df: pd.DataFrame, vehicle: str = "paper-sim") -> pd.DataFrame:
             if hit.empty:
                 continue
             r = hit.iloc[0]
+            g = dv[(dv.road_key == road) & (dv.controller_key == ctrl)]
             rows.append({"road": road, "controller": ctrl, "ours_rms_body_acc": r.rms_body_acc,
                          "ours_ci95_low": r.ci95_low, "ours_ci95_high": r.ci95_high, "n": r.n,
-                         "paper_rms_body_acc": paper[ctrl]})  # fmt: skip
+                         "paper_rms_body_acc": paper[ctrl], **row_flags(g)})  # fmt: skip
     return pd.DataFrame(rows, columns=TABLE7_COLUMNS)
 
 
@@ -200,6 +231,8 @@ def write_tables(out: str | Path, df: pd.DataFrame | None = None) -> dict[str, P
         "table8.csv": table8(df, "paper-sim"),
         "table7_rig.csv": table7(df, "paper-rig"),
         "table8_rig.csv": table8(df, "paper-rig"),
+        "table7_physical.csv": table7(df, PHYSICAL_VEHICLE),
+        "table8_physical.csv": table8(df, PHYSICAL_VEHICLE),
         "all_controllers.csv": all_controllers(df),
         "paired_tests.csv": paired_tests(df),
         "runs.csv": df,
