@@ -123,8 +123,13 @@ def write_fragments(out: Path, dest: Path) -> list[Path]:
         )
         rows.append([r.road, LABELS.get(r.controller, r.controller), _g(r.ours_rms_body_acc), ci,
                      str(int(r.n)), _g(r.paper_rms_body_acc), _g(ratio, 3)])  # fmt: skip
-    put("table7.md", _md_table(["road", "controller", "ours [m/s²]", "95 % CI (seeds)", "runs",
-                                "paper [m/s²]", "ours / paper"], rows))  # fmt: skip
+        if "marks" in t7:  # studies made since the row flags (T: travel > stroke, L: lift-off)
+            rows[-1].append(str(r.marks) if isinstance(r.marks, str) else "")
+    head = ["road", "controller", "ours [m/s²]", "95 % CI (seeds)", "runs", "paper [m/s²]",
+            "ours / paper"]  # fmt: skip
+    if "marks" in t7:
+        head.append("flags (T: travel > stroke, L: lift-off)")
+    put("table7.md", _md_table(head, rows))
 
     t8 = pd.read_csv(out / "table8.csv")
     rows = [[r.road, _pct(r.ours_vs_fuzzy_pid_pct), _pct(r.paper_vs_fuzzy_pid_pct),
