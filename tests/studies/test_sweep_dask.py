@@ -28,7 +28,7 @@ settle = 1.0
 de = "fuzzy-de-pid:budget=1,pop=8,max_gen=2"
 [grid]
 controller = ["passive", "skyhook", "fuzzy-pid", "de"]
-road = ["iso8608:class=C,speed=20", "sine:amplitude=20,frequency=8"]
+road = ["iso8608:class=C,speed=20", "sine:amplitude=1e307,frequency=8"]
 seed = [1, 2]
 [sweep]
 task_seconds = 0.3
@@ -109,7 +109,8 @@ def test_local_cluster_and_external_scheduler_give_identical_rows(tmp_path, sche
     ra, rb = _rows(tmp_path / "local"), _rows(tmp_path / "tcp")
     assert len(ra) == n and ra.run_id.is_unique
     pd.testing.assert_frame_equal(ra, rb)
-    # Diverged runs are rows with their error; the rest have metrics.
+    # Diverged runs are rows with their error; the rest have metrics.  (The sine's 1e307 m
+    # overflows the tyre force: a non-finite state, whatever the divergence bound.)
     bad = ra[ra.road.str.startswith("sine")]
     assert bad.error.str.contains("diverged").sum() >= 6
     good = ra[ra.road.str.startswith("iso")]
@@ -139,7 +140,7 @@ SLOW = (
     .replace(
         'controller = ["passive", "skyhook", "fuzzy-pid", "de"]', 'controller = ["de", "skyhook"]'
     )
-    .replace('"sine:amplitude=20,frequency=8"', '"iso8608:class=D,speed=15"')
+    .replace('"sine:amplitude=1e307,frequency=8"', '"iso8608:class=D,speed=15"')
     .replace("task_seconds = 0.3", "task_seconds = 0.05")
 )
 

@@ -14,6 +14,11 @@ from semiactive.studies import sweep as S
 
 BASE = {"vehicle": "paper-sim", "damper": "paper", "duration": 2.0, "settle": 1.0}
 
+# A road no car survives: the tyre force kt*zr overflows, so the state turns non-finite in
+# the first step (a large but finite road no longer counts as a divergence: the bound
+# scales with the road, semiactive.simulation.plant.Plant.disp_limit).
+DIVERGING_ROAD = "sine:amplitude=1e307,frequency=8"
+
 
 def study(**tables):
     data = {"base": dict(BASE)}
@@ -135,7 +140,7 @@ def test_relative_grid_of_internal_model_and_its_use():
 
 def test_run_task_rows_equal_single_runs_and_failures_are_rows():
     st = study(grid={"controller": ["skyhook", "fuzzy-pid"], "seed": [1, 2],
-                     "road": ["iso8608:class=C,speed=20", "sine:amplitude=20,frequency=8"]})  # fmt: skip
+                     "road": ["iso8608:class=C,speed=20", DIVERGING_ROAD]})  # fmt: skip
     runs = st.runs()
     items = [(r.run_id, r.fields) for r in runs]
     bad = ("bad", {**runs[0].fields, "controller_spec": "nonsense"})
