@@ -145,6 +145,18 @@ def test_table7_rows_flag_travel_and_lift_off(study: Path, built: tuple[Path, Pa
     assert "Flags: **T** the peak suspension travel exceeds the travel limit ±100 mm" in text
 
 
+def test_header_reports_the_sub_step_cap(study: Path, built: tuple[Path, Path]) -> None:
+    import pandas as pd
+
+    from semiactive.studies.report import _capped_note
+
+    assert "no integration step of any run hit `MAX_SPLIT`" in built[0].read_text(encoding="utf-8")
+    df = pd.DataFrame({"file": ["a.h5", "b.h5"], "capped_steps": [0, 7]})
+    note = _capped_note(df)
+    assert "1 run had integration steps at `MAX_SPLIT`" in note and "`b` (7)" in note
+    assert "not recorded" in _capped_note(pd.DataFrame({"file": ["a.h5"]}))
+
+
 def test_rebuild_does_not_simulate(monkeypatch: pytest.MonkeyPatch) -> None:
     # `built` ran build_report with these patches; check that they do disable simulation.
     _forbid_simulation(monkeypatch)

@@ -371,6 +371,7 @@ def _header(doc: _Doc, d: _Data) -> None:
                      "the runs present; `semiactive reproduce` simulates the missing ones.")  # fmt: skip
     if d.study.get("settings"):
         items.append(f"Study settings: `{_kv(d.study['settings'])}`.")
+    items.append(_capped_note(d.df))
     doc.ul(items)
     versions: dict[str, set[str]] = {}
     for veh in d.vehicles():
@@ -382,6 +383,23 @@ def _header(doc: _Doc, d: _Data) -> None:
         doc.p("Package versions recorded in the run files (one run per vehicle and controller "
               "read; several values mean runs made with different versions):")  # fmt: skip
         doc.table(["package", "version"], [[k, ", ".join(sorted(v))] for k, v in versions.items()])
+
+
+def _capped_note(df: pd.DataFrame) -> str:
+    """Header line on the sub-step cap: how many runs had steps at ``MAX_SPLIT`` (never silent)."""
+    if "capped_steps" not in df:
+        return "Sub-step cap: not recorded by these runs (made before `capped_steps`)."
+    n = df.capped_steps.fillna(0)
+    hit = df[n > 0]
+    if hit.empty:
+        return "Sub-step cap: no integration step of any run hit `MAX_SPLIT` (`capped_steps` = 0)."
+    shown = ", ".join(f"`{f.removesuffix('.h5')}` ({int(c)})"
+                      for f, c in zip(hit.file[:8], hit.capped_steps[:8], strict=True))  # fmt: skip
+    more = f" and {len(hit) - 8} more" if len(hit) > 8 else ""
+    runs = f"{len(hit)} run" + ("s" if len(hit) != 1 else "")
+    return (f"**Sub-step cap: {runs} had integration steps at `MAX_SPLIT`** (z moved "
+            f"further than the accuracy rule allows; rerun them with a smaller `--dt`): "
+            f"{shown}{more}.")  # fmt: skip
 
 
 def _natural_frequencies(v: dict[str, float]) -> tuple[float, float]:
