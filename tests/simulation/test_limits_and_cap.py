@@ -216,3 +216,12 @@ def test_config_stroke_overrides_the_vehicle():
     r = simulate(vehicle=f"paper-sim:stroke={high}", stroke=low, **CHECK)
     assert r.config["stroke"] == low and r.metrics["stroke_exceeded"] is True
     assert SimulationConfig.build().stroke is None  # default: the vehicle decides
+
+
+def test_every_result_metric_has_a_unit():
+    from semiactive.simulation.result import metric_units
+
+    r = simulate(controller="constant:voltage=1", road=SINE, duration=2.0)
+    units = metric_units()
+    assert set(r.metrics) <= set(units)
+    assert units["capped_steps"] == "-" and units["rms_body_acc"] == "m/s^2"

@@ -77,9 +77,9 @@ def print_metrics(metrics: dict[str, Any], as_json: bool) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from semiactive.simulation.result import metric_units
+    from semiactive.metrics.performance import METRIC_UNITS, RUN_METRIC_UNITS
 
-    units = metric_units()
+    units = {**METRIC_UNITS, **RUN_METRIC_UNITS}
     table = Table(title="metrics")
     table.add_column("metric")
     table.add_column("value", justify="right")

@@ -28,6 +28,7 @@ from semiactive.metrics.iso2631 import (
 __all__ = [
     "G_STANDARD",
     "METRIC_UNITS",
+    "RUN_METRIC_UNITS",
     "RUNNING_RMS_WINDOW",
     "UNIFORM_RTOL",
     "compute_metrics",
@@ -64,6 +65,19 @@ METRIC_UNITS = MappingProxyType(
     }
 )
 """Unit of every key :func:`compute_metrics` can return, in its order of keys."""
+
+RUN_METRIC_UNITS = MappingProxyType(
+    {
+        "controller_step_us": "us",
+        "deadline_misses": "-",
+        "capped_steps": "-",
+        "realtime_factor": "-",
+    }
+)
+"""Units of the metrics a simulation result adds to :data:`METRIC_UNITS`
+(:meth:`semiactive.simulation.SimulationResult.from_run`): controller step latency
+percentiles, deadline misses, integration steps whose subdivision hit ``MAX_SPLIT``, and the
+kernel's real-time factor."""
 
 
 def dynamic_tyre_load(tyre_defl: ArrayLike, kt: float) -> NDArray[np.float64]:

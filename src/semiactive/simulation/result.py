@@ -21,19 +21,9 @@ CONTRACT_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
-#: Units of the metrics :meth:`SimulationResult.from_run` adds to those of
-#: :func:`semiactive.metrics.compute_metrics` (:data:`semiactive.metrics.METRIC_UNITS`).
-RUN_METRIC_UNITS: dict[str, str] = {
-    "controller_step_us": "us",
-    "deadline_misses": "-",
-    "capped_steps": "-",
-    "realtime_factor": "-",
-}
-
-
 def metric_units() -> dict[str, str]:
     """Unit of every metric a simulation result can carry (compute_metrics' and the run's)."""
-    from semiactive.metrics import METRIC_UNITS
+    from semiactive.metrics.performance import METRIC_UNITS, RUN_METRIC_UNITS
 
     return {**METRIC_UNITS, **RUN_METRIC_UNITS}
 
@@ -77,7 +67,7 @@ class SimulationResult:
         Scalar metrics over t >= settle (see :data:`semiactive.metrics.METRIC_UNITS`) plus
         ``controller_step_us``, ``deadline_misses``, ``capped_steps`` (integration steps
         whose subdivision hit ``MAX_SPLIT``: 0 on a run within the accuracy rule) and
-        ``realtime_factor`` (:data:`RUN_METRIC_UNITS`).
+        ``realtime_factor`` (:data:`semiactive.metrics.performance.RUN_METRIC_UNITS`).
     config : dict
         The resolved configuration (models, controller, road, settings, integration step).
     latency_s : ndarray
