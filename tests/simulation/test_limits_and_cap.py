@@ -15,11 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from semiactive._layout import unpack
 from semiactive.control.base import Controller
 from semiactive.errors import SimulationDiverged
 from semiactive.models.damper import SpencerDamper
 from semiactive.simulation import SimulationConfig, run, simulate
 from semiactive.simulation.batch import simulate_batch
+from semiactive.simulation.kernels import Limits
 from semiactive.simulation.plant import DISP_LIMIT, DIVERGENCE_FACTOR, resolve
 from semiactive.simulation.stepper import QuarterCarSim
 
@@ -64,17 +66,20 @@ def test_disp_limit_rule():
     assert plant.disp_limit() == pytest.approx(20 * 0.037)  # the rig: 0.74 m, not 10 m
     road = np.array([0.0, 0.3, -0.2])  # a road range larger than the stroke sets the scale
     assert plant.disp_limit(road) == pytest.approx(DIVERGENCE_FACTOR * 0.5)
-    lim = plant.limits(road)
-    assert lim.tolist()[:3] == [10.0, 10.0, 10.0]
+    lim = unpack(Limits, plant.limits(road))
+    assert lim == {"travel": 10.0, "tyre_compression": 10.0, "tyre_extension": 10.0,
+                   "z": plant.z_limit}  # fmt: skip
     phys, _, _ = resolve(SimulationConfig.build(vehicle="paper-sim-physical"))
-    assert np.isinf(phys.limits()[2])  # a flying wheel: ballistic, bounded by gravity
+    lim = unpack(Limits, phys.limits())
+    assert np.isinf(lim["tyre_extension"])  # a flying wheel: ballistic, bounded by gravity
+    assert lim["tyre_compression"] == lim["travel"] == pytest.approx(2.0)
 
 
 def _time_to_10m() -> float:
     """When the former fixed bound (|zs| or |zu| > 10 m) would have stopped the run [s]."""
     sim = QuarterCarSim(unstable(duration=60.0))
     sim.reset()
-    sim.limits = np.full(4, np.inf)  # no bound: let it grow
+    sim.limits = np.full(Limits.size, np.inf)  # no bound: let it grow
     while True:
         sim.step(0.0)
         if not np.max(np.abs(sim.state[:2])) <= DISP_LIMIT:
