@@ -238,7 +238,8 @@ def plot_result_file(
     Parameters
     ----------
     path : str or os.PathLike
-        Result file (``.h5``, ``.hdf5``, ``.csv`` or ``.parquet``).
+        Result file (``.h5``, ``.hdf5``, ``.csv`` or ``.parquet``), or a rig recording
+        (``.rec``, read by :func:`semiactive.io.results.read_table`).
     out_dir : str or os.PathLike
         Output directory, created if needed; existing images are replaced atomically.
     columns : sequence of str, optional

@@ -152,7 +152,8 @@ def test_result_table_to_pandas_and_save(tmp_path, columns) -> None:
 
 def test_versions() -> None:
     v = versions()
-    assert set(v) == {"python", "numpy", "scipy", "numba", "semiactive", "platform"}
+    assert set(v) == {"python", "numpy", "scipy", "numba", "semiactive", "platform",
+                      "source_hash", "source_version"}  # fmt: skip
     assert v["semiactive"] == semiactive.__version__
     assert v["numpy"] == np.__version__
     json.dumps(v)

@@ -53,6 +53,7 @@ from semiactive.io.atomic import atomic_path, atomic_write_text
 
 __all__ = [
     "FORMAT",
+    "READ_SUFFIXES",
     "SUFFIXES",
     "ResultFileError",
     "ResultTable",
@@ -68,6 +69,12 @@ FORMAT = "semiactive.result-table/1"
 #: Supported suffixes (lower case).
 SUFFIXES = (".h5", ".hdf5", ".csv", ".parquet")
 _VALID_SUFFIXES = "one of .h5, .hdf5, .csv, .parquet"
+
+#: Suffixes :func:`read_table` also reads: ``.rec`` is the rig's streamed companion file
+#: (:mod:`semiactive.rig.recording`), complete or cut short by a crash; it is never written
+#: by :func:`write_table`.
+RECORDING_SUFFIX = ".rec"
+READ_SUFFIXES = SUFFIXES + (RECORDING_SUFFIX,)
 
 _H5_COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
 _CSV_FLOAT_FORMAT = "%.17g"  # 17 significant digits: every float64 round-trips exactly
@@ -515,7 +522,11 @@ def read_table(path: str | os.PathLike[str]) -> ResultTable:
     ----------
     path : str or os.PathLike
         File ending in ``.h5``, ``.hdf5``, ``.csv`` or ``.parquet``.  A csv without its
-        sidecar yields empty units and metadata.
+        sidecar yields empty units and metadata.  A rig recording ``<record>.rec`` (the
+        companion file streamed during ``semiactive rig run``, complete or cut short by a
+        crash) reads as the result table ``semiactive rig recover`` would write, with
+        ``metadata["recording"]`` giving the rows read and the bytes of a cut last row
+        (``partial_row_bytes``, ignored).
 
     Returns
     -------
@@ -530,7 +541,15 @@ def read_table(path: str | os.PathLike[str]) -> ResultTable:
         If the file is unreadable, truncated or inconsistent with its sidecar.
     """
     p = Path(path)
-    suffix = _suffix(p, "path")
+    if p.suffix.lower() == RECORDING_SUFFIX:
+        # The rig's companion file (also one cut by kill -9): converted on the fly by the
+        # rig's own reader, the same conversion as ``semiactive rig recover``.
+        from semiactive.rig.recording import read_as_result
+
+        return read_as_result(p)
+    if p.suffix.lower() not in SUFFIXES:
+        raise ConfigError("path", str(p), _VALID_SUFFIXES + ", or a rig recording .rec")
+    suffix = p.suffix.lower()
     if not p.is_file():
         raise ConfigError("path", str(p), "an existing result file")
     if suffix in (".h5", ".hdf5"):

@@ -18,7 +18,10 @@ then     rows of ``len(columns)`` little-endian float64, appended; a partial las
 
 :func:`read_recording` reads it as a :class:`~semiactive.io.results.ResultTable` (so
 :func:`semiactive.plotting.plot_timeseries` and pandas work on it), and
-:func:`recover` converts it to the regular result file (``semiactive rig recover``).  At the
+:func:`recover` converts it to the regular result file (``semiactive rig recover``);
+:func:`semiactive.io.results.read_table` reads a ``.rec`` path directly (through
+:func:`read_as_result`), so ``semiactive plot runs/NAME.h5.rec`` and the Python API work on
+a recording, also one cut short by kill -9.  At the
 end of a normal run the runtime writes the ``--record`` file itself (same format as
 ``simulate``: :func:`semiactive.io.results.write_table`) and keeps the companion.
 """
@@ -147,8 +150,32 @@ def read_recording(path: str | os.PathLike[str]) -> ResultTable:
     arr = np.frombuffer(body[: n * 8 * len(cols)], dtype="<f8").reshape(n, len(cols))
     columns = {c: np.ascontiguousarray(arr[:, i]) for i, c in enumerate(cols)}
     meta = dict(header.get("metadata", {}))
-    meta["recording"] = {"format": header.get("format"), "rows": n, "complete": False}
+    meta["recording"] = {"format": header.get("format"), "rows": n, "complete": False,
+                         "partial_row_bytes": len(body) - n * 8 * len(cols)}  # fmt: skip
     return ResultTable(columns=columns, units=header.get("units", {}), metadata=meta)
+
+
+def read_as_result(path: str | os.PathLike[str]) -> ResultTable:
+    """A companion file (complete or cut by a crash) as a result table in ``simulate``'s format.
+
+    The conversion of :func:`recover` without writing a file: what
+    :func:`semiactive.io.results.read_table` returns for a ``.rec`` path, so
+    ``semiactive plot runs/x.h5.rec`` and the Python API read a recording directly.  The
+    metrics use the run's ``settle`` (clipped to the recorded length) and carry no ``loop``
+    block (the loop statistics are only known at the end of a run).
+
+    Raises
+    ------
+    ConfigError
+        The file does not exist (field ``path``).
+    ResultFileError
+        Not a rig recording.
+    """
+    rec = read_recording(path)
+    settle = float(rec.metadata.get("run", {}).get("settle", 0.0) or 0.0)
+    t = rec["t"] if "t" in rec.columns else np.zeros(0)
+    span = float(t[-1] - t[0]) if len(t) >= 2 else 0.0
+    return to_result_table(rec, settle=min(settle, max(span - 1.0, 0.0)), stroke=None)
 
 
 #: Result columns (``simulate``'s contract names) and where each comes from in a recording.
@@ -211,7 +238,5 @@ def to_result_table(rec: ResultTable, settle: float = 0.0, stroke: float | None 
 
 def recover(rec_path: str | os.PathLike[str], out: str | os.PathLike[str]) -> Path:
     """Convert a companion file (e.g. after a crash) to a result file (.h5/.csv/.parquet)."""
-    rec = read_recording(rec_path)
-    run = rec.metadata.get("run", {})
-    table = to_result_table(rec, settle=run.get("settle", 0.0), stroke=None)
+    table = read_as_result(rec_path)
     return write_table(out, table.columns, table.units, table.metadata)
