@@ -4,11 +4,14 @@ Per tick (all buffers preallocated, the garbage collector off during the run):
 
 1. ``backend.read`` waits for the rig's next sample (the rig's sample clock paces the loop,
    as with NI's hardware-timed single point);
-2. :func:`control_tick` (compiled) calibrates the raw inputs, checks them (NaN, out of
+2. :func:`control_compute` (compiled) calibrates the raw inputs, checks them (NaN, out of
    range, stuck, travel and acceleration limits), builds the controller's measurement
    vector, runs the built-in controller's compiled step
-   (:func:`semiactive.control.dispatch.controller_step`, the same as in ``simulate``),
-   applies the safe-output rule and writes the tick's record row;
+   (:func:`semiactive.control.dispatch.controller_step`, the same as in ``simulate``) and
+   writes the tick's record row; the runtime then compares the time since the sample's
+   arrival with the step budget (overrun), and :func:`safe_output` (compiled) applies the
+   safe-output rule, which gives the command to send (:func:`control_tick` is the two
+   halves in one call, without a budget);
 3. the valve state comes from the precomputed disturbance pattern;
 4. ``backend.write`` sends the outputs; the row goes to a ring buffer that a recorder thread
    drains to disk (:mod:`semiactive.rig.recording`).
@@ -25,11 +28,16 @@ other state sends damper 0 and valve exhaust, STOPPING/FAULT with ``CMD_STOP``, 
 limits or when the rig reports SAFE by itself (its watchdog), after
 ``safety.fault_ticks`` consecutive faulty ticks, and when the rig stays silent.
 
-Safe-output rule: a faulty tick (lost sample, NaN or out-of-range input, stuck sensor,
-non-finite controller output) does not run the controller; it holds the last valid command
-for at most ``safety.hold_ticks`` ticks, then sends 0.  A command is finite by construction
-(checked before it is packed).  Faults are counted per kind; an overrun (a tick whose
-compute time exceeds ``safety.overrun_fraction`` of the period) is counted too.
+Safe-output rule (:func:`safe_output`): a faulty tick (lost sample, NaN or out-of-range
+input, stuck sensor: the controller does not run; non-finite controller output; overrun)
+sends no new command; it holds the last valid command for at most ``safety.hold_ticks``
+consecutive faulty ticks, then sends 0, and ``safety.fault_ticks`` consecutive faulty ticks
+enter FAULT.  An overrun is a tick whose controller step (from the sample's arrival to the
+controller's output) takes longer than ``safety.overrun_fraction`` of the period: it is
+decided before the write, so the late command is never sent (the controller's state has
+advanced; its output is dropped).  A command is finite by construction (checked again
+before it is packed).  Faults are counted per kind and recorded as bits in the ``faults``
+column of every row; ``controller_us`` records the step's time.
 """
 
 from __future__ import annotations
@@ -124,6 +132,8 @@ FAULT_NAMES = ("lost", "nan", "out_of_range", "stuck", "travel", "acceleration",
 TIMEOUT, END = -1, -2
 F_INPUT = F_LOST | F_NAN | F_RANGE | F_STUCK  # the controller does not run on these
 F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
+#: A tick with one of these sends no new command (the safe-output rule holds the last one).
+F_HOLD = F_INPUT | F_NONFINITE | F_OVERRUN
 
 #: Runtime state of the safe-output rule and the stuck detector.
 RtState = layout(
@@ -170,9 +180,15 @@ def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str
 
 
 @numba.njit(cache=True)
-def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
-                 fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
-    """One control tick; returns the fault bits and writes ``row`` (:data:`RecRow`).
+def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
+                    fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
+    """The first half of a control tick: inputs, fault checks, estimator, controller step.
+
+    Returns the fault bits and writes ``row`` (:data:`RecRow`); ``row[voltage]`` holds the
+    controller's output clipped to ``[0, v_max]`` (NaN when it did not run or returned a
+    non-finite value) until :func:`safe_output` replaces it by the voltage applied.  The
+    runtime times this call and flags :data:`F_OVERRUN` before :func:`safe_output`, so a late
+    command is never sent.
 
     Parameters
     ----------
@@ -195,7 +211,7 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
     kind, fp, ip, cst, log :
         Built-in controller (see :mod:`semiactive.control.dispatch`).
     row : ndarray
-        Record row, written in place (``voltage`` and ``command`` are the outputs).
+        Record row, written in place.
     run_controller : bool
         False in the safe states: the outputs are 0 whatever the inputs.
     efp, est, eo : ndarray
@@ -275,16 +291,45 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
     row[RecRow.road] = cal[Q_PLATE] if np.isfinite(cal[Q_PLATE]) else meas[M.ROAD]
     row[RecRow.voltage_eff] = meas[M.U_EFF]
     v_max = lim[RtLimits.v_max]
-    ok = False
-    u = 0.0
+    u = np.nan
     row[RecRow.controller_us] = np.nan
     if run_controller and (faults & F_INPUT) == 0:
         u = controller_step(kind, fp, ip, cst, meas, log)
         if np.isfinite(u):
-            ok = True
             u = min(max(u, 0.0), v_max)
         else:
+            u = np.nan
             faults |= F_NONFINITE
+    row[RecRow.voltage] = u
+    return faults
+
+
+@numba.njit(cache=True)
+def safe_output(run_controller, faults, lim, rs, row):
+    """The safe-output rule: the voltage and driver command of a tick (the second half).
+
+    A tick whose controller output is valid (finite, no fault of :data:`F_HOLD`) applies it
+    and makes it the last valid command; a faulty tick holds the last valid command for at
+    most ``lim[hold_ticks]`` consecutive faulty ticks, then applies 0; the safe states
+    (``run_controller`` False) apply 0.  Writes ``row[voltage]`` [V] (the damper voltage
+    applied) and ``row[command]`` (the driver command [V] written to the rig), updates
+    ``rs`` (last valid, hold and bad-run counters; the voltage seen by the estimator next
+    tick) and returns the command.
+
+    Parameters
+    ----------
+    run_controller : bool
+        False in the safe states.
+    faults : int
+        Fault bits of the tick (:func:`control_compute`, plus :data:`F_OVERRUN`).
+    lim, rs : ndarray
+        :data:`RtLimits`; :data:`RtState` (in place).
+    row : ndarray
+        Record row: ``row[voltage]`` is the controller's output on entry.
+    """
+    v_max = lim[RtLimits.v_max]
+    u = row[RecRow.voltage]
+    ok = run_controller and (faults & F_HOLD) == 0 and np.isfinite(u)
     if not run_controller:
         u = 0.0
         rs[RtState.last_valid] = 0.0
@@ -309,6 +354,21 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
     row[RecRow.voltage] = u
     row[RecRow.command] = cmd
     rs[RtState.v_prev] = u
+    return cmd
+
+
+@numba.njit(cache=True)
+def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
+                 fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
+    """One control tick without a time budget: :func:`control_compute` then :func:`safe_output`.
+
+    Returns the fault bits and writes ``row`` (:data:`RecRow`; ``voltage`` and ``command``
+    are the outputs).  The parameters are those of :func:`control_compute`.  The runtime
+    calls the two halves itself, to check the step's time between them.
+    """
+    faults = control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
+                             meas, kind, fp, ip, cst, log, row, run_controller, efp, est, eo)  # fmt: skip
+    safe_output(run_controller, faults, lim, rs, row)
     return faults
 
 
@@ -385,10 +445,11 @@ def _percentiles(x: np.ndarray) -> dict[str, float]:
 
 
 def _warm_up(args: tuple) -> None:
-    # Compile/load control_tick before the clock starts, on copies (no controller state
-    # changes).
+    # Compile/load both halves of the tick before the clock starts, on copies (no
+    # controller state changes).
     copies = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
-    control_tick(*copies)
+    faults = control_compute(*copies)
+    safe_output(copies[18], faults | F_OVERRUN, copies[9], copies[10], copies[17])
 
 
 def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
@@ -560,9 +621,16 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             t_arr = time.perf_counter_ns()
             row = rows[ring.written % cap]
             running = sm.state == State.RUNNING
-            faults = control_tick(have, chan, truth, k * period, qcode, scale, offset, vmin,
-                                  vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log, row,
-                                  running, efp, est, eo)  # fmt: skip
+            faults = control_compute(have, chan, truth, k * period, qcode, scale, offset,
+                                     vmin, vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log,
+                                     row, running, efp, est, eo)  # fmt: skip
+            t_ctrl = time.perf_counter_ns()
+            # An overrun is decided here, before anything is sent: a step that took longer
+            # than its budget has a late command, which the safe-output rule replaces.
+            if send and backend.paced and t_ctrl - t_arr > budget_ns:
+                faults |= F_OVERRUN
+            safe_output(running, faults, lim, rs, row)
+            row[RecRow.controller_us] = (t_ctrl - t_arr) * 1e-3
             if have and backend.late_commands != prev_late:
                 faults |= F_LATE
                 prev_late = backend.late_commands
@@ -585,8 +653,6 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             if send:
                 backend.write(cmd, valve, flags, int(sm.state))
             t_done = time.perf_counter_ns()
-            if send and backend.paced and t_done - t_arr > budget_ns:
-                faults |= F_OVERRUN
             if have and k > 0 and backend.paced:
                 pe[k] = (backend.arrival_ns - prev_arr) * 1e-3 - period * 1e6
             if have:
