@@ -12,55 +12,12 @@ import time
 
 import numpy as np
 import pytest
+from tests.rig.fake_rig import CFG, FakeRig
 
-from semiactive.rig import protocol as W
 from semiactive.rig import runtime as R
-from semiactive.rig.backends import Backend
-from semiactive.rig.config import RigConfig
 
-CFG = RigConfig.load("paper-rig")
 CTRL = "skyhook:mode=continuous,c_sky=2000"  # a voltage that moves with the body velocity
 SLOW = set(range(40, 48)) | {80}  # ticks whose controller step sleeps past its budget
-
-
-class FakeRig(Backend):
-    """A paced rig in process: every read returns the next tick at once; writes are kept."""
-
-    name = "fake"
-    provides_truth = True
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.k = 0
-        self.writes: list[tuple[float, int, int, int]] = []
-
-    def _fill(self, chan, truth):
-        t = self.k * CFG.period
-        chan[:] = np.nan
-        chan[:4] = [0.5 * np.sin(9 * t), 0.3 * np.cos(7 * t), 2 * np.sin(5 * t), 1.0 + 0.1 * t]
-        truth[:] = 0.0
-        truth[2] = 0.05 + 0.04 * np.sin(40 * t)  # body velocity: skyhook's output moves
-        truth[3] = 0.0
-
-    def start(self, period):
-        self.k, self.seq = 0, 0
-        self.arrival_ns = time.perf_counter_ns()
-
-    def first_sample(self, chan, truth):
-        self._fill(chan, truth)
-
-    def read(self, chan, truth):
-        self.k += 1
-        self.seq = self.k
-        self.arrival_ns = time.perf_counter_ns()
-        self.rig_state = W.RIG_ACTIVE
-        self._fill(chan, truth)
-        return 0
-
-    def write(self, damper_cmd, valve, flags, host_state):
-        self.writes.append((damper_cmd, valve, flags, host_state))
-        if flags & W.CMD_STOP:
-            self.rig_state = W.RIG_SAFE
 
 
 @pytest.fixture

@@ -44,6 +44,9 @@ class Backend(ABC):
     name = "backend"
     #: True when :meth:`read` fills the truth block (virtual rig).
     provides_truth = False
+    #: Extra record columns this backend provides per tick, ``(name, unit)`` pairs, filled
+    #: by :meth:`fill_extra` (the replay backend's recorded commands); none by default.
+    extra_columns: tuple[tuple[str, str], ...] = ()
 
     def __init__(self) -> None:
         self.seq = -1  # sequence number of the last sample read
@@ -70,6 +73,9 @@ class Backend(ABC):
     @abstractmethod
     def write(self, damper_cmd: float, valve: int, flags: int, host_state: int) -> None:
         """Send the outputs of the current tick (``damper_cmd`` is finite by contract)."""
+
+    def fill_extra(self, k: int, out: np.ndarray) -> None:  # noqa: B027 - optional
+        """Write the :attr:`extra_columns` of tick ``k`` (0 = the first sample) into ``out``."""
 
     def close(self) -> None:  # noqa: B027 - optional
         """Release the connection (outputs must already be safe)."""
@@ -294,10 +300,19 @@ class ReplayBackend(Backend):
 
     The raw inputs and truth of every recorded tick are replayed as fast as possible
     (``paced=False``): the controller sees exactly what it saw on the rig, so a controller
-    change can be debugged offline.  Commands are accepted and discarded.
+    change can be debugged offline.  The new commands are not sent anywhere; the recorded
+    ones go into the replayed run beside them, as the columns ``command_recorded`` (driver
+    command [V]), ``voltage_recorded`` (damper voltage [V]) and ``faults_recorded`` (fault
+    bits) of :data:`EXTRA_COLUMNS`, row for row (tick k of the replay is recorded tick k,
+    lost ticks included; NaN where the recording has no such column).  Compare
+    ``command`` with ``command_recorded`` to see what a controller change does.
     """
 
     name = "replay"
+    #: The recorded columns kept in a replayed run: (new column, unit, recorded column).
+    EXTRA_COLUMNS = (("command_recorded", "V", "command"), ("voltage_recorded", "V", "voltage"),
+                     ("faults_recorded", "-", "faults"))  # fmt: skip
+    extra_columns = tuple((name, unit) for name, unit, _ in EXTRA_COLUMNS)
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         super().__init__()
@@ -318,6 +333,11 @@ class ReplayBackend(Backend):
             table["seq"].astype(np.int64) if "seq" in table.columns else np.arange(len(self.chan))
         )
         self.lost_flags = table["lost"] if "lost" in table.columns else np.zeros(len(self.chan))
+        nan = np.full(len(self.chan), np.nan)
+        self.recorded = np.column_stack([
+            np.asarray(table[src], dtype=float) if src in table.columns else nan
+            for _, _, src in self.EXTRA_COLUMNS
+        ])  # fmt: skip
         self.metadata = table.metadata
         self.path = p
         self.i = 0
@@ -357,6 +377,13 @@ class ReplayBackend(Backend):
 
     def write(self, damper_cmd: float, valve: int, flags: int, host_state: int) -> None:
         """Discarded (nothing to actuate)."""
+
+    def fill_extra(self, k: int, out: np.ndarray) -> None:
+        """The recorded command, voltage and fault bits of tick ``k`` (NaN past the end)."""
+        if 0 <= k < len(self.recorded):
+            out[:] = self.recorded[k]
+        else:
+            out[:] = np.nan
 
     def info(self) -> dict[str, Any]:
         return {"name": self.name, "path": str(self.path)}

@@ -544,6 +544,12 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     truth = np.full(W.N_TRUTH, np.nan)
     cols, units = record_columns(ctrl.log_names)
     n_log = len(ctrl.log_names)
+    # the backend's own columns follow the controller logs (replay: the recorded commands)
+    extra = tuple(getattr(backend, "extra_columns", ()))
+    n_extra = len(extra)
+    cols += [name for name, _ in extra]
+    units.update(dict(extra))
+    x0 = RecRow.size + n_log
     ring = Ring(len(cols))
     efp, est, eo = ea.fp, ea.state, ea.out
     _warm_up((True, chan, truth, 0.0, qcode, scale, offset, vmin, vmax, lim, rs, meas,
@@ -668,6 +674,8 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             row[RecRow.valve] = valve
             if n_log:
                 row[RecRow.size : RecRow.size + n_log] = log[:n_log]
+            if n_extra:
+                backend.fill_extra(k, row[x0 : x0 + n_extra])
             ring.written += 1
             if faults:
                 for b in range(len(FAULT_NAMES)):
