@@ -12,6 +12,14 @@
 ``GET /api/options``                     controllers with options, presets, backends
 ``POST /api/uploads?name=N``             road CSV body -> ``{"road": "file:..."}``
 ``GET /api/files/{path}``                a file of the results folder (downloads)
+``POST /api/studies``                    JSON: ``{"kind": "sweep", "study": TOML text,
+                                         "out", "workers", "resume"}`` or ``{"kind":
+                                         "reproduce", "out", "quick"}`` -> ``{"id",
+                                         "runs"}``; 422 bad input, 409 one already running
+``GET /api/studies``                     the server's study jobs
+``GET /api/studies/{id}``                state, done/total runs, result link, log tail
+``POST /api/studies/{id}/stop``          stop (as Ctrl-C: finished runs are kept)
+``GET /api/study-files``                 study TOMLs offered by the page (name -> text)
 =======================================  ===================================================
 """
 
@@ -131,6 +139,48 @@ def make_router(manager: RunManager) -> APIRouter:
         except SemiactiveError as exc:
             return _error(exc)
         return JSONResponse({"road": f"file:{path}"})
+
+    @router.post("/studies")
+    async def create_study(request: Request) -> JSONResponse:
+        from semiactive.app.study import StudyBusyError
+
+        try:
+            data = await request.json()
+        except ValueError:
+            return _error(ConfigError("request", "(body)", "a JSON object"))
+        try:
+            jid, job = manager.studies.submit(data)
+        except StudyBusyError as exc:
+            return _error(exc, 409)
+        except SemiactiveError as exc:
+            return _error(exc)
+        return JSONResponse({"id": jid, "kind": job.kind, "runs": job.planned}, status_code=201)
+
+    @router.get("/studies")
+    def list_studies() -> JSONResponse:
+        return JSONResponse({"studies": [manager.studies.summary(j) for j in manager.studies.jobs]})
+
+    @router.get("/studies/{job_id}")
+    def get_study(job_id: str) -> JSONResponse:
+        try:
+            return JSONResponse(json_safe(manager.studies.summary(job_id)))
+        except SemiactiveError as exc:
+            return _error(exc, 404)
+
+    @router.post("/studies/{job_id}/stop")
+    def stop_study(job_id: str) -> JSONResponse:
+        try:
+            job = manager.studies.get(job_id)
+        except SemiactiveError as exc:
+            return _error(exc, 404)
+        job.stop()
+        return JSONResponse({"id": job_id, "state": job.state})
+
+    @router.get("/study-files")
+    def study_files() -> JSONResponse:
+        from semiactive.app.study import study_choices
+
+        return JSONResponse(study_choices(manager.results))
 
     @router.get("/files/{path:path}", response_model=None)
     def files(path: str) -> FileResponse | JSONResponse:

@@ -453,6 +453,9 @@ class RunManager:
         self.results.mkdir(parents=True, exist_ok=True)
         self.backends = backends if backends is not None else default_backends()
         self.runs: dict[str, RunRecord] = {}
+        from semiactive.app.study import StudyManager
+
+        self.studies = StudyManager(self.results)  # reproduce and sweep jobs (study view)
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
         self._queue: list[str] = []
@@ -509,10 +512,11 @@ class RunManager:
         return run
 
     def stop_all(self) -> None:
-        """Stop every queued and running run (server shutdown)."""
+        """Stop every queued and running run and study job (server shutdown)."""
         for rid in list(self.runs):
             if self.runs[rid].state in ("queued", "running"):
                 self.stop(rid)
+        self.studies.stop_all()
 
     def wait(self, run_id: str, timeout: float = 60.0) -> RunRecord:
         """Block until the run has finished (tests and scripts); bounded by ``timeout`` [s]."""
