@@ -59,3 +59,38 @@ async def test_run_from_the_page_shows_metrics(user):
     found = await _wait_for(user, "metrics-json", timeout=60)
     shown = json.loads(next(iter(found)).text)
     assert shown["comfort"] and shown["rms_body_acc"] > 0
+
+
+SWEEP = """\
+[base]
+vehicle = "paper-sim"
+damper = "paper"
+road = "iso8608:class=C,speed=20"
+duration = 1.5
+settle = 0.25
+
+[grid]
+controller = ["passive", "skyhook"]
+"""
+
+
+async def test_sweep_bad_study_shows_the_cli_message(user):
+    await user.open("/")
+    user.find(marker="sweep-text").elements.pop().set_value(SWEEP.replace('"skyhook"', '"nope"'))
+    user.find(marker="sweep-start").click()
+    await user.should_see("unknown controller 'nope'")
+
+
+async def test_sweep_from_the_study_view_shows_progress_and_links_its_rows(user):
+    await user.open("/")
+    # the study file list offers the built-in example, loaded into the editor
+    pick = next(iter(user.find(marker="sweep-file").elements))
+    assert any(o.startswith("example") for o in pick.options)
+    user.find(marker="sweep-text").elements.pop().set_value(SWEEP)
+    user.find(marker="sweep-name").elements.pop().set_value("ui-sweep")
+    user.find(marker="sweep-start").click()
+    found = await _wait_for(user, "sweep-result", timeout=180)
+    link = next(iter(found))
+    assert link.props["href"] == "/api/files/ui-sweep/runs.parquet"
+    status = next(iter(user.find(marker="sweep-status").elements)).text
+    assert status == "done · 2/2 runs"

@@ -121,13 +121,17 @@ def test_sweep_from_the_api_runs_the_cli_sweep_and_links_its_rows(server):
 def test_a_study_stops_and_keeps_what_it_finished(server):
     import pandas as pd
 
-    long = STUDY.replace("duration = 1.5", "duration = 10.0").replace("seed = 3\n", "").replace(
-        '["passive", "skyhook"]', '["passive", "skyhook", "groundhook"]\nseed = [1, 2, 3, 4]')  # fmt: skip
+    # four runs of the online DE, one per Dask task: the first ends seconds before the last
+    long = (
+        STUDY.replace("duration = 1.5", "duration = 20.0").replace("seed = 3\n", "")
+        .replace('["passive", "skyhook"]', '["fuzzy-de-pid"]\nseed = [1, 2, 3, 4]')
+        + "\n[sweep]\ntask_seconds = 0.05\n"
+    )  # fmt: skip
     with httpx.Client(timeout=30) as c:
         r = c.post(f"{server.url}/api/studies", json={"study": long, "out": "sweeps/stopped"})
         assert r.status_code == 201, r.text
         jid = r.json()["id"]
-        assert r.json()["runs"] == 12
+        assert r.json()["runs"] == 4
         end = time.monotonic() + 180
         while (body := c.get(f"{server.url}/api/studies/{jid}").json())["done"] == 0:
             assert body["state"] == "running" and time.monotonic() < end, body
@@ -139,7 +143,7 @@ def test_a_study_stops_and_keeps_what_it_finished(server):
         assert c.get(f"{server.url}/api/studies/nope").status_code == 404
     # the finished runs are in runs.parquet (linked), the rest are not
     rows = pd.read_parquet(server.results / body["result"])
-    assert 1 <= len(rows) < 12 and rows["error"].isna().all()
+    assert 1 <= len(rows) < 4 and rows["error"].isna().all()
     # the sweep's own session (its Dask scheduler and workers) is gone too
     end = time.monotonic() + 30
     while _session(body["pid"]) and time.monotonic() < end:

@@ -533,6 +533,8 @@ class Panel:
 
     # -- study ------------------------------------------------------------------------------
     def _study_view(self) -> None:
+        from semiactive.app.study import EXAMPLE_SWEEP, study_choices
+
         with ui.card().classes("w-full sa-card p-3 gap-2"):
             ui.label("Paper study").classes("sa-title")
             ui.label("semiactive reproduce --quick: passive, skyhook, Fuzzy-PID and Fuzzy-DE-PID "
@@ -554,41 +556,109 @@ class Panel:
             )
             self.study_link = ui.column()
             self.study_log = ui.label("").classes("sa-mono whitespace-pre-wrap text-slate-600")
+        self.sweep_files = study_choices(self.m.results)
+        with ui.card().classes("w-full sa-card p-3 gap-2"):
+            ui.label("Sweep").classes("sa-title")
+            ui.label("semiactive sweep STUDY --out results/NAME: every combination of the study's "
+                     "[grid] (and [sample] draws), one row per run, on a Dask cluster of this "
+                     "machine bound to 127.0.0.1.").classes("text-sm")  # fmt: skip
+            with ui.row().classes("items-center gap-2 w-full"):
+                self.sweep_pick = (
+                    ui.select(list(self.sweep_files), label="study file",
+                              value=next(iter(self.sweep_files)), on_change=self._pick_study)
+                    .props("dense outlined").classes("w-96")
+                    .mark("sweep-file").props("data-testid=" + "sweep-file")
+                )  # fmt: skip
+                self.sweep_name = self._field("sweep folder", "sweep-1", "sweep-name").classes(
+                    "w-48"
+                )
+                self.sweep_workers = self._field("workers", 1, "sweep-workers").classes("w-24")
+                self.sweep_resume = ui.checkbox("resume").mark("sweep-resume")
+            self.sweep_text = (
+                ui.textarea("study (TOML)", value=EXAMPLE_SWEEP)
+                .props("outlined autogrow input-class=sa-mono").classes("w-full sa-mono")
+                .mark("sweep-text").props("data-testid=" + "sweep-text")
+            )  # fmt: skip
+            with ui.row().classes("items-center gap-2"):
+                ui.button("Start sweep", icon="grid_on", on_click=self._start_sweep)\
+                    .props("unelevated color=blue-8").mark("sweep-start").props("data-testid=" + "sweep-start")  # fmt: skip
+                ui.button("Stop sweep", icon="stop", on_click=self._stop_sweep).props(
+                    "flat color=red-8"
+                ).mark("sweep-stop")
+            self.sweep_bar = ui.linear_progress(value=0, show_value=False).props("size=8px")
+            self.sweep_status = (
+                ui.label("no sweep started")
+                .classes("sa-mono")
+                .mark("sweep-status")
+                .props("data-testid=" + "sweep-status")
+            )
+            self.sweep_link = ui.column()
+            self.sweep_log = ui.label("").classes("sa-mono whitespace-pre-wrap text-slate-600")
+        self.study_id: str | None = None
+        self.sweep_id: str | None = None
         ui.timer(1.0, self._study_tick)
 
-    def _start_study(self) -> None:
-        from semiactive.app.paths import output_stem
-        from semiactive.app.study import StudyJob
+    def _pick_study(self, e: Any) -> None:
+        self.sweep_text.value = self.sweep_files.get(e.value, self.sweep_text.value)
 
-        if self.study is not None and self.study.state == "running":
-            return
+    def _start_study(self) -> None:
         try:
-            folder = output_stem(self.m.results, self.study_name.value)
+            self.study_id, self.study = self.m.studies.submit(
+                {"kind": "reproduce", "out": self.study_name.value}
+            )
         except SemiactiveError as exc:
             self.study_status.text = str(exc)
             return
-        self.study = StudyJob(folder, quick=True, jobs=1)
         self.study_link.clear()
 
     def _stop_study(self) -> None:
         if self.study is not None:
             self.study.stop()
 
-    def _study_tick(self) -> None:
-        job = self.study
-        if job is None:
+    def _start_sweep(self) -> None:
+        try:
+            workers = int(str(self.sweep_workers.value).strip())
+        except ValueError:
+            self.sweep_status.text = (
+                f"workers: value {self.sweep_workers.value!r} is invalid; valid: an integer"
+            )
             return
-        done, total = job.progress()
-        self.study_bar.value = done / total if total else 0.0
-        self.study_status.text = f"{job.state} · {done}/{total} runs"
-        self.study_log.text = job.tail(6)
-        rep = job.report()
-        if rep is not None and not self.study_link.default_slot.children:
-            rel = rep.resolve().relative_to(self.m.results.resolve())
-            with self.study_link:
-                ui.link("open the study report", f"/api/files/{rel}", new_tab=True).mark(
-                    "study-report"
-                ).props("data-testid=" + "study-report")
+        req = {"kind": "sweep", "study": self.sweep_text.value, "out": self.sweep_name.value,
+               "workers": workers, "resume": bool(self.sweep_resume.value)}  # fmt: skip
+        try:
+            self.sweep_id, _ = self.m.studies.submit(req)
+        except SemiactiveError as exc:
+            self.sweep_status.text = str(exc)
+            return
+        self.sweep_link.clear()
+
+    def _stop_sweep(self) -> None:
+        if self.sweep_id is not None:
+            self.m.studies.get(self.sweep_id).stop()
+
+    def _study_tick(self) -> None:
+        for jid, bar, status, log, link, label in (
+            (self.study_id, self.study_bar, self.study_status, self.study_log, self.study_link,
+             "open the study report"),
+            (self.sweep_id, self.sweep_bar, self.sweep_status, self.sweep_log, self.sweep_link,
+             "download the sweep's rows (runs.parquet)"),
+        ):  # fmt: skip
+            if jid is None:
+                continue
+            info = self.m.studies.summary(jid)
+            done, total = info["done"], info["total"]
+            bar.value = done / total if total else 0.0
+            status.text = f"{info['state']} · {done}/{total} runs"
+            log.text = info["log"]
+            if info["link"] and not link.default_slot.children:
+                mark = "study-report" if info["kind"] == "reproduce" else "sweep-result"
+                with link:
+                    ui.link(label, info["link"], new_tab=True).mark(mark).props(
+                        "data-testid=" + mark
+                    )
+                    if info["kind"] == "sweep":
+                        ui.label(f"rows: {info['result']}  ·  compare: semiactive compare "
+                                 f"{self.m.results / info['folder']}").classes("sa-mono text-sm")  # fmt: skip
 
 
 def register(manager: RunManager) -> None:
