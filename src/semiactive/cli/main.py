@@ -255,7 +255,9 @@ def road_cmd(
 @app.command("plot")
 @handle_errors
 def plot_cmd(
-    file: Annotated[Path, typer.Argument(help="Result file (.h5, .csv, .parquet) or a rig recording (.rec).")],
+    file: Annotated[
+        Path, typer.Argument(help="Result file (.h5, .csv, .parquet) or a rig recording (.rec).")
+    ],
     out: Annotated[Path, Opt(help="Output folder for PNG figures.")] = Path("figures"),
 ) -> None:
     """Draw the time histories and PSDs of a result file to PNG."""
