@@ -83,9 +83,15 @@ max_volts = 10.0
 [shaker]                    # pneumatic cylinder on a 3/2-way on/off valve (ours, RIG.md 3)
 valve_line = "port0/line0"  # DAQ digital output line
 stroke = 0.04               # plate travel between the end stops [m] (ours; see below)
-# Table 5's 9 cm is the cylinder's stroke: 9 cm valve steps at 2 Hz, next to this car's body
-# mode (1.75 Hz), drive the travel beyond the damper's 74 mm stroke, so the end stop is set
-# at 4 cm here (passive travel <= 34 mm at 2 Hz).
+# Paper Table 5: 9 cm plate travel at 2 Hz.  Set to 4 cm here, deliberately: on this rig
+# model a 2 Hz valve pattern (next to the car's 1.75 Hz body mode) drives the plate from end
+# stop to end stop, and with 9 cm the suspension travel exceeds the damper's 74 mm stroke
+# (+-37 mm).  Virtual rig, noise off, damper at 0 V, sine:frequency=2, t >= 2 s:
+#   stroke 0.04: peak |travel| 33.8 mm (inside +-37 mm), RMS body acc 5.9 m/s^2
+#   stroke 0.09: peak |travel| 58 mm (the LVDT clips at +-37 mm), RMS body acc 10.6 m/s^2;
+#                with the [safety] below the run FAULTs on travel at the first step (0.15 s)
+# The paper's rig may differ (car mass, valve timing, plate end cushions; not given).  For
+# the paper's value set stroke = 0.09 and lower the valve frequency or raise the limits.
 bore = 0.1                  # piston diameter [m]
 plate_mass = 20.0           # [kg]
 supply_pressure = 6.0e5     # gauge [Pa]
