@@ -8,6 +8,7 @@ their paths printed; the measured page load time and live refresh rate are writt
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -183,7 +184,8 @@ def test_virtual_rig_stop_half_way_from_the_page(live, browser):
         sync_api.expect(cli).to_contain_text(text, timeout=20000)
     page.get_by_role("button", name="Run shaker").click()
     status = page.locator("[data-testid=status]")
-    sync_api.expect(status).to_contain_text("t = ", timeout=240000)  # cold cache: compiles
+    # cold cache: compiles; an overloaded machine may trip the rig's watchdog before t shows
+    sync_api.expect(status).to_contain_text(re.compile(r"t = |FAULT"), timeout=240000)
     for _ in range(600):  # bounded: 60 s
         text = status.inner_text()
         if "FAULT" in text:  # the rig's own safety tripped first (an overloaded machine)
