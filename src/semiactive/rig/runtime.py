@@ -8,8 +8,8 @@ Per tick (all buffers preallocated, the garbage collector off during the run):
    range, stuck, travel and acceleration limits), builds the controller's measurement
    vector, runs the built-in controller's compiled step
    (:func:`semiactive.control.dispatch.controller_step`, the same as in ``simulate``) and
-   writes the tick's record row; the runtime then compares the time since the sample's
-   arrival with the step budget (overrun), and :func:`safe_output` (compiled) applies the
+   writes the tick's record row; the runtime then compares the time since the tick began
+   (the sample just read) with the step budget (overrun), and :func:`safe_output` (compiled) applies the
    safe-output rule, which gives the command to send (:func:`control_tick` is the two
    halves in one call, without a budget);
 3. the valve state comes from the precomputed disturbance pattern;
@@ -32,8 +32,8 @@ Safe-output rule (:func:`safe_output`): a faulty tick (lost sample, NaN or out-o
 input, stuck sensor: the controller does not run; non-finite controller output; overrun)
 sends no new command; it holds the last valid command for at most ``safety.hold_ticks``
 consecutive faulty ticks, then sends 0, and ``safety.fault_ticks`` consecutive faulty ticks
-enter FAULT.  An overrun is a tick whose controller step (from the sample's arrival to the
-controller's output) takes longer than ``safety.overrun_fraction`` of the period: it is
+enter FAULT.  An overrun is a tick whose controller step (from the start of the tick, the sample
+just read, to the controller's output) takes longer than ``safety.overrun_fraction`` of the period: it is
 decided before the write, so the late command is never sent (the controller's state has
 advanced; its output is dropped).  A command is finite by construction (checked again
 before it is packed).  Faults are counted per kind and recorded as bits in the ``faults``
