@@ -91,7 +91,7 @@ def test_an_overrunning_step_sends_the_held_command_never_the_late_one(slow_cont
     assert np.isfinite(tab["controller_us"]).all() and (tab["controller_us"][run] > 4000).all()
 
 
-def test_the_virtual_run_path_compiles_both_halves():
+def test_control_tick_is_its_two_halves():
     # control_tick (one call, no budget) equals the two halves the runtime calls
     from tests.rig.test_control_tick import Tick
 
