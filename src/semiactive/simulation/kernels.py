@@ -71,7 +71,7 @@ STATUS_OK = -1
 #: even after the largest subdivision; reported as the ``capped_steps`` metric).
 RunCount = layout("RunCount", capped_steps=1)
 #: Divergence bounds of a run [m] (:meth:`semiactive.simulation.plant.Plant.limits`): the
-#: suspension travel |zs - zu|, the tyre compression zr - zu and extension zu - zr, and |z|.
+#: suspension travel ``|zs - zu|``, the tyre compression zr - zu and extension zu - zr, and ``|z|``.
 Limits = layout("Limits", travel=1, tyre_compression=1, tyre_extension=1, z=1)
 
 
@@ -212,8 +212,8 @@ def state_out_of_bounds(s, zr, lim):
     """True when the car or z leave physically possible bounds (divergence).
 
     ``lim`` (:data:`Limits`, :meth:`semiactive.simulation.plant.Plant.limits`) bounds the
-    suspension travel |zs - zu|, the tyre compression zr - zu and extension zu - zr over
-    the road height ``zr`` [m], and |z| [m].  Travel and tyre deflection together bound zs
+    suspension travel ``|zs - zu|``, the tyre compression zr - zu and extension zu - zr over
+    the road height ``zr`` [m], and ``|z|`` [m].  Travel and tyre deflection together bound zs
     and zu, so a blow-up of the car shows in one of them.
     """
     e = s[ZU] - zr

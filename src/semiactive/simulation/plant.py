@@ -27,7 +27,7 @@ from semiactive.sensing.mode import SensingMode
 from semiactive.simulation.config import SimulationConfig
 
 DISP_LIMIT = 10.0
-"""Former fixed divergence bound of |zs|, |zu| [m]; kept for old imports only: the loops use
+"""Former fixed divergence bound of ``|zs|``, ``|zu|`` [m]; kept for old imports only: the loops use
 :meth:`Plant.disp_limit`, scaled to the car and the road."""
 DIVERGENCE_FACTOR = 20.0
 """Multiple of the car's length scale (:meth:`Plant.disp_limit`) beyond which a run has
@@ -76,8 +76,8 @@ class Plant:
         return 0.0 if self.damper is None else self.damper.v_max
 
     def disp_limit(self, road: np.ndarray | None = None) -> float:
-        """Divergence bound of the suspension travel |zs - zu| and the tyre deflection
-        |zu - zr| [m]: :data:`DIVERGENCE_FACTOR` times the largest length of the run,
+        """Divergence bound of the suspension travel ``|zs - zu|`` and the tyre deflection
+        ``|zu - zr|`` [m]: :data:`DIVERGENCE_FACTOR` times the largest length of the run,
         ``max(stroke, static tyre deflection, road range)``.
 
         Why this rule: the travel of a physical car stays within a few of these lengths
@@ -110,7 +110,7 @@ class Plant:
         """Packed divergence bounds of a run (:data:`semiactive.simulation.kernels.Limits`):
         travel and tyre compression :meth:`disp_limit`, tyre extension the same for the
         linear tyre and unbounded for ``contact = unilateral`` (see :meth:`disp_limit`),
-        |z| :attr:`z_limit`."""
+        ``|z|`` :attr:`z_limit`."""
         from semiactive.simulation.kernels import Limits
 
         d = self.disp_limit(road)
