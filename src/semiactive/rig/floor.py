@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.rig.timing import percentiles
+
 _CLOCK = r"""
 import socket, sys, time
 port, n, period = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
@@ -38,11 +40,6 @@ for k in range(1, n + 1):
     except BlockingIOError:
         pass
 """
-
-
-def _pct(x: np.ndarray) -> dict[str, float]:
-    return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
-            "max": float(x.max())}  # fmt: skip
 
 
 def platform_floor(duration: float = 10.0, period: float = 1e-3) -> dict[str, Any]:
@@ -92,7 +89,7 @@ def platform_floor(duration: float = 10.0, period: float = 1e-3) -> dict[str, An
     err = np.abs(np.diff(arr) * 1e-3 - period * 1e6)
     return {
         "ticks": int(got),
-        "period_error_us": _pct(err),
-        "latency_us": _pct((arr - sent) * 1e-3),
+        "period_error_us": percentiles(err),
+        "latency_us": percentiles((arr - sent) * 1e-3),
         "late_fraction": float(np.mean(err > period * 1e6 / 2)),
     }

@@ -436,14 +436,6 @@ class RigRun:
         return self.table.metadata["metrics"]
 
 
-def _percentiles(x: np.ndarray) -> dict[str, float]:
-    x = np.abs(x[np.isfinite(x)])
-    if x.size == 0:
-        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
-    p50, p99 = np.percentile(x, [50, 99])
-    return {"p50": float(p50), "p99": float(p99), "max": float(x.max())}
-
-
 def _warm_up(args: tuple) -> None:
     # Compile/load both halves of the tick before the clock starts, on copies (no
     # controller state changes).
@@ -508,7 +500,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         to_result_table,
     )
     from semiactive.rig.sensing_adapter import estimator_arrays
-    from semiactive.rig.timing import tune_process
+    from semiactive.rig.timing import percentiles, tune_process
 
     check_range("duration", duration, 2 * cfg.period, cfg.safety.max_duration, "s")
     if record is not None:
@@ -737,7 +729,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
         finally:
             recorder.close()
     stats.ticks = ticks
-    stats.period_error_us = _percentiles(pe[:ticks])
+    stats.period_error_us = percentiles(pe[:ticks])
     stats.deadline_misses = int(deadline_misses)
     stats.lost_packets = int(backend.lost)
     stats.late_packets = int(backend.late_packets)

@@ -22,6 +22,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 SPIN = 1_000_000  # [ns] spun before a deadline instead of sleeping (module docstring)
 POLL = 1_000_000  # [ns] the UDP backend polls its socket this long before a sample is due
 _PR_SET_TIMERSLACK = 29
@@ -82,3 +84,16 @@ def tune_process(realtime: bool = False) -> dict[str, bool]:
     except OSError:
         pass
     return out
+
+
+def percentiles(x: np.ndarray) -> dict[str, float]:
+    """p50, p99 and max of ``|x|`` over its finite entries (NaN when there are none).
+
+    The summary of every timing series of the rig (period errors, latencies) [unit of x].
+    """
+    x = np.abs(np.asarray(x, dtype=float))
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+    p50, p99 = np.percentile(x, [50, 99])
+    return {"p50": float(p50), "p99": float(p99), "max": float(x.max())}
