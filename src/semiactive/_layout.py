@@ -79,17 +79,21 @@ def pack(lay: Any, dtype: Any = np.float64, **values: Any) -> np.ndarray:
     ValueError
         A block value has the wrong length.
     """
-    w = widths(lay)
-    unknown = set(values) - set(w)
-    missing = set(w) - set(values)
-    if unknown or missing:
+    w = _WIDTHS[_key(lay)]
+    if values.keys() != w.keys():
+        unknown = set(values) - set(w)
+        missing = set(w) - set(values)
         raise KeyError(
             f"layout {type(lay).__name__}: unknown {sorted(unknown)}, missing {sorted(missing)}"
         )
     out = np.zeros(lay.size, dtype=dtype)
     for f, width in w.items():
         off = getattr(lay, f)
-        val = np.asarray(values[f], dtype=dtype).reshape(-1)
+        v = values[f]
+        if width == 1 and isinstance(v, int | float):  # the common scalar field: no array
+            out[off] = v
+            continue
+        val = np.asarray(v, dtype=dtype).reshape(-1)
         if val.size != width:
             raise ValueError(
                 f"layout {type(lay).__name__}: field {f!r} needs {width} values, got {val.size}"

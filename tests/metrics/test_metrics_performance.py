@@ -197,3 +197,45 @@ def test_tyre_load_is_never_negative_with_lift_off():
     uni = tyre_load(defl, KT, MS, MU)
     assert uni.min() == 0.0 and np.all(uni == np.maximum(lin, 0.0))
     assert lift_offs(uni, 1000.0) == (2, 0.003)
+
+
+@pytest.mark.parametrize("settle", [0.0, 1.3])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_single_pass_matches_plain_twin(settle, seed):
+    # compute_metrics (one compiled pass) against compute_metrics_plain (numpy, one measure
+    # at a time) on a record with lift-offs, rounding-level agreement on every key.
+    from semiactive.metrics.performance import compute_metrics_plain
+
+    rng = np.random.default_rng(seed)
+    n = 4000
+    t = np.arange(n) / 1000.0
+    acc = rng.normal(0.0, 3.0, n) + 5.0 * np.sin(2 * np.pi * 1.5 * t)
+    travel = 0.03 * np.sin(2 * np.pi * 2.0 * t) + rng.normal(0.0, 0.002, n)
+    # Unloading beyond the static load in places: the wheel lifts off several times.
+    defl = 0.025 * np.sin(2 * np.pi * 3.0 * t) + rng.normal(0.0, 0.001, n)
+    kw = dict(kt=191000.0, ms=290.0, mu=60.0, settle=settle, stroke=0.03)
+    a = compute_metrics(t, acc, travel, defl, **kw)
+    b = compute_metrics_plain(t, acc, travel, defl, **kw)
+    assert a.keys() == b.keys()
+    assert b["lift_off_count"] > 2
+    for k, v in b.items():
+        assert type(a[k]) is type(v), k  # Python scalars, as the plain twin returns
+        if isinstance(v, float):
+            assert a[k] == pytest.approx(v, rel=1e-12, abs=1e-15), k
+        else:
+            assert a[k] == v, k
+
+
+def test_compiled_metrics_name_bad_input_like_the_plain_validators():
+    t = np.arange(2000) / 1000.0
+    x = np.zeros(2000)
+    bad = x.copy()
+    bad[7] = np.nan
+    with pytest.raises(ConfigError, match="susp_travel: value 'nan at index 7' is invalid"):
+        compute_metrics(t, x, bad, x, kt=1.0, ms=1.0, mu=1.0)
+    t2 = t.copy()
+    t2[5] += 1e-4
+    with pytest.raises(ConfigError, match="t: .*uniform increasing grid"):
+        compute_metrics(t2, x, x, x, kt=1.0, ms=1.0, mu=1.0)
+    with pytest.raises(ConfigError, match="tyre_defl: value '10 samples'"):
+        compute_metrics(t, x, x, x[:10], kt=1.0, ms=1.0, mu=1.0)

@@ -153,8 +153,9 @@ def _finite_array(field: str, x: ArrayLike) -> NDArray[np.float64]:
         raise ConfigError(field, "empty array", "a non-empty array of finite real numbers")
     bad = ~np.isfinite(arr)
     if bad.any():
-        idx = np.unravel_index(int(np.argmax(bad)), arr.shape)
-        raise ConfigError(field, f"{arr[idx]} at index {idx}", "finite real numbers")
+        idx = tuple(int(i) for i in np.unravel_index(int(np.argmax(bad)), arr.shape))
+        where = idx[0] if len(idx) == 1 else idx
+        raise ConfigError(field, f"{arr[idx]} at index {where}", "finite real numbers")
     return arr
 
 

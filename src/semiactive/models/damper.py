@@ -54,6 +54,9 @@ EXTENSION_DEFAULTS: dict[str, float] = {
 """No-op values of the optional keys: without them the model is Spencer's."""
 
 
+_PRESET_INSTANCES: dict[tuple[type, str], Any] = {}
+
+
 @dataclass(frozen=True)
 class SpencerDamper:
     """Parameters of Spencer's modified Bouc-Wen MR damper (SI).
@@ -209,9 +212,15 @@ class SpencerDamper:
 
     def packed(self) -> np.ndarray:
         """Parameter vector in the :data:`DamperDp` layout for the compiled kernels."""
-        from semiactive._layout import pack
+        # Memoised on the (frozen) instance: every run packs its damper; a copy is returned
+        # so that no caller can alter the memo.
+        memo = self.__dict__.get("_packed_memo")
+        if memo is None:
+            from semiactive._layout import pack
 
-        return pack(DamperDp, **{f: getattr(self, f) for f in PARAM_NAMES})
+            memo = pack(DamperDp, **{f: getattr(self, f) for f in PARAM_NAMES})
+            object.__setattr__(self, "_packed_memo", memo)
+        return memo.copy()
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -222,7 +231,11 @@ class SpencerDamper:
             raise ConfigError(
                 "damper", name, "one of " + ", ".join(DAMPER_PRESETS) + " or a .toml file"
             )
-        return cls(**DAMPER_PRESETS[key], name=key)
+        # Presets are frozen: one instance per name and class (its packed vector memoised).
+        inst = _PRESET_INSTANCES.get((cls, key))
+        if inst is None:
+            inst = _PRESET_INSTANCES[(cls, key)] = cls(**DAMPER_PRESETS[key], name=key)
+        return inst
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "custom") -> SpencerDamper:

@@ -224,6 +224,9 @@ SENSOR_PRESETS: dict[str, dict[str, Any]] = {
 """Sensor presets: channel tables (the :meth:`SensorSet.from_mapping` form) and sources."""
 
 
+_PRESET_INSTANCES: dict[tuple[type, str], Any] = {}
+
+
 @dataclass(frozen=True)
 class SensorSet:
     """The sensors of a car or rig: one optional :class:`Channel` per name of :data:`CHANNELS`.
@@ -274,9 +277,14 @@ class SensorSet:
             raise ConfigError(
                 "sensors", name, "one of " + ", ".join(SENSOR_PRESETS) + " or a .toml file"
             )
-        p = SENSOR_PRESETS[key]
-        chans = {n: Channel(**v, name=n) for n, v in p["channels"].items()}
-        return cls(chans, bool(p.get("full_state", False)), key, p["source"])
+        # Presets are frozen: one instance per name and class (its packed vector memoised).
+        inst = _PRESET_INSTANCES.get((cls, key))
+        if inst is None:
+            p = SENSOR_PRESETS[key]
+            chans = {n: Channel(**v, name=n) for n, v in p["channels"].items()}
+            inst = cls(chans, bool(p.get("full_state", False)), key, p["source"])
+            _PRESET_INSTANCES[(cls, key)] = inst
+        return inst
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], *, name: str = "custom") -> SensorSet:
@@ -372,11 +380,15 @@ class SensorSet:
 
         An absent channel packs ``present = 0`` (its output is NaN).
         """
-        blocks = {}
-        for n in CHANNEL_NAMES:
-            ch = self.channels.get(n)
-            blocks[n] = ch.packed(dt) if ch is not None else np.zeros(ChannelFp.size)
-        return pack(SensorFp, **blocks)
+        # Memoised per period on the (frozen) instance, a copy returned: every run packs it.
+        memo = self.__dict__.setdefault("_packed_memo", {})
+        if dt not in memo:
+            blocks = {}
+            for n in CHANNEL_NAMES:
+                ch = self.channels.get(n)
+                blocks[n] = ch.packed(dt) if ch is not None else np.zeros(ChannelFp.size)
+            memo[dt] = pack(SensorFp, **blocks)
+        return memo[dt].copy()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON/TOML-serialisable description (stored in result files)."""

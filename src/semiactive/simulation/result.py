@@ -47,10 +47,18 @@ def effective_stroke(config: Any, vehicle: Any) -> float:
 
 def latency_stats(latency_s: np.ndarray, period: float) -> tuple[dict[str, float], int]:
     """Controller step latency percentiles [us] and the number of deadline misses."""
-    us = np.asarray(latency_s, dtype=float) * 1e6
-    p50, p99 = np.percentile(us, [50, 99])
-    stats = {"p50": float(p50), "p99": float(p99), "max": float(us.max())}
-    return stats, int(np.count_nonzero(latency_s > period))
+    us = np.sort(np.asarray(latency_s, dtype=float) * 1e6)  # one sort: 3x np.percentile's time
+    stats = {"p50": _sorted_percentile(us, 50.0), "p99": _sorted_percentile(us, 99.0),
+             "max": float(us[-1])}  # fmt: skip
+    return stats, int(np.count_nonzero(np.asarray(latency_s) > period))
+
+
+def _sorted_percentile(srt: np.ndarray, q: float) -> float:
+    """Percentile ``q`` [%] of sorted samples, linear interpolation (numpy's default)."""
+    pos = q / 100.0 * (srt.size - 1)
+    lo = int(pos)
+    hi = min(lo + 1, srt.size - 1)
+    return float(srt[lo] + (srt[hi] - srt[lo]) * (pos - lo))
 
 
 @dataclass
