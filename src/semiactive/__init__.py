@@ -15,6 +15,9 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 from semiactive import _numba_cache  # noqa: E402,F401  (first: keys numba's cache by source)
+from semiactive import _numba_start  # noqa: E402
+
+_numba_start.install()  # numba's first kernel without importing scipy.linalg
 
 if TYPE_CHECKING:  # pragma: no cover
     from semiactive.models import QuarterCar, SpencerDamper

@@ -141,6 +141,45 @@ def source_hash(root: Path | None = None) -> str:
     return h.hexdigest()[:16]
 
 
+def _file_signature(root: Path) -> str:
+    """Digest of the path, size and modification time of every ``.py`` file under ``root``
+    (about 1 ms: a stat per file, no reads)."""
+    h = hashlib.sha256(str(root).encode())
+    for d, dirs, files in sorted(os.walk(root)):
+        dirs.sort()
+        for f in sorted(files):
+            if f.endswith(".py"):
+                st = os.stat(os.path.join(d, f))
+                h.update(f"{d}/{f}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return h.hexdigest()
+
+
+def _memo_source_hash(base: Path) -> str:
+    """:func:`source_hash`, memoised in ``base`` under the files' signature.
+
+    The import-closure scan reads and searches every source file (60-70 ms, at every
+    start); its result is reused while no ``.py`` file of the package was added, removed,
+    resized or touched since (any edit changes the modification time).
+    """
+    root = Path(__file__).resolve().parent
+    sig = _file_signature(root)
+    memo = base / "source-hash.txt"
+    try:
+        stored_sig, stored_hash = memo.read_text().split()
+        if stored_sig == sig:
+            return stored_hash
+    except (OSError, ValueError):
+        pass
+    value = source_hash(root)
+    try:
+        tmp = memo.with_name(f"{memo.name}.{os.getpid()}.tmp")
+        tmp.write_text(f"{sig} {value}\n")
+        os.replace(tmp, memo)  # atomic: concurrent starts read one whole memo or none
+    except OSError:
+        pass
+    return value
+
+
 def configure() -> Path | None:
     """Point numba's cache at ``<base>/semiactive-<hash>``; returns the folder.
 
@@ -156,8 +195,9 @@ def configure() -> Path | None:
     if not base:
         xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
         base = str(Path(xdg) / "semiactive" / "numba")
-    folder = Path(base) / f"semiactive-{source_hash()}"
     try:
+        Path(base).mkdir(parents=True, exist_ok=True)
+        folder = Path(base) / f"semiactive-{_memo_source_hash(Path(base))}"
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None  # unwritable: numba falls back to its own locators

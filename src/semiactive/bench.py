@@ -119,7 +119,11 @@ def bench_startup() -> dict[str, Any]:
     run = [sys.executable, "-m", "semiactive"]
     args = [*run, "simulate", "--controller", "passive", "--duration", "2", "--json"]
     with tempfile.TemporaryDirectory() as cache:
-        env = {k: v for k, v in os.environ.items() if k != "SEMIACTIVE_NUMBA_BASE"}
+        # PYTHONDONTWRITEBYTECODE left out: an installed package has its bytecode (pip writes
+        # it), and the cold run below writes it for a source checkout; with the variable set
+        # every start recompiles ~50 modules (70 ms).
+        drop = ("SEMIACTIVE_NUMBA_BASE", "PYTHONDONTWRITEBYTECODE")
+        env = {k: v for k, v in os.environ.items() if k not in drop}
         env["NUMBA_CACHE_DIR"] = cache
         times = []
         for cmd in (args, args, [*run, "--help"], [*run, "--help"]):

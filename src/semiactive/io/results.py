@@ -16,7 +16,7 @@ Formats
     One column per column; schema metadata keys ``semiactive.units``,
     ``semiactive.metadata`` (JSON) and ``semiactive.format``.
 ``.csv``
-    Header of column names, values with 17 significant digits (exact round trip), and a
+    Header of column names, values as their shortest exact decimals (exact round trip), and a
     sidecar ``<file>.csv.meta.json`` holding units, metadata, dtypes, the number of rows
     and the SHA-256 of the csv.  A csv without sidecar reads with empty units/metadata.
 
@@ -77,7 +77,6 @@ RECORDING_SUFFIX = ".rec"
 READ_SUFFIXES = SUFFIXES + (RECORDING_SUFFIX,)
 
 _H5_COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
-_CSV_FLOAT_FORMAT = "%.17g"  # 17 significant digits: every float64 round-trips exactly
 _HASH_CHUNK = 1 << 20
 
 
@@ -298,12 +297,36 @@ def _write_parquet(
     pq.write_table(table, tmp, compression="zstd")
 
 
-def _write_csv(tmp: Path, columns: dict[str, np.ndarray]) -> None:
-    import pandas as pd
+def _arrow_array(pa: Any, x: Any) -> Any:
+    """A numpy column as an Arrow array from its buffer (``pa.array`` would import pandas,
+    0.4 s, to look for pandas objects).  Numbers and booleans; anything else via pa.array."""
+    a = np.ascontiguousarray(np.asarray(x).reshape(-1))
+    if a.dtype == np.bool_:
+        bits = np.packbits(a, bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), a.size, [None, pa.py_buffer(bits)])
+    if a.dtype.kind in "fiu":
+        return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), a.size, [None, pa.py_buffer(a)])
+    return pa.array(a)
 
-    pd.DataFrame(dict(columns)).to_csv(
-        tmp, index=False, float_format=_CSV_FLOAT_FORMAT, lineterminator="\n"
-    )
+
+def _write_csv(tmp: Path, columns: dict[str, np.ndarray]) -> None:
+    # Arrow's writer prints every float64 as its shortest exact decimal (round trip exact,
+    # like %.17g but shorter) and is 10x faster than pandas' %-formatting (0.1 s against
+    # 1 s for a 10 s run's 37 columns).  The header is written here, unquoted where the
+    # names allow (Arrow quotes every header name).
+    import csv
+    import io
+
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    names = list(columns)
+    head = io.StringIO()
+    csv.writer(head, lineterminator="\n").writerow(names)
+    table = pa.Table.from_arrays([_arrow_array(pa, columns[n]) for n in names], names=names)
+    with open(tmp, "wb") as fh:
+        fh.write(head.getvalue().encode())
+        pacsv.write_csv(table, fh, pacsv.WriteOptions(include_header=False, quoting_style="needed"))
 
 
 def write_table(

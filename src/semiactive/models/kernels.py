@@ -276,7 +276,7 @@ def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: 
     m_e = float(dp[M_E]) if mr else 0.0
     return pack(
         VehicleVp, ms=ms, mu=mu, ks=ks, kt=kt, c_visc=c_visc, mr=1.0 if mr else 0.0,
-        inv_ms=1.0 / ms, inv_mu=1.0 / mu, dz_lim=z_move_limit(dp), m_e=m_e,
+        inv_ms=1.0 / ms, inv_mu=1.0 / mu, dz_lim=z_move_limit.py_func(dp), m_e=m_e,
         inertia_gain=1.0 / (1.0 + m_e * (1.0 / ms + 1.0 / mu)), contact=1.0 if contact else 0.0,
         tyre_static=tyre_static, stops=1.0 if stops else 0.0, stroke=stroke, stop_k=stop_k,
         stop_k3=stop_k3,
@@ -354,18 +354,22 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     int
         Number of sub-steps used (1 when not split).
     """
-    _, jzz, cz, fz = vehicle_rhs(s, zr0, v, vp, dp, k1)
-    m = n_split(h, jzz, k1[Z], vp[DZ_LIM]) if vp[MR] != 0.0 else 1
-    # One loop for the plain and the split step, so the inlined right-hand side is compiled
-    # twice, not four times (compile time of the cold start); the first sub-step reuses the
-    # derivative above (the same state and road), so the bits are those of separate paths.
-    hs = h if m == 1 else h / m
-    for q in range(m):
-        if q > 0:
-            za = zr0 + (zr1 - zr0) * (q / m)
-            _, jzz, cz, fz = vehicle_rhs(s, za, v, vp, dp, k1)
+    # One loop for the plain and the split step, with the right-hand side once at its top:
+    # the inlined right-hand side is compiled twice (here and in the second stage), not
+    # three or four times (compile time of the cold start).  The sub-step count m follows
+    # from the derivative of the first pass (the same state and road as an unsplit step).
+    m = 1
+    hs = h
+    q = 0
+    while q < m:
+        za = zr0 if q == 0 else zr0 + (zr1 - zr0) * (q / m)
+        _, jzz, cz, fz = vehicle_rhs(s, za, v, vp, dp, k1)
+        if q == 0:
+            m = n_split(h, jzz, k1[Z], vp[DZ_LIM]) if vp[MR] != 0.0 else 1
+            hs = h if m == 1 else h / m
         zb = zr1 if m == 1 else zr0 + (zr1 - zr0) * ((q + 1) / m)
         _ros2_vehicle_from_k1(s, jzz, cz, fz, zb, v, hs, vp, dp, k1, k2, tmp)
+        q += 1
     return m
 
 

@@ -39,14 +39,17 @@ def ticks() -> int:
 
 @lru_cache(maxsize=1)
 def tick_seconds() -> float:
-    """Duration of one tick [s], calibrated against ``time.perf_counter`` over ~20 ms.
+    """Duration of one tick [s], calibrated against ``time.perf_counter`` over ~2 ms.
+
+    2 ms bound the relative error by the clock reads at either end (well under 1e-4), and
+    keep the calibration out of a command's start-up (it was 20 ms).
 
     Falls back to treating ticks as nanoseconds if the counter does not advance
     (some virtual machines hide it).
     """
     ticks()  # compile / load before timing
     t0, c0 = time.perf_counter(), ticks()
-    while time.perf_counter() - t0 < 0.02:
+    while time.perf_counter() - t0 < 0.002:
         pass
     t1, c1 = time.perf_counter(), ticks()
     if c1 <= c0:
