@@ -254,8 +254,12 @@ def _de_bench() -> Any:
     return de_bench
 
 
-COMPILE_ESTIMATE_S = 20
-"""Rough duration of a first compilation on 2 cores [s] (printed, never asserted)."""
+COMPILE_ESTIMATE_S = 10
+"""Rough duration of a first simulation's compilation on 2 cores [s] (printed, never
+asserted; measured 7-9 s for ``simulate --controller passive`` on a loaded 2-core VM)."""
+COMPILE_ESTIMATE_DE_S = 25
+"""The same with the online DE (``fuzzy-de-pid``: its internal model and DE loop) [s]
+(measured 24 s)."""
 
 
 def warmup(progress: bool = True) -> dict[str, float]:

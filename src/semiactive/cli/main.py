@@ -176,7 +176,7 @@ def simulate(
     from semiactive.simulation import SimulationConfig, run
 
     _check_out_suffix(out)
-    _announce_compile()
+    _announce_compile(controller)
     ctrl = parse_controller(controller, fis=fis) if fis is not None else controller
     cfg = SimulationConfig.build(
         vehicle=vehicle, damper=damper, controller=ctrl, road=road, duration=duration,
@@ -318,15 +318,16 @@ def warmup_cmd() -> None:
     typer.echo(f"compiled in {sum(times.values()):.1f} s; later starts use the cache")
 
 
-def _announce_compile() -> None:
+def _announce_compile(controller: object = "") -> None:
     """Say so on the terminal when the kernels are not in the cache yet (no silent pause)."""
     from semiactive import _numba_cache
-    from semiactive.bench import COMPILE_ESTIMATE_S
+    from semiactive.bench import COMPILE_ESTIMATE_DE_S, COMPILE_ESTIMATE_S
 
     if not _numba_cache.cache_is_warm():
+        de = str(controller).strip().lower().startswith("fuzzy-de-pid")
+        est = COMPILE_ESTIMATE_DE_S if de else COMPILE_ESTIMATE_S
         typer.echo(
-            f"compiling kernels, once, ~{COMPILE_ESTIMATE_S} s (semiactive warmup does it "
-            "ahead of time)",
+            f"compiling kernels, once, ~{est} s (semiactive warmup does it ahead of time)",
             err=True,
         )
 
