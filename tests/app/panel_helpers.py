@@ -33,7 +33,8 @@ class LiveServer:
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST")}
         env["MPLBACKEND"] = "Agg"
         self.log = results.parent / f"panel-{self.port}.log"
-        self.proc = subprocess.Popen(cmd, stdout=open(self.log, "wb"), stderr=subprocess.STDOUT,
+        self._log_file = open(self.log, "wb")  # noqa: SIM115 (closed in close())
+        self.proc = subprocess.Popen(cmd, stdout=self._log_file, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL, env=env, cwd=REPO)  # fmt: skip
         self._wait()
 
@@ -63,3 +64,5 @@ class LiveServer:
             self.proc.wait(10)
         except subprocess.TimeoutExpired:
             self.proc.kill()
+            self.proc.wait(10)
+        self._log_file.close()

@@ -358,7 +358,10 @@ class RigBackend(Backend):
                 if finished:
                     break
                 time.sleep(0.05)
-            out = proc.stdout.read().decode() if proc.stdout else ""
+            out = ""
+            if proc.stdout is not None:
+                with proc.stdout:  # closed here, not left to the garbage collector
+                    out = proc.stdout.read().decode()
         if proc.returncode != 0:
             msg = log.read_text(errors="replace").strip().splitlines()
             raise ConfigError("rig run", f"exit {proc.returncode}",
