@@ -17,13 +17,19 @@ def test_dyke_fit_scores_as_its_provenance_says():
     held = validate("dyke-fit", load_record(HELD_OUT_FILE)).metrics
     assert held["nrmse"] == pytest.approx(prov["held_out_nrmse"], abs=1e-3)
     assert held["nrmse_free_offset"] == pytest.approx(prov["held_out_nrmse_free_offset"], abs=1e-3)
-    check = validate("dyke-fit", load_record(FIT_FILE).segment(10.0, 19.5)).metrics
-    assert check["nrmse"] == pytest.approx(prov["nrmse_check_ransim_u_10_19.5s"], abs=1e-3)
+    fit = load_record(FIT_FILE)
+    for key, (a, b) in (("nrmse_ransim_u_0_10s", (0.0, 10.0)),
+                        ("nrmse_ransim_u_10_19.5s", (10.0, 19.5))):  # fmt: skip
+        got = validate("dyke-fit", fit.segment(a, b)).metrics["nrmse"]
+        assert got == pytest.approx(prov[key], abs=1e-3), key
+    assert validate("dyke-fit", fit).metrics["nrmse"] == pytest.approx(
+        prov["nrmse_fit_record"], abs=1e-3
+    )
 
 
 def test_dyke_fit_runs_in_the_closed_loop():
     d = SpencerDamper.preset("dyke-fit")
-    assert d.model == "spencer-ext" and d.m_e > 0
+    assert d.model == "spencer-vh" and d.m_e > 0 and d.A_b != 0
     r = simulate(damper="dyke-fit", controller="skyhook", road="sine:amplitude=0.02,frequency=2",
                  duration=1.0)  # fmt: skip
     assert r["damper_force"].std() > 0 and r.config["damper"]["m_e"] == d.m_e

@@ -28,6 +28,17 @@
     record shows the thinning directly: at 2.25 V the median force rises by 2360 N s/m
     between 0.05 and 0.15 m/s but by only 1040 N s/m between 0.15 and 0.3 m/s.
 
+``spencer-vh``
+    spencer-ext plus a voltage-dependent hysteresis shape: gamma, beta and A of the Bouc-Wen
+    element linear in the effective voltage u, ``X(u) = X + X_b*u`` (core parameters
+    ``gamma_b``, ``beta_b``, ``A_b``; 0 = Spencer's).  The field does not only raise the
+    yield force (alpha_b): it changes the pre-yield stiffness (A*alpha) and how sharply the
+    fluid yields (gamma, beta), as the voltage-dependent Bouc-Wen models of the literature
+    let A, gamma and beta vary with the current.  They are searched as the ratios
+    ``X(v_max)/X(0)`` (log-uniform, gamma and beta in [0.01, 100], A in [0.1, 10]), which
+    keeps every X positive at every voltage.  A stays fixed at u = 0 only: the scaling
+    invariance below multiplies A and A_b alike, so the ratio is identifiable.
+
 The extended models also fit the exponent n in [1, 4] (A stays fixed: for any n the scaling
 z -> s*z, alpha -> alpha/s, A -> s*A, gamma and beta -> s^(1-n)*gamma, s^(1-n)*beta leaves
 the force unchanged).  Fitted on ransim_u, the free exponent settles near 1.06 with a lower
@@ -302,7 +313,7 @@ MODELS: dict[str, ModelSpec] = {
 }
 """Models offered by ``semiactive identify --model``; all run in every command."""
 
-DEFAULT_MODEL = "spencer-ext"
+DEFAULT_MODEL = "spencer-vh"
 """Default of ``identify --model``: the best held-out model (see the damper-models guide)."""
 
 
