@@ -119,3 +119,20 @@ def test_hysteresis_noop_keeps_spencers_step_limit():
     # With slopes, the smaller bound of the two ends of [0, v_max].
     vh = d.replace(gamma_b=d.gamma / d.v_max)
     assert z_move_limit(vh.packed()) == pytest.approx(DZ_LIMIT * vh.z_bound(vh.v_max))
+
+
+def test_vehicle_rhs_with_the_identified_damper_matches_reference():
+    # dyke-fit (spencer-vh: inertia, shear thinning, voltage-dependent shape) in the car.
+    car = QuarterCar.preset("paper-sim")
+    d = SpencerDamper.preset("dyke-fit")
+    assert d.model == "spencer-vh"
+    vp = pack_vehicle(car.ms, car.mu, car.ks, car.kt, 0.0, True, d.packed())
+    f = vehicle_ode(car, d, lambda t: 0.01, lambda t: 1.2)
+    rng = np.random.default_rng(4)
+    out = np.zeros(7)
+    for _ in range(50):
+        s = rng.normal(0, [0.01, 0.005, 0.2, 0.4, 0.005, 0.0, 0.5])
+        s[5] = rng.uniform(-1, 1) * d.z_bound(abs(s[6]) % d.v_max)
+        s[6] = abs(s[6]) % d.v_max
+        vehicle_rhs(s, 0.01, 1.2, vp, d.packed(), out)
+        np.testing.assert_allclose(out, f(0.0, s), rtol=1e-9, atol=1e-9)
