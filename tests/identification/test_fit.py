@@ -223,25 +223,3 @@ def test_settings_errors():
                {"loss_scale": -1.0}, {"seed": -1}, {"max_evaluations": 0}):  # fmt: skip
         with pytest.raises(ConfigError):
             FitSettings(**kw)
-
-
-def test_voltage_dependent_shape_is_searched_as_ratios():
-    # spencer-vh searches X(v_max)/X(0) for X = gamma, beta, A; unpack and to_search invert
-    # each other, and the packed slopes give those ratios at v_max.
-    spec = get_model("spencer-vh").with_delay()
-    names = [p.name for p in spec.free]
-    lo, hi = np.array(spec.bounds()).T
-    theta = lo + (hi - lo) * np.random.default_rng(5).random((4, spec.dim))
-    P, delay = spec.unpack(theta, 2.25)
-    for row, th in zip(P, theta, strict=True):
-        d = SpencerDamper(**dict(zip(PARAM_NAMES, row.tolist(), strict=True)))
-        assert d.model == "spencer-vh"
-        for x, key in (("gamma", "gamma_ratio"), ("beta", "beta_ratio"), ("A", "A_ratio")):
-            got = d.hysteresis(d.v_max)[("gamma", "beta", "A").index(x)] / getattr(d, x)
-            assert got == pytest.approx(np.exp(th[names.index(key)]), rel=1e-12)
-        back = spec.to_search(d.replace(sensor_delay=0.0))
-        j = names.index("sensor_delay")
-        np.testing.assert_allclose(np.delete(back, j), np.delete(th, j), rtol=1e-9, atol=1e-9)
-    # The voltage-independent models leave the slopes at their no-op zeros.
-    P0, _ = get_model("spencer-ext").unpack(theta[:, : get_model("spencer-ext").dim], 2.25)
-    assert not P0[:, [PARAM_NAMES.index(k) for k in ("gamma_b", "beta_b", "A_b")]].any()

@@ -29,7 +29,7 @@ def test_dyke_fit_scores_as_its_provenance_says():
 
 def test_dyke_fit_runs_in_the_closed_loop():
     d = SpencerDamper.preset("dyke-fit")
-    assert d.model == "spencer-vh" and d.m_e > 0 and d.A_b != 0
+    assert d.model == "spencer-ext" and d.m_e > 0
     r = simulate(damper="dyke-fit", controller="skyhook", road="sine:amplitude=0.02,frequency=2",
                  duration=1.0)  # fmt: skip
     assert r["damper_force"].std() > 0 and r.config["damper"]["m_e"] == d.m_e

@@ -83,8 +83,8 @@ class FitSettings:
     Parameters
     ----------
     model : str
-        ``spencer-vh`` (default), ``spencer-ext``, ``spencer-ext2``, ``spencer-inertia`` or
-        ``spencer`` (see :mod:`semiactive.identification.models`).
+        ``spencer``, ``spencer-inertia`` or ``spencer-ext``
+        (see :mod:`semiactive.identification.models`).
     seed : int
         Seed of differential evolution.
     max_evaluations : int

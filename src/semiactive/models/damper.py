@@ -8,12 +8,10 @@ Carlson & Sain, Eng. Struct. 24(3), 2002 (doi:10.1016/S0141-0296(01)00092-X)::
     y' = (alpha*z + c0*x' + k0*(x - y)) / (c0 + c1)
     z' = -gamma*|x' - y'|*z*|z|^(n-1) - beta*(x' - y')*|z|^n + A*(x' - y')
     alpha = alpha_a + alpha_b*u,  c1 = c1a + c1b*u
-    gamma, beta, A = gamma + gamma_b*u, beta + beta_b*u, A + A_b*u     (voltage-dependent shape)
     c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q)               (shear thinning)
     u' = -eta*(u - v)      (eta_down instead while u falls, if eta_down > 0)
 
-With the defaults m_e = 0, q = 0, eta_down = 0 and gamma_b = beta_b = A_b = 0 this is exactly
-Spencer's model, so one parameter set,
+With the defaults m_e = 0, q = 0 and eta_down = 0 this is exactly Spencer's model, so one parameter set,
 one packed layout (:data:`DamperDp`) and one compiled kernel
 (:mod:`semiactive.models.kernels`) serve the literature presets, every identified model
 (``semiactive identify --model``), the simulation, the damper bench, the identification and
@@ -40,8 +38,7 @@ from semiactive.models.vehicle import _read_toml, check_keys
 
 DamperDp = layout(
     "DamperDp", c0a=1, c0b=1, k0=1, c1a=1, c1b=1, k1=1, x0=1, alpha_a=1, alpha_b=1, gamma=1,
-    beta=1, A=1, n=1, eta=1, v_max=1, m_e=1, v_c=1, q=1, eta_down=1, gamma_b=1, beta_b=1,
-    A_b=1,
+    beta=1, A=1, n=1, eta=1, v_max=1, m_e=1, v_c=1, q=1, eta_down=1,
 )  # fmt: skip
 """Named layout of the packed damper vector read by the compiled kernels (SI)."""
 
@@ -52,14 +49,9 @@ CORE_NAMES: tuple[str, ...] = PARAM_NAMES[:15]
 """Spencer's 1997 parameters (the keys every damper table must have; v_max optional)."""
 
 EXTENSION_DEFAULTS: dict[str, float] = {
-    "m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0, "gamma_b": 0.0, "beta_b": 0.0,
-    "A_b": 0.0, "sensor_delay": 0.0,
+    "m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0, "sensor_delay": 0.0,
 }  # fmt: skip
 """No-op values of the optional keys: without them the model is Spencer's."""
-
-
-_SIGNED = ("x0", "gamma_b", "beta_b", "A_b")
-"""Parameters that may be negative (checked for a finite value, then as a whole)."""
 
 
 @dataclass(frozen=True)
@@ -99,12 +91,6 @@ class SpencerDamper:
     eta_down : float
         Driver rate while the effective voltage falls [1/s]; 0 = the same as ``eta``
         (the coil current of an MR damper decays at another rate than it builds up).
-    gamma_b, beta_b, A_b : float
-        Voltage dependence of the hysteresis shape, gamma(u) = gamma + gamma_b*u,
-        beta(u) = beta + beta_b*u, A(u) = A + A_b*u [1/(m^n V)], [1/(m^n V)], [1/V]; 0 = none.
-        They may be negative as long as gamma(u), beta(u) >= 0, gamma(u) + beta(u) > 0 and
-        A(u) > 0 on [0, v_max] (the field changes the pre-yield stiffness and the
-        sharpness of the yield of the MR fluid, not only its yield force).
     sensor_delay : float
         Lag of the measured motion behind the measured force in the identification record
         [s], >= 0; used by identify/validate only, never by a simulation.
@@ -131,9 +117,6 @@ class SpencerDamper:
     v_c: float = 1.0
     q: float = 0.0
     eta_down: float = 0.0
-    gamma_b: float = 0.0
-    beta_b: float = 0.0
-    A_b: float = 0.0
     sensor_delay: float = 0.0
     name: str = "custom"
 
@@ -141,21 +124,20 @@ class SpencerDamper:
         "c0a": "N s/m", "c0b": "N s/(m V)", "k0": "N/m", "c1a": "N s/m", "c1b": "N s/(m V)",
         "k1": "N/m", "x0": "m", "alpha_a": "N/m", "alpha_b": "N/(m V)", "gamma": "1/m^n",
         "beta": "1/m^n", "A": "-", "n": "-", "eta": "1/s", "v_max": "V", "m_e": "kg",
-        "v_c": "m/s", "q": "-", "eta_down": "1/s", "gamma_b": "1/(m^n V)",
-        "beta_b": "1/(m^n V)", "A_b": "1/V", "sensor_delay": "s",
+        "v_c": "m/s", "q": "-", "eta_down": "1/s", "sensor_delay": "s",
     }  # fmt: skip
 
     def __post_init__(self) -> None:
         strictly = {"c0a", "c1a", "n", "eta", "v_max", "A", "v_c"}
         for f in (*PARAM_NAMES, "sensor_delay"):
             val = getattr(self, f)
-            if f in _SIGNED:
+            if f == "x0":
                 try:
                     ok = math.isfinite(float(val)) and not isinstance(val, bool)
                 except (TypeError, ValueError):
                     ok = False
                 if not ok:
-                    raise ConfigError(f"damper.{f}", val, f"a finite number [{self.UNITS[f]}]")
+                    raise ConfigError("damper.x0", val, "a finite number [m]")
                 object.__setattr__(self, f, float(val))
                 continue
             v = check_positive(f"damper.{f}", val, self.UNITS[f], allow_zero=f not in strictly)
@@ -166,25 +148,10 @@ class SpencerDamper:
             raise ConfigError("damper.gamma", self.gamma, "gamma + beta > 0 [1/m^n]")
         if self.q > 1.0:
             raise ConfigError("damper.q", self.q, "[0, 1] [-]")
-        # The hysteresis shape is linear in u, so its signs on [0, v_max] are those at the ends.
-        vm = self.v_max
-        if self.gamma + self.gamma_b * vm < 0.0:
-            raise ConfigError(
-                "damper.gamma_b", self.gamma_b, f">= -gamma/v_max = {-self.gamma / vm:g}"
-            )
-        if self.beta + self.beta_b * vm < 0.0:
-            raise ConfigError("damper.beta_b", self.beta_b, f">= -beta/v_max = {-self.beta / vm:g}")
-        if self.gamma + self.beta + (self.gamma_b + self.beta_b) * vm <= 0.0:
-            raise ConfigError("damper.gamma_b", self.gamma_b, "gamma(v_max) + beta(v_max) > 0")
-        if self.A + self.A_b * vm <= 0.0:
-            raise ConfigError("damper.A_b", self.A_b, f"> -A/v_max = {-self.A / vm:g} [1/V]")
 
     @property
     def model(self) -> str:
-        """Model family: ``spencer``, ``spencer-inertia`` (m_e > 0), ``spencer-ext`` (q > 0),
-        ``spencer-ext2`` (eta_down > 0) or ``spencer-vh`` (voltage-dependent hysteresis)."""
-        if self.gamma_b != 0.0 or self.beta_b != 0.0 or self.A_b != 0.0:
-            return "spencer-vh"
+        """Model family: ``spencer``, ``spencer-inertia`` (m_e > 0) or ``spencer-ext`` (q > 0)."""
         if self.eta_down > 0.0:
             return "spencer-ext2"
         if self.q > 0.0:
@@ -205,26 +172,10 @@ class SpencerDamper:
         """alpha at effective voltage ``u`` [V] -> [N/m]."""
         return self.alpha_a + self.alpha_b * u
 
-    def hysteresis(self, u: float) -> tuple[float, float, float]:
-        """(gamma, beta, A) at effective voltage ``u`` [V] -> [1/m^n], [1/m^n], [-]."""
-        return self.gamma + self.gamma_b * u, self.beta + self.beta_b * u, self.A + self.A_b * u
-
-    def z_bound(self, u: float) -> float:
-        """Bound of the hysteretic variable at effective voltage ``u``,
-        (A/(beta+gamma))^(1/n) [m]."""
-        g, b, a = self.hysteresis(u)
-        return (a / (b + g)) ** (1.0 / self.n)
-
     @property
     def z_max(self) -> float:
-        """Bound of the hysteretic variable over [0, v_max], max of (A/(beta+gamma))^(1/n) [m].
-
-        Without voltage-dependent hysteresis (gamma_b = beta_b = A_b = 0) it does not depend
-        on u; otherwise A/(beta+gamma) is monotone in u and the bound is at an end.
-        """
-        if self.gamma_b == 0.0 and self.beta_b == 0.0 and self.A_b == 0.0:
-            return (self.A / (self.beta + self.gamma)) ** (1.0 / self.n)
-        return max(self.z_bound(0.0), self.z_bound(self.v_max))
+        """Bound of the hysteretic variable, (A/(beta+gamma))^(1/n) [m]."""
+        return (self.A / (self.beta + self.gamma)) ** (1.0 / self.n)
 
     @property
     def preload(self) -> float:
@@ -233,7 +184,7 @@ class SpencerDamper:
 
     def relaxation_rate(self, u: float) -> float:
         """Linear (small-z) relaxation rate of z, A*alpha/(c0 + c1) [1/s]."""
-        return self.hysteresis(u)[2] * self.alpha(u) / (self.c0(u) + self.c1(u))
+        return self.A * self.alpha(u) / (self.c0(u) + self.c1(u))
 
     def preyield_stiffness(self, u: float) -> float:
         """Stiffness of the damper at small motion, alpha*A*c1/(c0+c1) + k1 [N/m].
@@ -243,7 +194,7 @@ class SpencerDamper:
         :func:`semiactive.simulation.integrators.default_step`).
         """
         c0, c1 = self.c0(u), self.c1(u)
-        return self.alpha(u) * self.hysteresis(u)[2] * c1 / (c0 + c1) + self.k1
+        return self.alpha(u) * self.A * c1 / (c0 + c1) + self.k1
 
     def stiffness_rate(self, rel_velocity: float) -> float:
         """Largest ``|d z'/d z|`` at relative velocity ``rel_velocity`` [m/s] -> [1/s].
@@ -252,8 +203,9 @@ class SpencerDamper:
         """
         u = self.v_max
         zm = self.z_max
-        g, b, _ = self.hysteresis(u)
-        return self.n * zm ** (self.n - 1) * (g + b) * abs(rel_velocity) + self.relaxation_rate(u)
+        return self.n * zm ** (self.n - 1) * (self.gamma + self.beta) * abs(
+            rel_velocity
+        ) + self.relaxation_rate(u)
 
     def packed(self) -> np.ndarray:
         """Parameter vector in the :data:`DamperDp` layout for the compiled kernels."""
@@ -290,7 +242,7 @@ class SpencerDamper:
         check_keys("damper", data, allowed, required=CORE_NAMES[:-1])  # v_max optional
         kwargs = {k: data[k] for k in allowed if k in data}
         d = cls(**kwargs, name=str(data.get("name", source)))
-        known = ("spencer", "spencer-inertia", "spencer-ext", "spencer-ext2", "spencer-vh")
+        known = ("spencer", "spencer-inertia", "spencer-ext", "spencer-ext2")
         if model is not None and str(model) not in known:
             raise ConfigError("damper.model", model, ", ".join(known))
         return d
@@ -417,33 +369,30 @@ DAMPER_PRESETS: dict[str, dict[str, float]] = {
         "eta": 190.0,
         "v_max": 2.25,
     },  # fmt: skip
-    # Identified on the measured Dyke record ransim_u (model spencer-vh: fluid inertia,
-    # shear thinning, fitted n, voltage-dependent gamma, beta, A; sensor_delay is the
-    # record's lag, not used by simulations); provenance in DAMPER_PROVENANCE and
-    # docs/guide/damper-models.md.
+    # Identified on all of the measured Dyke record ransim_u (model spencer-ext: fluid
+    # inertia, shear thinning, fitted n; sensor_delay is the record's lag, not used by
+    # simulations);
+    # provenance in DAMPER_PROVENANCE and docs/guide/damper-models.md.
     "dyke-fit": {
-        "c0a": 2164.191448,
-        "c0b": 3.647615026,
-        "k0": 1569.078636,
-        "c1a": 19841.21367,
-        "c1b": 4801.28834,
-        "k1": 28.35057718,
-        "x0": 4.715500676,
-        "alpha_a": 3905.578804,
-        "alpha_b": 47146.46188,
-        "gamma": 3393263.51,
-        "beta": 99122635.23,
+        "c0a": 5234.658031,
+        "c0b": 3435.180707,
+        "k0": 8489.674452,
+        "c1a": 35518.89951,
+        "c1b": 9.032274172,
+        "k1": 804.6822518,
+        "x0": 0.1864592227,
+        "alpha_a": 6769.625073,
+        "alpha_b": 13819.47115,
+        "gamma": 84633967.63,
+        "beta": 220343.4657,
         "A": 301.0,
-        "n": 3.152240027,
-        "eta": 113.1888515,
+        "n": 3.383547506,
+        "eta": 128.9905458,
         "v_max": 2.25,
-        "m_e": 1.635147682,
-        "v_c": 2.22117625,
-        "q": 0.7369091492,
-        "gamma_b": 67655220.41,
-        "beta_b": -39927062.61,
-        "A_b": -105.7928704,
-        "sensor_delay": 0.0005777275216,
+        "m_e": 1.01697576,
+        "v_c": 0.04715269646,
+        "q": 0.6957813223,
+        "sensor_delay": 0.0006288750352,
     },
 }
 """MR damper presets (SI): ``spencer1997``, ``paper`` (Table 4), ``vehicle-scale``,
@@ -454,24 +403,19 @@ DAMPER_PROVENANCE: dict[str, dict[str, Any]] = {
         "data": "dyke_mr_damper_ransim_u.csv (S. Dyke, NEES-2012-1158, doi:10.4231/D3V11VM6X)",
         "data_sha256": "27448d7f912dda5ef2bf719b0a77bcfb503c260a71a472ca37ad3b37db7dde04",
         "command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
-        "--model spencer-vh --seed 0 --out dyke-fit.toml",
-        "source_version": "git 8313f03 (branch s3-ident)",
-        "model": "spencer-vh",
-        "evaluations": 16009,
-        "wall_time_s_one_thread": 313.0,
+        "--model spencer-ext --seed 0 --out dyke-fit.toml",
+        "source_version": "git 2217b7c (main; the fit rerun on branch s3-ident)",
+        "model": "spencer-ext",
+        "evaluations": 15985,
+        "wall_time_s_one_thread": 180.9,
         "fit_window_s": [0.0, 20.0],
-        "nrmse_fit_record": 0.304,
-        "nrmse_ransim_u_0_10s": 0.1115,
-        "nrmse_ransim_u_10_19.5s": 0.1132,
-        "split_command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
-        "--model spencer-vh --seed 0 --t-start 10 --out split.toml",
-        "split_nrmse_fit_window_10_19.5s": 0.1144,
-        "split_nrmse_check_0_10s": 0.1172,
-        "split_held_out_nrmse": 0.1578,
+        "nrmse_fit_record": 0.3134,
+        "nrmse_ransim_u_0_10s": 0.1259,
+        "nrmse_ransim_u_10_19.5s": 0.1301,
         "held_out_file": "dyke_mr_damper_ranran_50.csv",
         "held_out_sha256": "beedbf5599828ba017650b1ac4486d2757d51a01ac5a5f1df77db6a0b1355f2e",
-        "held_out_nrmse": 0.1435,
-        "held_out_nrmse_free_offset": 0.1400,
+        "held_out_nrmse": 0.1712,
+        "held_out_nrmse_free_offset": 0.1658,
     },
 }
 """Where identified presets come from: data checksum, command, errors (NRMSE [-])."""

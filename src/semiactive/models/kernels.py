@@ -52,7 +52,6 @@ C0A, C0B, K0, C1A, C1B, K1, X0 = (DamperDp.c0a, DamperDp.c0b, DamperDp.k0, Dampe
 ALPHA_A, ALPHA_B, GAMMA, BETA = DamperDp.alpha_a, DamperDp.alpha_b, DamperDp.gamma, DamperDp.beta
 A_, N_, ETA, VMAX = DamperDp.A, DamperDp.n, DamperDp.eta, DamperDp.v_max
 M_E, V_C, Q_, ETA_DOWN = DamperDp.m_e, DamperDp.v_c, DamperDp.q, DamperDp.eta_down
-GAMMA_B, BETA_B, A_B = DamperDp.gamma_b, DamperDp.beta_b, DamperDp.A_b
 MS, MU, KS, KT, CVISC, MR = (VehicleVp.ms, VehicleVp.mu, VehicleVp.ks, VehicleVp.kt,
                              VehicleVp.c_visc, VehicleVp.mr)  # fmt: skip
 INV_MS, INV_MU, DZ_LIM = VehicleVp.inv_ms, VehicleVp.inv_mu, VehicleVp.dz_lim
@@ -68,23 +67,9 @@ def driver_rate(u, v, dp):
     return dp[ETA]
 
 
-@numba.njit(cache=True)
-def hysteresis_shape(u, dp):
-    """(gamma, beta, A) at effective voltage ``u`` [V]: X + X_b*u (spencer-vh).
-
-    Compiled WITHOUT fast-math and not inlined at the numba level on purpose: its strict
-    additions are opaque to the fast-math reassociation of the caller, so with the no-op
-    slopes X_b = 0 (X + 0*u = X exactly) the z-rate is Spencer's bit for bit; an inlined
-    fast-math version, even behind a parameter test, let the compiler regroup the z-rate
-    and changed the last bits of every preset.  LLVM still inlines the call (no call cost).
-    """
-    return dp[GAMMA] + dp[GAMMA_B] * u, dp[BETA] + dp[BETA_B] * u, dp[A_] + dp[A_B] * u
-
-
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def spencer_rates(x, xd, y, z, u, v, dp):
-    """Damper model rates at one instant (Spencer's model, shear thinning if q > 0, hysteresis
-    shape gamma, beta, A linear in u).
+    """Damper model rates at one instant (Spencer's model, shear thinning if q > 0).
 
     Parameters
     ----------
@@ -124,7 +109,9 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     inv = 1.0 / (c0 + c1)
     yd = (alpha * z + c0 * xd + dp[K0] * (x - y)) * inv
     w = xd - yd
-    gamma, beta, amp = hysteresis_shape(u, dp)
+    gamma = dp[GAMMA]
+    beta = dp[BETA]
+    amp = dp[A_]
     n = dp[N_]
     az = abs(z)
     if n == 2.0:
@@ -241,20 +228,11 @@ MAX_SPLIT = 256
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def z_move_limit(dp):
-    """Largest z movement accepted in one step, DZ_LIMIT*z_max [m].
-
-    With a voltage-dependent hysteresis shape the smaller of the bounds at u = 0 and
-    u = v_max (A/(beta+gamma) is monotone in u), so the limit holds at every voltage.
-    """
-    ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
-    vm = dp[VMAX]
-    r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
-    if r1 < ratio:
-        ratio = r1
+    """Largest z movement accepted in one step, DZ_LIMIT*z_max [m]."""
     if dp[N_] == 2.0:
-        zmax = np.sqrt(ratio)
+        zmax = np.sqrt(dp[A_] / (dp[BETA] + dp[GAMMA]))
     else:
-        zmax = ratio ** (1.0 / dp[N_])
+        zmax = (dp[A_] / (dp[BETA] + dp[GAMMA])) ** (1.0 / dp[N_])
     return DZ_LIMIT * zmax
 
 
