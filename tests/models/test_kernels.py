@@ -79,3 +79,20 @@ def test_extensions_match_reference(eta_down):
         np.testing.assert_allclose(out[:3], ref[:3], rtol=1e-12, atol=1e-12)
         rate = eta_down if (v < u and eta_down > 0) else d.eta
         assert out[2] == pytest.approx(-rate * (u - v), rel=1e-12)
+
+
+def test_vehicle_rhs_with_the_identified_damper_matches_reference():
+    # dyke-fit (spencer-ext: fluid inertia through the mass matrix, shear thinning) in the car.
+    car = QuarterCar.preset("paper-sim")
+    d = SpencerDamper.preset("dyke-fit")
+    assert d.model == "spencer-ext" and d.m_e > 0
+    vp = pack_vehicle(car.ms, car.mu, car.ks, car.kt, 0.0, True, d.packed())
+    f = vehicle_ode(car, d, lambda t: 0.01, lambda t: 1.2)
+    rng = np.random.default_rng(4)
+    out = np.zeros(7)
+    for _ in range(50):
+        s = rng.normal(0, [0.01, 0.005, 0.2, 0.4, 0.005, 0.0, 0.5])
+        s[5] = rng.uniform(-1, 1) * d.z_max
+        s[6] = abs(s[6]) % d.v_max
+        vehicle_rhs(s, 0.01, 1.2, vp, d.packed(), out)
+        np.testing.assert_allclose(out, f(0.0, s), rtol=1e-9, atol=1e-9)
