@@ -14,8 +14,9 @@ from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-from semiactive import _numba_cache  # noqa: E402,F401  (first: keys numba's cache by source)
-from semiactive import _numba_start  # noqa: E402
+# First, before numba is imported: key numba's cache by source (_numba_cache), then keep
+# scipy.linalg out of numba's start-up (_numba_start).
+from semiactive import _numba_cache, _numba_start  # noqa: E402,F401
 
 _numba_start.install()  # numba's first kernel without importing scipy.linalg
 
