@@ -52,7 +52,5 @@ class _SkipBlasProbe(MetaPathFinder):
 
 def install() -> None:
     """Put the finder first on ``sys.meta_path`` unless numba's arraymath is loaded."""
-    if _TARGET not in sys.modules and not any(
-        isinstance(f, _SkipBlasProbe) for f in sys.meta_path
-    ):
+    if _TARGET not in sys.modules and not any(isinstance(f, _SkipBlasProbe) for f in sys.meta_path):
         sys.meta_path.insert(0, _SkipBlasProbe())
