@@ -122,3 +122,16 @@ def test_parallel_damping_adds_damping():
     par = simulate(controller="constant:voltage=0.0", road=ROAD, duration=4.0, settle=2.0,
                    parallel_damping=2000.0)  # fmt: skip
     assert par.metrics["rms_susp_travel"] < base.metrics["rms_susp_travel"]
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 1001])
+def test_latency_stats_match_numpy_percentiles(n):
+    from semiactive.simulation.result import latency_stats
+
+    lat = np.random.default_rng(n).exponential(2e-5, size=n)
+    stats, misses = latency_stats(lat, 2e-5)
+    p50, p99 = np.percentile(lat * 1e6, [50, 99])
+    assert stats["p50"] == pytest.approx(p50, rel=1e-12)
+    assert stats["p99"] == pytest.approx(p99, rel=1e-12)
+    assert stats["max"] == pytest.approx(lat.max() * 1e6, rel=1e-15)
+    assert misses == np.count_nonzero(lat > 2e-5)
