@@ -201,11 +201,12 @@ def _time_grid(t: ArrayLike) -> tuple[NDArray[np.float64], float]:
     return t, fs
 
 
-def _checked_record(t, body_acc, susp_travel, tyre_defl):
+def _checked_record(t, body_acc, susp_travel, tyre_defl, scan=True):
     """Validated record of :func:`compute_metrics`: (t, fs, signals by name).
 
-    One compiled scan checks the grid and that every value is finite; only when it finds
-    a fault do the plain validators run, to name it (their messages).
+    With ``scan``, one compiled scan checks the grid and that every value is finite; only
+    when it finds a fault do the plain validators run, to name it (their messages).
+    Without, the plain validators run (:func:`compute_metrics_plain`).
     """
     named = (("body_acc", body_acc), ("susp_travel", susp_travel), ("tyre_defl", tyre_defl))
     try:
@@ -213,7 +214,8 @@ def _checked_record(t, body_acc, susp_travel, tyre_defl):
     except (TypeError, ValueError):
         arrs = None
     fast = (
-        arrs is not None
+        scan
+        and arrs is not None
         and all(a.ndim == 1 for a in arrs)
         and len({a.size for a in arrs}) == 1
         and arrs[0].size >= 2
@@ -236,6 +238,35 @@ def _checked_record(t, body_acc, susp_travel, tyre_defl):
             raise ConfigError(name, f"{arr.size} samples", f"{t.size} samples (same as t)")
         signals[name] = arr
     return t, fs, signals
+
+
+def _prepared(t, body_acc, susp_travel, tyre_defl, kt, ms, mu, settle, stroke, scan=True):
+    """The checks both :func:`compute_metrics` and its plain twin make, in one place.
+
+    Returns (t, fs, signals, f_static, kt, stroke, n_window, keep): the validated record
+    (:func:`_checked_record`), static tyre load [N], the checked kt [N/m] and stroke [m],
+    the running-RMS window [samples] and the mask of the samples at or after ``settle``.
+    """
+    t, fs, signals = _checked_record(t, body_acc, susp_travel, tyre_defl, scan=scan)
+    f_static = static_tyre_load(ms, mu)
+    kt = check_positive("kt", kt, "N/m")
+    settle = check_positive("settle", settle, "s", allow_zero=True)
+    if stroke is not None:
+        stroke = check_positive("stroke", stroke, "m")
+
+    n_window = round(RUNNING_RMS_WINDOW * fs)
+    if t.size < n_window:
+        raise ConfigError("t", f"duration {t[-1] - t[0]:g} s", f">= {RUNNING_RMS_WINDOW:g} s")
+    # Tolerance so that a settle time on a grid point keeps that point despite rounding.
+    keep = t >= settle - 1e-6 / fs
+    if np.count_nonzero(keep) < n_window:
+        latest = t[t.size - n_window]
+        raise ConfigError(
+            "settle",
+            settle,
+            f"[0, {latest:g}] [s] (at least {RUNNING_RMS_WINDOW:g} s of record must follow)",
+        )
+    return t, fs, signals, f_static, kt, stroke, n_window, keep
 
 
 @numba.njit(cache=True)
@@ -381,25 +412,9 @@ def compute_metrics(
           at ``settle`` counts) and their total duration [s] (:func:`lift_offs`)
         - ``stroke_exceeded``: peak_susp_travel > stroke (only if ``stroke`` is given)
     """
-    t, fs, signals = _checked_record(t, body_acc, susp_travel, tyre_defl)
-    f_static = static_tyre_load(ms, mu)
-    kt = check_positive("kt", kt, "N/m")
-    settle = check_positive("settle", settle, "s", allow_zero=True)
-    if stroke is not None:
-        stroke = check_positive("stroke", stroke, "m")
-
-    n_window = round(RUNNING_RMS_WINDOW * fs)
-    if t.size < n_window:
-        raise ConfigError("t", f"duration {t[-1] - t[0]:g} s", f">= {RUNNING_RMS_WINDOW:g} s")
-    # Tolerance so that a settle time on a grid point keeps that point despite rounding.
-    keep = t >= settle - 1e-6 / fs
-    if np.count_nonzero(keep) < n_window:
-        latest = t[t.size - n_window]
-        raise ConfigError(
-            "settle",
-            settle,
-            f"[0, {latest:g}] [s] (at least {RUNNING_RMS_WINDOW:g} s of record must follow)",
-        )
+    t, fs, signals, f_static, kt, stroke, n_window, keep = _prepared(
+        t, body_acc, susp_travel, tyre_defl, kt, ms, mu, settle, stroke, scan=True
+    )
 
     # All statistics in one compiled pass over the kept samples (the plain twin,
     # compute_metrics_plain, takes one numpy pass per measure: 10x the time of a 10 s run).
@@ -454,31 +469,9 @@ def compute_metrics_plain(
     The definitions in numpy vector operations, one measure at a time; the tests check
     the compiled single pass of :func:`compute_metrics` against it.
     """
-    t, fs = _time_grid(t)
-    signals = {}
-    for name, x in (("body_acc", body_acc), ("susp_travel", susp_travel), ("tyre_defl", tyre_defl)):
-        arr = _signal_1d(name, x)
-        if arr.size != t.size:
-            raise ConfigError(name, f"{arr.size} samples", f"{t.size} samples (same as t)")
-        signals[name] = arr
-    f_static = static_tyre_load(ms, mu)
-    kt = check_positive("kt", kt, "N/m")
-    settle = check_positive("settle", settle, "s", allow_zero=True)
-    if stroke is not None:
-        stroke = check_positive("stroke", stroke, "m")
-
-    n_window = round(RUNNING_RMS_WINDOW * fs)
-    if t.size < n_window:
-        raise ConfigError("t", f"duration {t[-1] - t[0]:g} s", f">= {RUNNING_RMS_WINDOW:g} s")
-    # Tolerance so that a settle time on a grid point keeps that point despite rounding.
-    keep = t >= settle - 1e-6 / fs
-    if np.count_nonzero(keep) < n_window:
-        latest = t[t.size - n_window]
-        raise ConfigError(
-            "settle",
-            settle,
-            f"[0, {latest:g}] [s] (at least {RUNNING_RMS_WINDOW:g} s of record must follow)",
-        )
+    t, fs, signals, f_static, kt, stroke, n_window, keep = _prepared(
+        t, body_acc, susp_travel, tyre_defl, kt, ms, mu, settle, stroke, scan=False
+    )
 
     aw = apply_weighting(signals["body_acc"], fs, "wk")[keep]
     travel = signals["susp_travel"][keep]
