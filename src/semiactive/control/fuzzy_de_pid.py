@@ -98,10 +98,12 @@ from semiactive.models.kernels import (
     N_VP,
     VS,
     VU,
+    ZMAX,
     ZS,
     U,
     Z,
     _ros2_vehicle_from_k1,
+    clip_z,
     damper_ros2_step,
     n_split,
     pack_vehicle,
@@ -225,6 +227,7 @@ def rollout_iae(x, data):
             iae += abs(k1[VS]) * dt  # body acceleration at the start of the interval
         if msub == 1 and n_split(h, jzz, k1[Z], vp[DZ_LIM]) == 1:
             _ros2_vehicle_from_k1(s, jzz, cz, fz, _road_at(data, t + h), v, h, vp, dp, k1, k2, tmp)
+            s[Z] = clip_z(s[Z], vp[ZMAX])  # as ros2_step does after an unsplit step
         else:
             for k in range(msub):
                 za = _road_at(data, t + k * h)

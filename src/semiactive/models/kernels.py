@@ -36,7 +36,7 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 N_DP = DamperDp.size
 VehicleVp = layout(
-    "VehicleVp", ms=1, mu=1, ks=1, kt=1, c_visc=1, mr=1, inv_ms=1, inv_mu=1, dz_lim=1,
+    "VehicleVp", ms=1, mu=1, ks=1, kt=1, c_visc=1, mr=1, inv_ms=1, inv_mu=1, dz_lim=1, z_max=1,
     m_e=1, inertia_gain=1, contact=1, tyre_static=1, stops=1, stroke=1, stop_k=1, stop_k3=1,
 )  # fmt: skip
 """Named layout of the packed vehicle vector."""
@@ -54,7 +54,7 @@ A_, N_, ETA, VMAX = DamperDp.A, DamperDp.n, DamperDp.eta, DamperDp.v_max
 M_E, V_C, Q_, ETA_DOWN = DamperDp.m_e, DamperDp.v_c, DamperDp.q, DamperDp.eta_down
 MS, MU, KS, KT, CVISC, MR = (VehicleVp.ms, VehicleVp.mu, VehicleVp.ks, VehicleVp.kt,
                              VehicleVp.c_visc, VehicleVp.mr)  # fmt: skip
-INV_MS, INV_MU, DZ_LIM = VehicleVp.inv_ms, VehicleVp.inv_mu, VehicleVp.dz_lim
+INV_MS, INV_MU, DZ_LIM, ZMAX = VehicleVp.inv_ms, VehicleVp.inv_mu, VehicleVp.dz_lim, VehicleVp.z_max
 ZS, ZU, VS, VU, Y, Z, U = State.zs, State.zu, State.vs, State.vu, State.y, State.z, State.u
 
 
@@ -227,13 +227,35 @@ MAX_SPLIT = 256
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def z_bound(dp):
+    """Bound of the hysteretic variable, z_max = (A/(beta + gamma))^(1/n) [m].
+
+    The interval |z| <= z_max is invariant under the exact flow (at z = +-z_max moving
+    outwards z' = 0 for any gamma, beta >= 0 with beta + gamma > 0), so the integrators
+    project z back onto it after each step (:func:`clip_z`).
+    """
+    if dp[N_] == 2.0:
+        return np.sqrt(dp[A_] / (dp[BETA] + dp[GAMMA]))
+    return (dp[A_] / (dp[BETA] + dp[GAMMA])) ** (1.0 / dp[N_])
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def z_move_limit(dp):
     """Largest z movement accepted in one step, DZ_LIMIT*z_max [m]."""
-    if dp[N_] == 2.0:
-        zmax = np.sqrt(dp[A_] / (dp[BETA] + dp[GAMMA]))
-    else:
-        zmax = (dp[A_] / (dp[BETA] + dp[GAMMA])) ** (1.0 / dp[N_])
-    return DZ_LIMIT * zmax
+    return DZ_LIMIT * z_bound(dp)
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
+def clip_z(z, zmax):
+    """``z`` projected onto its invariant interval [-zmax, zmax] [m].
+
+    A fixed step taken at a velocity reversal (z sweeping from -z_max to +z_max within the
+    yield displacement) can overshoot z_max; outside the interval the z-equation is no
+    longer contracting (beta > gamma: |z| grows without bound), so an overshoot left in
+    place can diverge.  The exact solution never leaves the interval, so the projection
+    removes only integration error.
+    """
+    return min(max(z, -zmax), zmax)
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -276,7 +298,8 @@ def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: 
     m_e = float(dp[M_E]) if mr else 0.0
     return pack(
         VehicleVp, ms=ms, mu=mu, ks=ks, kt=kt, c_visc=c_visc, mr=1.0 if mr else 0.0,
-        inv_ms=1.0 / ms, inv_mu=1.0 / mu, dz_lim=z_move_limit.py_func(dp), m_e=m_e,
+        inv_ms=1.0 / ms, inv_mu=1.0 / mu, dz_lim=z_move_limit.py_func(dp),
+        z_max=z_bound.py_func(dp) if mr else np.inf, m_e=m_e,
         inertia_gain=1.0 / (1.0 + m_e * (1.0 / ms + 1.0 / mu)), contact=1.0 if contact else 0.0,
         tyre_static=tyre_static, stops=1.0 if stops else 0.0, stroke=stroke, stop_k=stop_k,
         stop_k3=stop_k3,
@@ -369,6 +392,11 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
             hs = h if m == 1 else h / m
         zb = zr1 if m == 1 else zr0 + (zr1 - zr0) * ((q + 1) / m)
         _ros2_vehicle_from_k1(s, jzz, cz, fz, zb, v, hs, vp, dp, k1, k2, tmp)
+        if m < MAX_SPLIT:
+            # Back onto |z| <= z_max (clip_z).  Not on a capped step: there z moves by many
+            # z_max per sub-step, the velocities were updated with that movement (the W
+            # coupling), and cutting z alone would leave them inconsistent.
+            s[Z] = clip_z(s[Z], vp[ZMAX])
         q += 1
     return m
 
@@ -389,7 +417,7 @@ def _damper_ros2(st, x0_, xd0, x1, xd1, v, h, dp, yd, zd, ud, jzz):
     b2 = (zd2 - 2.0 * b1) * wz
     c2 = (ud2 - 2.0 * c1_) * wu
     st[0] = y + h * (1.5 * a1 + 0.5 * a2)
-    st[1] = z + h * (1.5 * b1 + 0.5 * b2)
+    st[1] = clip_z(z + h * (1.5 * b1 + 0.5 * b2), z_bound(dp))
     st[2] = u + h * (1.5 * c1_ + 0.5 * c2)
 
 

@@ -16,14 +16,20 @@ with, at the damper's highest voltage v_max,
   integrated explicitly);
 * omega_wheel = sqrt((ks + kt)/mu) the wheel-hop frequency [rad/s] (vehicle only);
 
-and K_Z = 0.5, K_PRE = 0.3, K_WHEEL = 0.02.  The damper alone under prescribed motion
-(no inertia filters the velocity it sees) uses K_Z = 0.25 and no vehicle terms.  The step
-is then shortened so an integer number of steps fills one control period.  For the
-``paper-sim`` car with the ``spencer1997`` damper at 1 kHz this gives 4 steps of 250 us
-(measured force NRMSE against ``solve_ivp``, Radau rtol 1e-9: <= 0.07 % on 4-12 cm
-2 Hz sines at 0 V and v_max); the tests check <= 0.2 % for all presets and that halving
-the step changes the RMS body acceleration by less than 0.1 %.  Inside a step, the
-kernel subdivides wherever z would move too far (:func:`semiactive.models.kernels.n_split`).
+and K_Z = 0.85, K_PRE = 0.45, K_WHEEL = 0.03 for a smooth car (linear tyre contact, no
+stops).  A car with a non-smooth element (unilateral contact: lift-off and landing;
+progressive stops) keeps the finer K_Z = 0.5, K_PRE = 0.3, K_WHEEL = 0.02: a fixed step
+across a kink of the force loses an order of accuracy, and at 500 us the RMS body
+acceleration of the 12 cm, 3 Hz runs with lift-off and stop impacts was 0.2-0.4 % off
+(``benchmarks/step_rule.py``).  The damper alone under prescribed motion (no inertia
+filters the velocity it sees) uses K_Z = 0.25 and no vehicle terms.  The step is then
+shortened so an integer number of steps fills one control period.  For the ``paper-sim``
+car with the ``spencer1997`` or ``paper`` damper at 1 kHz this gives 2 steps of 500 us
+(4 of 250 us and 3 of 333 us on ``paper-sim-physical``); the tests check the damper force
+against ``solve_ivp`` (Radau, rtol 1e-9) to <= 0.2 % for all presets and that halving the
+step changes the RMS body acceleration by less than 0.1 %.  Inside a step, the kernel
+subdivides wherever z would move too far (:func:`semiactive.models.kernels.n_split`) and
+projects z back onto |z| <= z_max (:func:`semiactive.models.kernels.clip_z`).
 
 A user-given step is accepted only while the explicitly integrated mode (the wheel hop;
 z, the driver lag and the damper's pre-yield mode are in the integrator's W matrix) stays
@@ -39,10 +45,14 @@ from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
 
-K_Z = 0.5
+K_Z = 0.85
+K_PRE = 0.45
+K_WHEEL = 0.03
+# A car with lift-off or stops (kinks in its forces): the finer constants.
+K_Z_NONSMOOTH = 0.5
+K_PRE_NONSMOOTH = 0.3
+K_WHEEL_NONSMOOTH = 0.02
 K_Z_BENCH = 0.25  # damper alone, prescribed motion
-K_PRE = 0.3
-K_WHEEL = 0.02
 STABILITY_LIMIT = 0.5  # h*omega above which the explicit part is refused
 
 
@@ -61,14 +71,29 @@ def fastest_modes(vehicle: QuarterCar | None, damper: SpencerDamper | None) -> d
 def max_default_step(vehicle: QuarterCar | None, damper: SpencerDamper | None) -> float:
     """The accuracy rule h_max of the module docstring [s]."""
     m = fastest_modes(vehicle, damper)
+    k_z, k_pre, k_wheel = step_constants(vehicle)
     limits = []
     if "lambda_z" in m:
-        limits.append((K_Z if vehicle is not None else K_Z_BENCH) / m["lambda_z"])
+        limits.append(k_z / m["lambda_z"])
     if "omega_pre" in m:
-        limits.append(K_PRE / m["omega_pre"])
+        limits.append(k_pre / m["omega_pre"])
     if "omega_wheel" in m:
-        limits.append(K_WHEEL / m["omega_wheel"])
+        limits.append(k_wheel / m["omega_wheel"])
     return min(limits) if limits else math.inf
+
+
+def is_smooth(vehicle: QuarterCar) -> bool:
+    """True for a car whose forces have no kinks: linear tyre contact and no stops."""
+    return vehicle.contact == "linear" and vehicle.stops == "none"
+
+
+def step_constants(vehicle: QuarterCar | None) -> tuple[float, float, float]:
+    """(K_Z, K_PRE, K_WHEEL) of the rule for ``vehicle`` (None: the damper alone)."""
+    if vehicle is None:
+        return K_Z_BENCH, K_PRE, K_WHEEL
+    if is_smooth(vehicle):
+        return K_Z, K_PRE, K_WHEEL
+    return K_Z_NONSMOOTH, K_PRE_NONSMOOTH, K_WHEEL_NONSMOOTH
 
 
 def choose_step(
