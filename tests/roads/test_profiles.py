@@ -21,6 +21,29 @@ def test_sine_formula():
     assert road.rms == pytest.approx(0.04 / math.sqrt(2))
 
 
+@pytest.mark.parametrize(
+    ("n", "h"), [(20001, 5e-4), (40001, 2.5e-4), (65, 1e-3), (64, 1e-3), (1, 1e-3)]
+)
+def test_sine_on_the_integration_grid_matches_the_formula(n, h):
+    # The angle-addition form against math.sin of each node (a few ulps of the argument).
+    from semiactive.roads.profiles import elevation_on_grid
+
+    road = SineRoad(amplitude=0.04, frequency=2.0, phase=0.3)
+    zr = elevation_on_grid(road, n, h)
+    assert zr.shape == (n,) and zr.dtype == np.float64 and zr.flags.c_contiguous
+    j = np.unique(np.r_[0, n - 1, np.random.default_rng(1).integers(0, n, 300)])
+    expected = [0.04 * math.sin(2 * math.pi * 2.0 * (k * h) + 0.3) for k in j]
+    np.testing.assert_allclose(zr[j], expected, rtol=0, atol=0.04 * 1e-13)
+
+
+def test_a_road_without_a_grid_form_is_sampled_by_elevation():
+    from semiactive.roads.profiles import elevation_on_grid
+
+    road = BumpRoad(height=0.1, length=1.0, speed=10.0)
+    np.testing.assert_array_equal(elevation_on_grid(road, 501, 1e-3),
+                                  road.elevation(np.arange(501) * 1e-3))  # fmt: skip
+
+
 def test_bump_formula():
     h, length, v, start = 0.1, 2.0, 5.0, 0.5
     road = BumpRoad(height=h, length=length, speed=v)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -216,7 +216,8 @@ class QuarterCar:
 
     def to_dict(self) -> dict[str, Any]:
         """Parameters as a JSON-serialisable dict (SI)."""
-        return asdict(self)
+        # Flat fields of scalars and strings: no deep copy needed (asdict's took 80 us).
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def check_keys(

@@ -24,6 +24,7 @@ import numpy as np
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.roads.profiles import elevation_on_grid
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
@@ -102,11 +103,11 @@ def simulate_batch(
     ]
     # One step for the batch: the smallest any run needs.
     h, n_sub = min(steps, key=lambda x: x[0])
-    t_grid = np.arange(n_ctrl * n_sub + 1) * h
     n_threads = max(1, int(jobs) if jobs is not None else numba.config.NUMBA_NUM_THREADS)
     # Road synthesis (FFTs, which release the GIL) dominates short runs: spread it on threads.
     with ThreadPoolExecutor(max_workers=n_threads) as pool:
-        roads = list(pool.map(lambda sc: sc[0][2].elevation(t_grid, seed=sc[1].seed),
+        roads = list(pool.map(lambda sc: elevation_on_grid(sc[0][2], n_ctrl * n_sub + 1, h,
+                                                           seed=sc[1].seed),
                               zip(setups, configs, strict=True)))  # fmt: skip
     fps, ips, sts, logs = [], [], [], []
     for (plant, ctrl, _road), c, zr in zip(setups, configs, roads, strict=True):

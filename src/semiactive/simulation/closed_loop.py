@@ -11,6 +11,7 @@ import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
+from semiactive.roads.profiles import elevation_on_grid
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
@@ -113,14 +114,16 @@ def run(
                 config.sample_rate,
                 f"control_rate/k for an integer k >= 1 [Hz] (control_rate = {config.control_rate:g})",
             )
-    t_grid = np.arange(n_ctrl * n_sub + 1) * h
-    zr = np.ascontiguousarray(road.elevation(t_grid, seed=config.seed), dtype=np.float64)
+    zr = elevation_on_grid(road, n_ctrl * n_sub + 1, h, seed=config.seed)
     ctx = ControlContext(plant.vehicle, plant.damper, period, plant.v_max, config.seed, zr, h,
                          parallel_damping=plant.parallel_damping)  # fmt: skip
     controller.setup(ctx)
     controller.reset(config.seed)
 
-    out = np.zeros((n_ctrl, K.N_OUT), order="F")  # columns contiguous: results are views
+    # Columns contiguous (results are views).  Not zeroed: the loop writes every row up to
+    # the step it stops at, and nothing reads past it (np.zeros would hand the kernel fresh
+    # pages, whose first-touch faults cost a tenth of a run).
+    out = np.empty((n_ctrl, K.N_OUT), order="F")
     n_log = len(controller.log_names)
     log_out = np.zeros((n_ctrl, n_log))
     s = equilibrium_state(zr[0])

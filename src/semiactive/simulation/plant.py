@@ -8,6 +8,7 @@ neither of them (it used to live in ``closed_loop``, which imported ``stepper`` 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -56,12 +57,7 @@ class Plant:
     @property
     def vp(self) -> np.ndarray:
         """Packed vehicle vector (:func:`semiactive.models.kernels.pack_vehicle`)."""
-        v = self.vehicle
-        mr = self.damper is not None
-        c = self.parallel_damping if mr else v.cs
-        out = pack_vehicle(v.ms, v.mu, v.ks, v.kt, c, mr, self.dp, **v.kernel_options())
-        assert out.size == N_VP
-        return out
+        return _packed_vehicle(self.vehicle, self.damper, self.parallel_damping).copy()
 
     @property
     def dp(self) -> np.ndarray:
@@ -121,6 +117,21 @@ class Plant:
     def z_limit(self) -> float:
         """Divergence bound of the hysteretic variable [m]."""
         return 10.0 * self.damper.z_max if self.damper is not None else 1.0
+
+
+@lru_cache(maxsize=64)
+def _packed_vehicle(
+    vehicle: QuarterCar, damper: SpencerDamper | None, parallel_damping: float
+) -> np.ndarray:
+    """:attr:`Plant.vp` memoised on the (frozen, hashable) models: every run packs its car,
+    a tenth of the Python set-up of a short run.  Callers get a copy."""
+    mr = damper is not None
+    c = parallel_damping if mr else vehicle.cs
+    dp = damper.packed() if mr else SpencerDamper.preset("spencer1997").packed()
+    out = pack_vehicle(vehicle.ms, vehicle.mu, vehicle.ks, vehicle.kt, c, mr, dp,
+                       **vehicle.kernel_options())  # fmt: skip
+    assert out.size == N_VP
+    return out
 
 
 def equilibrium_state(zr0: float) -> np.ndarray:

@@ -23,6 +23,7 @@ import numpy as np
 from semiactive.control.measurements import N_MEAS, Measurement
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import N_STATE
+from semiactive.roads.profiles import elevation_on_grid
 from semiactive.sensing.channels import N_CHANNELS
 from semiactive.sensing.estimator import N_EST_OUT
 from semiactive.simulation import kernels as K
@@ -141,8 +142,9 @@ class QuarterCarSim:
         """
         s = self.config.seed if seed is None else int(seed)
         if road_samples is None:
-            t = np.arange(self.n_ctrl * self.n_sub + 1) * self.h
-            road_samples = self.road.elevation(t, seed=s)
+            road_samples = elevation_on_grid(
+                self.road, self.n_ctrl * self.n_sub + 1, self.h, seed=s
+            )
         self.zr = np.ascontiguousarray(road_samples, dtype=np.float64)
         self.state[:] = equilibrium_state(self.zr[0])
         self._sense = self.sensing.arrays(s)
