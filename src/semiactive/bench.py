@@ -46,7 +46,12 @@ def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
     t_ours = _best(lambda: simulate(**kw), repeat)
     iso = dict(kw, road="iso8608:class=C,speed=20")
     simulate(**iso)
-    t_iso = _best(lambda: simulate(**iso, seed=1), repeat)  # a new seed: road synthesised
+    # A new seed at every repetition: the road is synthesised (one period of 10 km, a
+    # 2^20-point inverse FFT, whatever the run's length); then the same seed again: the
+    # synthesised period is cached per seed (roads.iso8608), as in a study's repeated runs.
+    seeds = iter(range(1_000_001, 1_000_001 + repeat))
+    t_iso = _best(lambda: simulate(**iso, seed=next(seeds)), repeat)
+    t_iso_cached = _best(lambda: simulate(**iso, seed=1_000_001), repeat)
 
     car, d = QuarterCar.preset("paper-sim"), SpencerDamper.preset("spencer1997")
     plant = Plant(car, d, 0.0)
@@ -76,6 +81,7 @@ def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
         "wall_s": t_ours,
         "realtime_factor": 10.0 / t_ours,
         "realtime_factor_iso_road": 10.0 / t_iso,
+        "realtime_factor_iso_road_cached": 10.0 / t_iso_cached,
         "lsoda_wall_s": t_lsoda,
         "lsoda_nfev": int(sol.nfev),
         "speedup_vs_lsoda": t_lsoda / t_ours,
@@ -299,7 +305,7 @@ def warmup(progress: bool = True) -> dict[str, float]:
 TARGETS: dict[tuple[str, str], tuple[str, float, str]] = {
     ("mr_quarter_car", "realtime_factor"): (">=", 3000.0, "MR quarter car, 10 s, real-time factor"),
     ("mr_quarter_car", "realtime_factor_iso_road"): (
-        ">=", 3000.0, "same, ISO 8608 road (synthesised)"),
+        ">=", 3000.0, "same, ISO 8608 road, a new seed (synthesised)"),
     ("mr_quarter_car", "speedup_vs_lsoda"): (">=", 150.0, "speed-up over LSODA rtol 1e-6"),
     ("mr_quarter_car", "rms_body_acc_error_vs_lsoda"): (
         "<=", 0.003, "RMS body acc. error vs LSODA [-]"),
