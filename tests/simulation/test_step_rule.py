@@ -1,5 +1,6 @@
 """The default step rule: converged (halving changes RMS body acc < 0.1 %), unstable refused."""
 
+import numpy as np
 import pytest
 
 from semiactive.errors import ConfigError
@@ -53,3 +54,15 @@ def test_unstable_step_is_refused():
         choose_step(1e-3, car, d, dt=-1.0)
     with pytest.raises(ConfigError, match="control period"):
         choose_step(1e-3, car, d, dt=2e-3)
+
+
+def test_z_stays_in_its_invariant_interval_at_a_coarse_step():
+    # At 1 ms the 12 cm, 3 Hz sine at 0 V sweeps z across the loop within one step; before
+    # the projection onto |z| <= z_max (clip_z) this run overshot and diverged.
+    d = SpencerDamper.preset("paper")
+    r = simulate(vehicle="paper-sim", damper=d, controller="constant:voltage=0.0",
+                 road="sine:amplitude=0.12,frequency=3", duration=3.0, dt=1e-3)  # fmt: skip
+    z = r["damper_z"]
+    assert np.all(np.isfinite(z))
+    assert np.max(np.abs(z)) <= d.z_max * (1 + 1e-12)
+    assert np.max(np.abs(z)) >= 0.99 * d.z_max  # the loop saturates: the bound is active
