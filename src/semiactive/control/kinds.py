@@ -18,6 +18,7 @@ This module imports nothing of the package, so any module may import it.
 
 from __future__ import annotations
 
+import functools
 import importlib
 from enum import IntEnum
 from typing import Any
@@ -48,7 +49,13 @@ class Kind(IntEnum):
 @typeof_impl.register(Kind)
 def _typeof_kind(val: Kind, c: Any) -> types.IntegerLiteral:
     # A member is a compile-time constant: kernels specialise per kind (module docstring).
-    return types.IntegerLiteral(int(val))
+    # Numba types are immutable: one per member (constructing one took 6 us of each call).
+    return _literal(int(val))
+
+
+@functools.cache
+def _literal(value: int) -> types.IntegerLiteral:
+    return types.IntegerLiteral(value)
 
 
 def step_function(kind: int) -> Any:

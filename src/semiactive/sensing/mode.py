@@ -28,4 +28,7 @@ class SensingMode(IntEnum):
 
 @typeof_impl.register(SensingMode)
 def _typeof_mode(val: SensingMode, c: Any) -> types.IntegerLiteral:
-    return types.IntegerLiteral(int(val))
+    return _MODE_TYPES[val]  # one immutable numba type per member, built once
+
+
+_MODE_TYPES = {m: types.IntegerLiteral(int(m)) for m in SensingMode}
