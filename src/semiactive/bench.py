@@ -70,7 +70,11 @@ def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
         sol_holder["sol"] = solve_ivp(rhs, (0, t_eval[-1]), np.zeros(7), method="LSODA", rtol=1e-6,
                                       atol=1e-9, t_eval=t_eval)  # fmt: skip
 
-    t_lsoda = _best(lsoda, max(1, repeat // 3))
+    # Warm first: the first Python call of vehicle_rhs loads (or compiles) its standalone
+    # entry point, about 0.7 s that a single timed LSODA run used to include (the speed-up
+    # was then overstated 4-5 times).
+    rhs(0.0, np.zeros(7))
+    t_lsoda = _best(lsoda, max(2, repeat // 2))
     sol = sol_holder["sol"]
     err = float(np.sqrt(np.mean((sol.y[0] - r["body_disp"]) ** 2)) / np.std(r["body_disp"]))
     acc_ref = np.array([rhs(t, sol.y[:, i])[2] for i, t in enumerate(t_eval)])
