@@ -96,3 +96,42 @@ def test_vehicle_rhs_with_the_identified_damper_matches_reference():
         s[6] = abs(s[6]) % d.v_max
         vehicle_rhs(s, 0.01, 1.2, vp, d.packed(), out)
         np.testing.assert_allclose(out, f(0.0, s), rtol=1e-9, atol=1e-9)
+
+def test_voltage_dependent_hysteresis_matches_reference():
+    # gamma(u), beta(u), A(u) linear in u (spencer-vh), with a negative slope too, against
+    # the plain reference; jzz against a central difference of the reference.
+    d = SpencerDamper.preset("spencer1997").replace(
+        n=1.7, gamma_b=-1.0e6, beta_b=2.0e6, A_b=40.0, q=0.3, v_c=0.2
+    )
+    dp = d.packed()
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        x, xd, y = rng.normal(0, [0.02, 0.3, 0.02])
+        u, v = rng.uniform(0, d.v_max, 2)
+        z = rng.uniform(-1, 1) * d.z_bound(u)
+        out = spencer_rates(x, xd, y, z, u, v, dp)
+        ref = spencer_rhs_reference(d, x, xd, y, z, u, v)
+        np.testing.assert_allclose(out[:3], ref[:3], rtol=1e-12, atol=1e-12)
+        eps = 1e-9 * d.z_max
+        zp = spencer_rhs_reference(d, x, xd, y, z + eps, u, v)[1]
+        zm = spencer_rhs_reference(d, x, xd, y, z - eps, u, v)[1]
+        assert out[4] == pytest.approx((zp - zm) / (2 * eps), rel=1e-4, abs=1e-3)
+    # The shape really changes with u: at u = 0 and v_max the rates differ from those of
+    # the voltage-independent damper.
+    flat = d.replace(gamma_b=0.0, beta_b=0.0, A_b=0.0).packed()
+    a = spencer_rates(0.01, 0.2, 0.0, 0.5 * d.z_max, 2.0, 2.0, dp)[1]
+    b = spencer_rates(0.01, 0.2, 0.0, 0.5 * d.z_max, 2.0, 2.0, flat)[1]
+    assert abs(a - b) > 1e-3 * abs(b)
+
+
+def test_hysteresis_noop_keeps_spencers_step_limit():
+    # Zero slopes: the z movement limit is Spencer's DZ_LIMIT*sqrt(A/(beta + gamma)) exactly,
+    # and the damper is reported as Spencer's model.
+    from semiactive.models.kernels import DZ_LIMIT, z_move_limit
+
+    d = SpencerDamper.preset("paper")
+    assert d.model == "spencer"
+    assert z_move_limit(d.packed()) == DZ_LIMIT * np.sqrt(d.A / (d.beta + d.gamma))
+    # With slopes, the smaller bound of the two ends of [0, v_max].
+    vh = d.replace(gamma_b=d.gamma / d.v_max)
+    assert z_move_limit(vh.packed()) == pytest.approx(DZ_LIMIT * vh.z_bound(vh.v_max))

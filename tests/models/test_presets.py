@@ -136,3 +136,19 @@ def test_derived_values_are_not_stored():
     d2 = d.replace(A=400.0)
     assert d2.z_max > d.z_max
     assert d2.relaxation_rate(1.0) == pytest.approx(400 * d.alpha(1.0) / (d.c0(1.0) + d.c1(1.0)))
+
+
+def test_voltage_dependent_hysteresis_bounds_and_errors():
+    d = SpencerDamper.preset("spencer1997")
+    vh = d.replace(gamma_b=d.gamma / d.v_max, A_b=-d.A / (2 * d.v_max))  # gamma x2, A / 2
+    assert vh.model == "spencer-vh"
+    assert vh.hysteresis(vh.v_max) == pytest.approx((2 * d.gamma, d.beta, d.A / 2))
+    # z_max is the larger of the bounds at the ends of [0, v_max]; at u = 0 it is Spencer's.
+    assert vh.z_bound(0.0) == pytest.approx(d.z_max)
+    assert vh.z_bound(vh.v_max) == pytest.approx(math.sqrt(d.A / 2 / (3 * d.gamma)))
+    assert vh.z_max == pytest.approx(d.z_max)
+    assert vh.relaxation_rate(vh.v_max) == pytest.approx(d.relaxation_rate(d.v_max) / 2)
+    for field, value in (("gamma_b", -2 * d.gamma / d.v_max), ("beta_b", -2 * d.beta / d.v_max),
+                         ("A_b", -d.A / d.v_max), ("A_b", float("nan"))):  # fmt: skip
+        with pytest.raises(ConfigError, match=rf"damper\.{field}: value"):
+            d.replace(**{field: value})

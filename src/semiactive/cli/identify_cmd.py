@@ -53,12 +53,13 @@ def identify_command(
     model: Annotated[
         str,
         Opt(
-            help="Model: spencer-ext (default: fluid inertia m_e*x'' [kg], shear-thinning c0 and "
-            "fitted exponent n; best held-out error), spencer-ext2 (and a falling-voltage driver rate "
-            "eta_down [1/s]), spencer-inertia (inertia and n) or spencer (Spencer 1997). Every "
-            "model runs in every command."
+            help="Model: spencer-vh (default: spencer-ext plus a voltage-dependent hysteresis "
+            "shape gamma(u), beta(u), A(u); best held-out error), spencer-ext (fluid inertia "
+            "m_e*x'' [kg], shear-thinning c0 and fitted exponent n), spencer-ext2 (and a "
+            "falling-voltage driver rate eta_down [1/s]), spencer-inertia (inertia and n) or "
+            "spencer (Spencer 1997). Every model runs in every command."
         ),
-    ] = "spencer-ext",
+    ] = "spencer-vh",
     seed: Annotated[int, Opt(help="Seed of differential evolution.")] = 0,
     max_evaluations: Annotated[
         int,

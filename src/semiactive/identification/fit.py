@@ -54,8 +54,8 @@ from semiactive.identification.models import (
     get_model,
     relaxation_rates,
 )
-from semiactive.models.damper import PARAM_NAMES, SpencerDamper
-from semiactive.models.kernels import advance_inputs, simulate_damper_kernel
+from semiactive.models.damper import PARAM_NAMES, DamperDp, SpencerDamper
+from semiactive.models.kernels import advance_inputs, dp_row, simulate_damper_kernel
 from semiactive.simulation.integrators import max_default_step
 
 __all__ = [
@@ -83,8 +83,8 @@ class FitSettings:
     Parameters
     ----------
     model : str
-        ``spencer``, ``spencer-inertia`` or ``spencer-ext``
-        (see :mod:`semiactive.identification.models`).
+        ``spencer-vh`` (default), ``spencer-ext``, ``spencer-ext2``, ``spencer-inertia`` or
+        ``spencer`` (see :mod:`semiactive.identification.models`).
     seed : int
         Seed of differential evolution.
     max_evaluations : int
@@ -265,7 +265,7 @@ def _one_loss(x, xd, xdd, v, force, weight, scale, n_sub, h, dp, lead, f, xs, vs
 
 
 @numba.njit(cache=True, parallel=True)
-def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, out):
+def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, out, like):
     """Loss of many damper parameter sets on one record, in parallel over the sets.
 
     Each set runs the one damper kernel of the simulation and the validation
@@ -285,12 +285,17 @@ def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, ou
         Integration steps per sample for each set.
     h : ndarray (S,)
         Integration step of each set [s].
-    P : ndarray (S, DamperDp.size)
-        Packed damper parameters.
+    P : ndarray (S, DamperDp.size) or (S, DamperVh.size)
+        Packed damper parameters, one layout for all rows.
     lead : ndarray (S,)
         Sensor delay of each set in sample intervals [-] (motion read that much later).
     out : ndarray (S,)
         Loss [N^2] (sum over samples); inf where the simulation diverged.
+    like : ndarray or tuple
+        One damper of the layout of ``P`` as the kernels take it
+        (:meth:`SpencerDamper.kernel_dp`): a DamperVh tuple compiles the rows as tuples of
+        its length, the voltage-dependent hysteresis code (:mod:`semiactive.models.kernels`);
+        an array the rows as they are, the code of the other models.
     """
     S = P.shape[0]
     m = x.shape[0]
@@ -300,7 +305,8 @@ def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, ou
         vs = np.empty(m)
         as_ = np.empty(m)
         out[s] = _one_loss(
-            x, xd, xdd, v, force, weight, scale, n_sub[s], h[s], P[s], lead[s], f, xs, vs, as_
+            x, xd, xdd, v, force, weight, scale, n_sub[s], h[s], dp_row(P, s, like), lead[s], f,
+            xs, vs, as_,
         )
 
 
@@ -386,7 +392,7 @@ def batch_loss(problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = No
     ----------
     problem : FitProblem
         Prepared record.
-    P : ndarray (S, DamperDp.size)
+    P : ndarray (S, DamperDp.size) or (S, DamperVh.size)
         Packed damper parameters.
     delay : ndarray (S,), optional
         Sensor delay of each row [s] (default 0).
@@ -397,6 +403,8 @@ def batch_loss(problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = No
         Loss [N^2]; a huge finite value for refused (too stiff) or diverging candidates.
     """
     P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+    if P.shape[1] < len(PARAM_NAMES):  # DamperDp rows: the slopes of the vh shape are 0
+        P = np.pad(P, ((0, 0), (0, len(PARAM_NAMES) - P.shape[1])))
     S = P.shape[0]
     lead = np.zeros(S) if delay is None else np.asarray(delay, dtype=float) / problem.ts
     lam = relaxation_rates(P)
@@ -404,16 +412,25 @@ def batch_loss(problem: FitProblem, P: np.ndarray, delay: np.ndarray | None = No
     out = np.full(S, _BAD)
     if not ok.any():
         return out
-    Pk = np.ascontiguousarray(P[ok])
-    nsub = n_substeps(Pk, problem.ts)
+    nsub = np.ones(S, dtype=np.int64)
+    nsub[ok] = n_substeps(P[ok], problem.ts)
     h = problem.ts / nsub
-    res = np.empty(Pk.shape[0])
     pr = problem
-    batch_loss_kernel(
-        pr.x, pr.xd, pr.xdd, pr.v, pr.force, pr.weight, pr.scale_N, nsub, h, Pk,
-        np.ascontiguousarray(lead[ok]), res,
-    )  # fmt: skip
-    out[ok] = np.where(np.isfinite(res), res, _BAD)
+    # Rows with a voltage-dependent hysteresis shape run the vh code (a DamperVh tuple per
+    # row), the others the code of the voltage-independent models (DamperDp rows).
+    n_dp = DamperDp.size
+    vh = (P[:, n_dp:] != 0.0).any(axis=1)
+    for group, width in ((ok & ~vh, n_dp), (ok & vh, P.shape[1])):
+        if not group.any():
+            continue
+        Pk = np.ascontiguousarray(P[group][:, :width])
+        like = tuple(float(c) for c in Pk[0]) if width > n_dp else Pk[0]
+        res = np.empty(Pk.shape[0])
+        batch_loss_kernel(
+            pr.x, pr.xd, pr.xdd, pr.v, pr.force, pr.weight, pr.scale_N, nsub[group], h[group],
+            Pk, np.ascontiguousarray(lead[group]), res, like,
+        )  # fmt: skip
+        out[group] = np.where(np.isfinite(res), res, _BAD)
     return out
 
 

@@ -28,6 +28,17 @@
     record shows the thinning directly: at 2.25 V the median force rises by 2360 N s/m
     between 0.05 and 0.15 m/s but by only 1040 N s/m between 0.15 and 0.3 m/s.
 
+``spencer-vh``
+    spencer-ext plus a voltage-dependent hysteresis shape: gamma, beta and A of the Bouc-Wen
+    element linear in the effective voltage u, ``X(u) = X + X_b*u`` (core parameters
+    ``gamma_b``, ``beta_b``, ``A_b``; 0 = Spencer's).  The field does not only raise the
+    yield force (alpha_b): it changes the pre-yield stiffness (A*alpha) and how sharply the
+    fluid yields (gamma, beta), as the voltage-dependent Bouc-Wen models of the literature
+    let A, gamma and beta vary with the current.  They are searched as the ratios
+    ``X(v_max)/X(0)`` (log-uniform, gamma and beta in [0.01, 100], A in [0.1, 10]), which
+    keeps every X positive at every voltage.  A stays fixed at u = 0 only: the scaling
+    invariance below multiplies A and A_b alike, so the ratio is identifiable.
+
 The extended models also fit the exponent n in [1, 4] (A stays fixed: for any n the scaling
 z -> s*z, alpha -> alpha/s, A -> s*A, gamma and beta -> s^(1-n)*gamma, s^(1-n)*beta leaves
 the force unchanged).  Fitted on ransim_u, the free exponent settles near 1.06 with a lower
@@ -63,7 +74,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from semiactive.errors import ConfigError
-from semiactive.models.damper import PARAM_NAMES, DamperDp, SpencerDamper
+from semiactive.models.damper import PARAM_NAMES, DamperVh, SpencerDamper
 
 __all__ = [
     "FreeParameter",
@@ -82,7 +93,7 @@ LAMBDA_MAX = 2.0e4
 """Largest admissible relaxation rate A*alpha(v_max)/(c0 + c1) of a candidate [1/s]."""
 
 _NOMINAL = SpencerDamper.preset("spencer1997")
-_IDX = {k: getattr(DamperDp, k) for k in PARAM_NAMES}
+_IDX = {k: getattr(DamperVh, k) for k in PARAM_NAMES}
 
 
 @dataclass(frozen=True)
@@ -147,6 +158,16 @@ _THINNING = (
     FreeParameter("q", 0.0, 1.0, False, "-"),
 )
 _DRIVER_DOWN = FreeParameter("eta_down", 19.0, 1900.0, True, "1/s")
+# Voltage-dependent hysteresis shape, searched as the ratios X(v_max)/X(0) of X = gamma, beta,
+# A (log-uniform; positive at every voltage by construction):
+# X_b = X*(ratio - 1)/v_max.
+_SHAPE = (
+    FreeParameter("gamma_ratio", 1e-2, 1e2, True, "-"),
+    FreeParameter("beta_ratio", 1e-2, 1e2, True, "-"),
+    FreeParameter("A_ratio", 0.1, 10.0, True, "-"),
+)
+_RATIO_OF = {"gamma_ratio": ("gamma", "gamma_b"), "beta_ratio": ("beta", "beta_b"),
+             "A_ratio": ("A", "A_b")}  # fmt: skip
 DELAY = FreeParameter("sensor_delay", 0.0, 1.5e-3, False, "s")
 """The record's motion-behind-force lag, fitted with every model when ``fit_delay``."""
 
@@ -180,7 +201,7 @@ class ModelSpec:
     @property
     def extended(self) -> bool:
         """Whether the model has terms beyond Spencer's 1997 model."""
-        return any(p.name in ("m_e", "v_c", "q", "eta_down") for p in self.free)
+        return any(p.name in ("m_e", "v_c", "q", "eta_down", *_RATIO_OF) for p in self.free)
 
     def with_delay(self) -> ModelSpec:
         """The same model with the record's :data:`DELAY` as one more free parameter."""
@@ -198,6 +219,10 @@ class ModelSpec:
         for p in self.free:
             if p.name == "preload":
                 vals.append(p.to_search(damper.preload))
+            elif p.name in _RATIO_OF:
+                base, slope = _RATIO_OF[p.name]
+                b0 = getattr(damper, base)
+                vals.append(p.to_search(1.0 + getattr(damper, slope) * damper.v_max / b0))
             else:
                 vals.append(p.to_search(getattr(damper, p.name)))
         return np.array(vals)
@@ -214,8 +239,9 @@ class ModelSpec:
 
         Returns
         -------
-        P : ndarray (S, DamperDp.size)
-            Packed parameters in the :data:`DamperDp` layout (SI).
+        P : ndarray (S, DamperVh.size)
+            Packed parameters in the :data:`~semiactive.models.damper.DamperVh` layout
+            (SI; the slopes gamma_b, beta_b, A_b zero unless the model fits them).
         delay : ndarray (S,)
             Sensor delay [s] (0 where not fitted).
         """
@@ -225,10 +251,11 @@ class ModelSpec:
         for j, p in enumerate(self.free):
             col = theta[:, j]
             vals[p.name] = np.exp(col) if p.log else col.copy()
-        P = np.empty((S, DamperDp.size))
-        base = _NOMINAL.packed()
+        P = np.empty((S, DamperVh.size))
+        base = np.pad(_NOMINAL.packed(), (0, DamperVh.size - _NOMINAL.packed().size))
         P[:] = base
-        for k, v in {"m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0}.items():
+        for k, v in {"m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0, "gamma_b": 0.0,
+                     "beta_b": 0.0, "A_b": 0.0}.items():  # fmt: skip
             P[:, _IDX[k]] = v
         for k, v in self.fixed.items():
             P[:, _IDX[k]] = v
@@ -237,6 +264,9 @@ class ModelSpec:
             if k in _IDX:
                 P[:, _IDX[k]] = v
         P[:, _IDX["x0"]] = -vals["preload"] / vals["k1"]
+        for k, (base_name, slope) in _RATIO_OF.items():
+            if k in vals:
+                P[:, _IDX[slope]] = P[:, _IDX[base_name]] * (vals[k] - 1.0) / v_max
         delay = vals.get(DELAY.name, np.zeros(S))
         return P, delay
 
@@ -269,6 +299,12 @@ MODELS: dict[str, ModelSpec] = {
         {"A": _NOMINAL.A},
         "Spencer plus fluid inertia, shear thinning c0*(1 + |x'|/v_c)^-q and fitted n",
     ),
+    "spencer-vh": ModelSpec(
+        "spencer-vh",
+        (*_SPENCER_FREE, _INERTIA, *_THINNING, _EXPONENT, *_SHAPE),
+        {"A": _NOMINAL.A},
+        "spencer-ext plus a voltage-dependent hysteresis shape gamma(u), beta(u), A(u)",
+    ),
     "spencer-ext2": ModelSpec(
         "spencer-ext2",
         (*_SPENCER_FREE, _INERTIA, *_THINNING, _EXPONENT, _DRIVER_DOWN),
@@ -278,7 +314,7 @@ MODELS: dict[str, ModelSpec] = {
 }
 """Models offered by ``semiactive identify --model``; all run in every command."""
 
-DEFAULT_MODEL = "spencer-ext"
+DEFAULT_MODEL = "spencer-vh"
 """Default of ``identify --model``: the best held-out model (see the damper-models guide)."""
 
 
@@ -291,12 +327,18 @@ def get_model(name: str) -> ModelSpec:
 
 
 def relaxation_rates(P: np.ndarray) -> np.ndarray:
-    """A*alpha(v_max)/(c0(v_max) + c1(v_max)) of packed parameter rows [1/s]."""
+    """Largest of A(u)*alpha(u)/(c0(u) + c1(u)) at u = 0 and v_max of packed rows [1/s].
+
+    Without voltage-dependent A (A_b = 0) the rate at v_max.
+    """
     P = np.atleast_2d(P)
-    vm = P[:, _IDX["v_max"]]
-    alpha = P[:, _IDX["alpha_a"]] + P[:, _IDX["alpha_b"]] * vm
-    c = P[:, _IDX["c0a"]] + P[:, _IDX["c0b"]] * vm + P[:, _IDX["c1a"]] + P[:, _IDX["c1b"]] * vm
-    return P[:, _IDX["A"]] * alpha / c
+    out = None
+    for vm in (P[:, _IDX["v_max"]], 0.0):
+        alpha = P[:, _IDX["alpha_a"]] + P[:, _IDX["alpha_b"]] * vm
+        c = P[:, _IDX["c0a"]] + P[:, _IDX["c0b"]] * vm + P[:, _IDX["c1a"]] + P[:, _IDX["c1b"]] * vm
+        rate = (P[:, _IDX["A"]] + P[:, _IDX["A_b"]] * vm) * alpha / c
+        out = rate if out is None else np.where(P[:, _IDX["A_b"]] != 0.0, np.fmax(out, rate), out)
+    return out
 
 
 def acceleration(velocity: np.ndarray, dt: float) -> np.ndarray:

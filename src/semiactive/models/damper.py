@@ -8,10 +8,12 @@ Carlson & Sain, Eng. Struct. 24(3), 2002 (doi:10.1016/S0141-0296(01)00092-X)::
     y' = (alpha*z + c0*x' + k0*(x - y)) / (c0 + c1)
     z' = -gamma*|x' - y'|*z*|z|^(n-1) - beta*(x' - y')*|z|^n + A*(x' - y')
     alpha = alpha_a + alpha_b*u,  c1 = c1a + c1b*u
+    gamma, beta, A = gamma + gamma_b*u, beta + beta_b*u, A + A_b*u     (voltage-dependent shape)
     c0 = (c0a + c0b*u) * (1 + |x'|/v_c)^(-q)               (shear thinning)
     u' = -eta*(u - v)      (eta_down instead while u falls, if eta_down > 0)
 
-With the defaults m_e = 0, q = 0 and eta_down = 0 this is exactly Spencer's model, so one parameter set,
+With the defaults m_e = 0, q = 0, eta_down = 0 and gamma_b = beta_b = A_b = 0 this is exactly
+Spencer's model, so one parameter set,
 one packed layout (:data:`DamperDp`) and one compiled kernel
 (:mod:`semiactive.models.kernels`) serve the literature presets, every identified model
 (``semiactive identify --model``), the simulation, the damper bench, the identification and
@@ -40,21 +42,33 @@ DamperDp = layout(
     "DamperDp", c0a=1, c0b=1, k0=1, c1a=1, c1b=1, k1=1, x0=1, alpha_a=1, alpha_b=1, gamma=1,
     beta=1, A=1, n=1, eta=1, v_max=1, m_e=1, v_c=1, q=1, eta_down=1,
 )  # fmt: skip
-"""Named layout of the packed damper vector read by the compiled kernels (SI)."""
+"""Named layout of the packed damper vector read by the compiled kernels (SI): every model
+without a voltage-dependent hysteresis shape."""
 
-PARAM_NAMES: tuple[str, ...] = names(DamperDp)
-"""Order of the packed parameter vector used by the compiled kernels."""
+DamperVh = layout("DamperVh", **{k: 1 for k in names(DamperDp)}, gamma_b=1, beta_b=1, A_b=1)
+"""Packed layout of a ``spencer-vh`` damper: :data:`DamperDp`, then the slopes of the
+hysteresis shape gamma_b, beta_b, A_b (SI).  The kernels tell the two apart by the length of
+the parameter tuple, a compile-time constant (:mod:`semiactive.models.kernels`), so the
+code of the other models is compiled without the voltage-dependent terms."""
+
+PARAM_NAMES: tuple[str, ...] = names(DamperVh)
+"""Every model parameter, in the order of the packed vectors (:data:`DamperDp` is the first
+``DamperDp.size`` of them)."""
 
 CORE_NAMES: tuple[str, ...] = PARAM_NAMES[:15]
 """Spencer's 1997 parameters (the keys every damper table must have; v_max optional)."""
 
 EXTENSION_DEFAULTS: dict[str, float] = {
-    "m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0, "sensor_delay": 0.0,
+    "m_e": 0.0, "v_c": 1.0, "q": 0.0, "eta_down": 0.0, "gamma_b": 0.0, "beta_b": 0.0,
+    "A_b": 0.0, "sensor_delay": 0.0,
 }  # fmt: skip
 """No-op values of the optional keys: without them the model is Spencer's."""
 
 
 _PRESET_INSTANCES: dict[tuple[type, str], Any] = {}
+
+_SIGNED = ("x0", "gamma_b", "beta_b", "A_b")
+"""Parameters that may be negative (checked for a finite value, then as a whole)."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +108,12 @@ class SpencerDamper:
     eta_down : float
         Driver rate while the effective voltage falls [1/s]; 0 = the same as ``eta``
         (the coil current of an MR damper decays at another rate than it builds up).
+    gamma_b, beta_b, A_b : float
+        Voltage dependence of the hysteresis shape, gamma(u) = gamma + gamma_b*u,
+        beta(u) = beta + beta_b*u, A(u) = A + A_b*u [1/(m^n V)], [1/(m^n V)], [1/V]; 0 = none.
+        They may be negative as long as gamma(u), beta(u) >= 0, gamma(u) + beta(u) > 0 and
+        A(u) > 0 on [0, v_max] (the field changes the pre-yield stiffness and the
+        sharpness of the yield of the MR fluid, not only its yield force).
     sensor_delay : float
         Lag of the measured motion behind the measured force in the identification record
         [s], >= 0; used by identify/validate only, never by a simulation.
@@ -120,6 +140,9 @@ class SpencerDamper:
     v_c: float = 1.0
     q: float = 0.0
     eta_down: float = 0.0
+    gamma_b: float = 0.0
+    beta_b: float = 0.0
+    A_b: float = 0.0
     sensor_delay: float = 0.0
     name: str = "custom"
 
@@ -127,20 +150,21 @@ class SpencerDamper:
         "c0a": "N s/m", "c0b": "N s/(m V)", "k0": "N/m", "c1a": "N s/m", "c1b": "N s/(m V)",
         "k1": "N/m", "x0": "m", "alpha_a": "N/m", "alpha_b": "N/(m V)", "gamma": "1/m^n",
         "beta": "1/m^n", "A": "-", "n": "-", "eta": "1/s", "v_max": "V", "m_e": "kg",
-        "v_c": "m/s", "q": "-", "eta_down": "1/s", "sensor_delay": "s",
+        "v_c": "m/s", "q": "-", "eta_down": "1/s", "gamma_b": "1/(m^n V)",
+        "beta_b": "1/(m^n V)", "A_b": "1/V", "sensor_delay": "s",
     }  # fmt: skip
 
     def __post_init__(self) -> None:
         strictly = {"c0a", "c1a", "n", "eta", "v_max", "A", "v_c"}
         for f in (*PARAM_NAMES, "sensor_delay"):
             val = getattr(self, f)
-            if f == "x0":
+            if f in _SIGNED:
                 try:
                     ok = math.isfinite(float(val)) and not isinstance(val, bool)
                 except (TypeError, ValueError):
                     ok = False
                 if not ok:
-                    raise ConfigError("damper.x0", val, "a finite number [m]")
+                    raise ConfigError(f"damper.{f}", val, f"a finite number [{self.UNITS[f]}]")
                 object.__setattr__(self, f, float(val))
                 continue
             v = check_positive(f"damper.{f}", val, self.UNITS[f], allow_zero=f not in strictly)
@@ -151,10 +175,25 @@ class SpencerDamper:
             raise ConfigError("damper.gamma", self.gamma, "gamma + beta > 0 [1/m^n]")
         if self.q > 1.0:
             raise ConfigError("damper.q", self.q, "[0, 1] [-]")
+        # The hysteresis shape is linear in u, so its signs on [0, v_max] are those at the ends.
+        vm = self.v_max
+        if self.gamma + self.gamma_b * vm < 0.0:
+            raise ConfigError(
+                "damper.gamma_b", self.gamma_b, f">= -gamma/v_max = {-self.gamma / vm:g}"
+            )
+        if self.beta + self.beta_b * vm < 0.0:
+            raise ConfigError("damper.beta_b", self.beta_b, f">= -beta/v_max = {-self.beta / vm:g}")
+        if self.gamma + self.beta + (self.gamma_b + self.beta_b) * vm <= 0.0:
+            raise ConfigError("damper.gamma_b", self.gamma_b, "gamma(v_max) + beta(v_max) > 0")
+        if self.A + self.A_b * vm <= 0.0:
+            raise ConfigError("damper.A_b", self.A_b, f"> -A/v_max = {-self.A / vm:g} [1/V]")
 
     @property
     def model(self) -> str:
-        """Model family: ``spencer``, ``spencer-inertia`` (m_e > 0) or ``spencer-ext`` (q > 0)."""
+        """Model family: ``spencer``, ``spencer-inertia`` (m_e > 0), ``spencer-ext`` (q > 0),
+        ``spencer-ext2`` (eta_down > 0) or ``spencer-vh`` (voltage-dependent hysteresis)."""
+        if self.voltage_dependent_shape:
+            return "spencer-vh"
         if self.eta_down > 0.0:
             return "spencer-ext2"
         if self.q > 0.0:
@@ -175,10 +214,26 @@ class SpencerDamper:
         """alpha at effective voltage ``u`` [V] -> [N/m]."""
         return self.alpha_a + self.alpha_b * u
 
+    def hysteresis(self, u: float) -> tuple[float, float, float]:
+        """(gamma, beta, A) at effective voltage ``u`` [V] -> [1/m^n], [1/m^n], [-]."""
+        return self.gamma + self.gamma_b * u, self.beta + self.beta_b * u, self.A + self.A_b * u
+
+    def z_bound(self, u: float) -> float:
+        """Bound of the hysteretic variable at effective voltage ``u``,
+        (A/(beta+gamma))^(1/n) [m]."""
+        g, b, a = self.hysteresis(u)
+        return (a / (b + g)) ** (1.0 / self.n)
+
     @property
     def z_max(self) -> float:
-        """Bound of the hysteretic variable, (A/(beta+gamma))^(1/n) [m]."""
-        return (self.A / (self.beta + self.gamma)) ** (1.0 / self.n)
+        """Bound of the hysteretic variable over [0, v_max], max of (A/(beta+gamma))^(1/n) [m].
+
+        Without voltage-dependent hysteresis (gamma_b = beta_b = A_b = 0) it does not depend
+        on u; otherwise A/(beta+gamma) is monotone in u and the bound is at an end.
+        """
+        if self.gamma_b == 0.0 and self.beta_b == 0.0 and self.A_b == 0.0:
+            return (self.A / (self.beta + self.gamma)) ** (1.0 / self.n)
+        return max(self.z_bound(0.0), self.z_bound(self.v_max))
 
     @property
     def preload(self) -> float:
@@ -187,7 +242,7 @@ class SpencerDamper:
 
     def relaxation_rate(self, u: float) -> float:
         """Linear (small-z) relaxation rate of z, A*alpha/(c0 + c1) [1/s]."""
-        return self.A * self.alpha(u) / (self.c0(u) + self.c1(u))
+        return self.hysteresis(u)[2] * self.alpha(u) / (self.c0(u) + self.c1(u))
 
     def preyield_stiffness(self, u: float) -> float:
         """Stiffness of the damper at small motion, alpha*A*c1/(c0+c1) + k1 [N/m].
@@ -197,7 +252,7 @@ class SpencerDamper:
         :func:`semiactive.simulation.integrators.default_step`).
         """
         c0, c1 = self.c0(u), self.c1(u)
-        return self.alpha(u) * self.A * c1 / (c0 + c1) + self.k1
+        return self.alpha(u) * self.hysteresis(u)[2] * c1 / (c0 + c1) + self.k1
 
     def stiffness_rate(self, rel_velocity: float) -> float:
         """Largest ``|d z'/d z|`` at relative velocity ``rel_velocity`` [m/s] -> [1/s].
@@ -206,21 +261,44 @@ class SpencerDamper:
         """
         u = self.v_max
         zm = self.z_max
-        return self.n * zm ** (self.n - 1) * (self.gamma + self.beta) * abs(
-            rel_velocity
-        ) + self.relaxation_rate(u)
+        g, b, _ = self.hysteresis(u)
+        return self.n * zm ** (self.n - 1) * (g + b) * abs(rel_velocity) + self.relaxation_rate(u)
+
+    @property
+    def voltage_dependent_shape(self) -> bool:
+        """Whether gamma, beta or A depend on the voltage (``spencer-vh``; packed as
+        :data:`DamperVh`)."""
+        return self.gamma_b != 0.0 or self.beta_b != 0.0 or self.A_b != 0.0
+
+    @property
+    def layout(self) -> Any:
+        """Packed layout of this damper: :data:`DamperVh` with a voltage-dependent
+        hysteresis shape, else :data:`DamperDp`."""
+        return DamperVh if self.voltage_dependent_shape else DamperDp
 
     def packed(self) -> np.ndarray:
-        """Parameter vector in the :data:`DamperDp` layout for the compiled kernels."""
+        """Parameter vector in the damper's :attr:`layout` for the compiled kernels."""
         # Memoised on the (frozen) instance: every run packs its damper; a copy is returned
         # so that no caller can alter the memo.
         memo = self.__dict__.get("_packed_memo")
         if memo is None:
             from semiactive._layout import pack
 
-            memo = pack(DamperDp, **{f: getattr(self, f) for f in PARAM_NAMES})
+            lay = self.layout
+            memo = pack(lay, **{f: getattr(self, f) for f in names(lay)})
             object.__setattr__(self, "_packed_memo", memo)
         return memo.copy()
+
+    def kernel_dp(self) -> np.ndarray | tuple[float, ...]:
+        """The packed vector as the compiled kernels take it from Python.
+
+        An array of :data:`DamperDp` for the voltage-independent models (the code compiled
+        for them is Spencer's), a tuple of :data:`DamperVh` floats for ``spencer-vh``: the
+        tuple's length, a compile-time constant, selects the voltage-dependent hysteresis
+        code (:func:`semiactive.models.kernels.hysteresis_shape`).
+        """
+        p = self.packed()
+        return tuple(float(v) for v in p) if self.voltage_dependent_shape else p
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -255,7 +333,7 @@ class SpencerDamper:
         check_keys("damper", data, allowed, required=CORE_NAMES[:-1])  # v_max optional
         kwargs = {k: data[k] for k in allowed if k in data}
         d = cls(**kwargs, name=str(data.get("name", source)))
-        known = ("spencer", "spencer-inertia", "spencer-ext", "spencer-ext2")
+        known = ("spencer", "spencer-inertia", "spencer-ext", "spencer-ext2", "spencer-vh")
         if model is not None and str(model) not in known:
             raise ConfigError("damper.model", model, ", ".join(known))
         return d

@@ -4,8 +4,15 @@ Packed vectors keep the kernels free of Python objects; every offset is a named 
 (:mod:`semiactive._layout`):
 
 * damper ``dp``: :data:`semiactive.models.damper.DamperDp` (SI): Spencer's 15 parameters,
-  then the fluid inertia ``m_e`` and the shear thinning ``v_c``, ``q`` of the identified
-  models (no-op values reduce the kernel to Spencer's model exactly);
+  then the fluid inertia ``m_e``, the shear thinning ``v_c``, ``q`` and the falling driver
+  rate ``eta_down`` of the identified models (no-op values reduce the kernel to Spencer's
+  model exactly); or :data:`semiactive.models.damper.DamperVh`, the same followed by the
+  slopes ``gamma_b, beta_b, A_b`` of a voltage-dependent hysteresis shape (``spencer-vh``),
+  passed as a tuple of that length (:meth:`SpencerDamper.kernel_dp`).  The model is chosen
+  when a kernel is COMPILED, from the length of the tuple (a constant of its type), never by
+  a run-time test: an array or a tuple of ``DamperDp.size`` compiles Spencer's hysteresis
+  (:func:`hysteresis_shape`), so the other models' code, speed and bits stay what they are
+  without the voltage-dependent terms, and the vh code exists only where a vh damper runs.
 * vehicle ``vp``: :data:`VehicleVp`: ``ms, mu, ks, kt``, ``c_visc`` (the viscous damping
   acting on the suspension: the passive ``cs``, or the optional parallel damping beside an
   MR damper), ``mr`` (1.0 with the MR damper, 0.0 for the passive car), then values derived
@@ -27,14 +34,18 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from semiactive._layout import layout
-from semiactive.models.damper import DamperDp
+from semiactive.models.damper import DamperDp, DamperVh
 
 # Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 N_DP = DamperDp.size
+N_DP_VH = DamperVh.size
 VehicleVp = layout(
     "VehicleVp", ms=1, mu=1, ks=1, kt=1, c_visc=1, mr=1, inv_ms=1, inv_mu=1, dz_lim=1,
     m_e=1, inertia_gain=1, contact=1, tyre_static=1, stops=1, stroke=1, stop_k=1, stop_k3=1,
@@ -52,6 +63,8 @@ C0A, C0B, K0, C1A, C1B, K1, X0 = (DamperDp.c0a, DamperDp.c0b, DamperDp.k0, Dampe
 ALPHA_A, ALPHA_B, GAMMA, BETA = DamperDp.alpha_a, DamperDp.alpha_b, DamperDp.gamma, DamperDp.beta
 A_, N_, ETA, VMAX = DamperDp.A, DamperDp.n, DamperDp.eta, DamperDp.v_max
 M_E, V_C, Q_, ETA_DOWN = DamperDp.m_e, DamperDp.v_c, DamperDp.q, DamperDp.eta_down
+GAMMA_B, BETA_B, A_B = DamperVh.gamma_b, DamperVh.beta_b, DamperVh.A_b
+assert all(getattr(DamperVh, k) == getattr(DamperDp, k) for k in DamperDp._fields[:-1])
 MS, MU, KS, KT, CVISC, MR = (VehicleVp.ms, VehicleVp.mu, VehicleVp.ks, VehicleVp.kt,
                              VehicleVp.c_visc, VehicleVp.mr)  # fmt: skip
 INV_MS, INV_MU, DZ_LIM = VehicleVp.inv_ms, VehicleVp.inv_mu, VehicleVp.dz_lim
@@ -67,9 +80,110 @@ def driver_rate(u, v, dp):
     return dp[ETA]
 
 
+def has_vh(dp) -> bool:
+    """Whether the packed damper ``dp`` has the voltage-dependent hysteresis shape
+    (:data:`DamperVh` length); in compiled code a constant of the tuple type."""
+    return len(dp) == N_DP_VH
+
+
+@overload(has_vh, inline="always")
+def _has_vh_overload(dp):
+    # Decided from the type: a UniTuple's length is part of it; an array is a DamperDp.
+    vh = isinstance(dp, types.UniTuple) and dp.count == N_DP_VH
+    return (lambda dp: True) if vh else (lambda dp: False)
+
+
+def hysteresis_shape(u, dp):
+    """(gamma, beta, A) of the Bouc-Wen element at effective voltage ``u`` [V].
+
+    ``X + X_b*u`` for a :data:`DamperVh` damper (``spencer-vh``), the constants
+    ``dp[GAMMA], dp[BETA], dp[A_]`` otherwise.  In compiled code the choice is made from the
+    type of ``dp`` (module docstring) and the selected body is inlined into the caller
+    (numba IR, the caller's fast-math flags): for the other models the rates compile to
+    exactly the code they had before the vh model existed.
+    """
+    if len(dp) == N_DP_VH:
+        return dp[GAMMA] + dp[GAMMA_B] * u, dp[BETA] + dp[BETA_B] * u, dp[A_] + dp[A_B] * u
+    return dp[GAMMA], dp[BETA], dp[A_]
+
+
+@overload(hysteresis_shape, inline="always")
+def _hysteresis_shape_overload(u, dp):
+    if isinstance(dp, types.UniTuple) and dp.count == N_DP_VH:
+        return lambda u, dp: (
+            dp[GAMMA] + dp[GAMMA_B] * u, dp[BETA] + dp[BETA_B] * u, dp[A_] + dp[A_B] * u
+        )  # fmt: skip
+    return lambda u, dp: (dp[GAMMA], dp[BETA], dp[A_])
+
+
+def z_ratio(dp):
+    """Smallest A/(beta + gamma) over [0, v_max] [m^n] (z_max^n of :func:`z_move_limit`).
+
+    Without the vh terms it does not depend on u; with them A(u)/(beta(u) + gamma(u)) is
+    monotone in u (a ratio of linear functions), so its minimum is at an end.
+    """
+    ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
+    if len(dp) == N_DP_VH:
+        vm = dp[VMAX]
+        r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
+        ratio = min(ratio, r1)
+    return ratio
+
+
+@overload(z_ratio, inline="always")
+def _z_ratio_overload(dp):
+    if isinstance(dp, types.UniTuple) and dp.count == N_DP_VH:
+
+        def vh(dp):
+            ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
+            vm = dp[VMAX]
+            r1 = (dp[A_] + dp[A_B] * vm) / (
+                dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm
+            )
+            return r1 if r1 < ratio else ratio
+
+        return vh
+    return lambda dp: dp[A_] / (dp[BETA] + dp[GAMMA])
+
+
+def dp_tuple(dp):
+    """The packed damper as a tuple (values the compiler keeps in registers).
+
+    An array is a :data:`DamperDp` (``to_fixed_tuple`` of that length, the code of every
+    voltage-independent model); a tuple, e.g. a :data:`DamperVh` one, is returned as it is.
+    """
+    return tuple(dp)
+
+
+@overload(dp_tuple, inline="always")
+def _dp_tuple_overload(dp):
+    if isinstance(dp, types.UniTuple):
+        return lambda dp: dp
+    return lambda dp: to_fixed_tuple(dp, N_DP)
+
+
+def dp_row(rows, r, like):
+    """Row ``r`` of packed dampers ``rows`` in the form of ``like`` (one damper of them).
+
+    With a :data:`DamperVh` tuple as ``like`` the row as a tuple of its length (the vh code),
+    otherwise the row itself (an array view, the code of the other models).  For batch
+    kernels over a 2-D array of dampers of one layout.
+    """
+    return tuple(rows[r]) if isinstance(like, tuple) else rows[r]
+
+
+@overload(dp_row, inline="always")
+def _dp_row_overload(rows, r, like):
+    if isinstance(like, types.UniTuple):
+        n = like.count
+        return lambda rows, r, like: to_fixed_tuple(rows[r], n)
+    return lambda rows, r, like: rows[r]
+
+
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def spencer_rates(x, xd, y, z, u, v, dp):
-    """Damper model rates at one instant (Spencer's model, shear thinning if q > 0).
+    """Damper model rates at one instant (Spencer's model, shear thinning if q > 0, a
+    voltage-dependent hysteresis shape for a :data:`DamperVh` tuple).
 
     Parameters
     ----------
@@ -80,8 +194,8 @@ def spencer_rates(x, xd, y, z, u, v, dp):
         Internal displacement [m], hysteretic variable [m], effective voltage [V].
     v : float
         Commanded voltage [V].
-    dp : ndarray
-        Packed damper parameters.
+    dp : ndarray or tuple
+        Packed damper parameters (:data:`DamperDp`, or a :data:`DamperVh` tuple).
 
     Returns
     -------
@@ -109,9 +223,7 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     inv = 1.0 / (c0 + c1)
     yd = (alpha * z + c0 * xd + dp[K0] * (x - y)) * inv
     w = xd - yd
-    gamma = dp[GAMMA]
-    beta = dp[BETA]
-    amp = dp[A_]
+    gamma, beta, amp = hysteresis_shape(u, dp)  # constants unless dp is a DamperVh tuple
     n = dp[N_]
     az = abs(z)
     if n == 2.0:
@@ -228,11 +340,16 @@ MAX_SPLIT = 256
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def z_move_limit(dp):
-    """Largest z movement accepted in one step, DZ_LIMIT*z_max [m]."""
+    """Largest z movement accepted in one step, DZ_LIMIT*z_max [m].
+
+    z_max from :func:`z_ratio`: with a voltage-dependent shape the smaller bound of the
+    two ends of [0, v_max], so the limit holds at every voltage.
+    """
+    ratio = z_ratio(dp)
     if dp[N_] == 2.0:
-        zmax = np.sqrt(dp[A_] / (dp[BETA] + dp[GAMMA]))
+        zmax = np.sqrt(ratio)
     else:
-        zmax = (dp[A_] / (dp[BETA] + dp[GAMMA])) ** (1.0 / dp[N_])
+        zmax = ratio ** (1.0 / dp[N_])
     return DZ_LIMIT * zmax
 
 

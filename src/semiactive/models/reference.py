@@ -19,7 +19,8 @@ def spencer_rhs_reference(
 ) -> tuple[float, float, float, float]:
     """Return (y', z', u', F) of Spencer's model; F = c1 y' + k1 (x - x0) [N].
 
-    The shear thinning of c0 (q > 0) is included; the fluid inertia m_e*x'' is not (it
+    The shear thinning of c0 (q > 0) and the voltage-dependent hysteresis shape
+    (gamma_b, beta_b, A_b) are included; the fluid inertia m_e*x'' is not (it
     needs the acceleration: :func:`vehicle_ode` adds it through the mass matrix).
     """
     alpha = d.alpha_a + d.alpha_b * u
@@ -27,7 +28,8 @@ def spencer_rhs_reference(
     c1 = d.c1a + d.c1b * u
     yd = (alpha * z + c0 * xd + d.k0 * (x - y)) / (c0 + c1)
     w = xd - yd
-    zd = -d.gamma * abs(w) * z * abs(z) ** (d.n - 1) - d.beta * w * abs(z) ** d.n + d.A * w
+    gamma, beta, amp = d.gamma + d.gamma_b * u, d.beta + d.beta_b * u, d.A + d.A_b * u
+    zd = -gamma * abs(w) * z * abs(z) ** (d.n - 1) - beta * w * abs(z) ** d.n + amp * w
     rate = d.eta_down if (v < u and d.eta_down > 0) else d.eta
     ud = -rate * (u - v)
     return yd, zd, ud, c1 * yd + d.k1 * (x - d.x0)

@@ -57,11 +57,14 @@ from typing import Any
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from semiactive._layout import block, layout, pack
 from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
-from semiactive.models.kernels import K1, N_DP, damper_ros2_step, spencer_rates
+from semiactive.models.kernels import K1, N_DP, N_DP_VH, damper_ros2_step, spencer_rates
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads.iso8608 import iso8608_gd0
 from semiactive.sensing.channels import Ch, SensorSet
@@ -81,8 +84,9 @@ ROW_CHANNEL = {"body_acc": Ch.body_acc, "wheel_acc": Ch.wheel_acc,
 #: Packed estimator parameters (row-major matrices).
 EstFp = layout(
     "EstFp", ad=NX * NX, bd=NX, c=NY * NX, d=NY, k=NX * NY, mask=NY, chan=NY, hp_a=1,
-    force_measured=1, mr=1, c_lin=1, n_obs=1, dt=1, dp=N_DP,
+    force_measured=1, mr=1, c_lin=1, n_obs=1, dt=1, dp=N_DP_VH,
 )  # fmt: skip
+"""(``dp``: the model damper, a DamperDp or a DamperVh, zero-padded.)"""
 #: Estimator state: filter state, high-pass memories, damper-model state, previous values.
 EstState = layout(
     "EstState", x=NX, pos=1, vs_prev=1, hp_in=3, hp_mid=3, hp_out=3, damper=3, travel_prev=1, rate_prev=1, f_prev=1,
@@ -200,7 +204,8 @@ class Estimator:
             EstFp, ad=self.ad, bd=self.bd, c=self.c, d=self.d, k=self.gain, mask=mask, chan=chan,
             hp_a=highpass_coefficient(self.disp_cutoff_hz, self.dt),
             force_measured=1.0 if self.force_measured else 0.0, mr=1.0 if self.mr else 0.0,
-            c_lin=self.c_lin, n_obs=float(n_obs), dt=self.dt, dp=self.dp,
+            c_lin=self.c_lin, n_obs=float(n_obs), dt=self.dt,
+            dp=np.pad(self.dp, (0, N_DP_VH - self.dp.size)),
         )  # fmt: skip
 
     @staticmethod
@@ -365,8 +370,23 @@ def _mr_force(st, x, xd, v, dp):
     return c1yd + dp[K1] * x
 
 
+def _model_dp(fp, like):
+    """The estimator's model damper from ``fp`` in the layout of ``like`` (module docstring)."""
+    vh = isinstance(like, tuple) and len(like) == N_DP_VH
+    return fp[EstFp.dp : EstFp.dp + (N_DP_VH if vh else N_DP)]
+
+
+@overload(_model_dp, inline="always")
+def _model_dp_overload(fp, like):
+    # Compile-time choice (semiactive.models.kernels): a DamperVh tuple as ``like`` compiles
+    # the voltage-dependent hysteresis; anything else (omitted) the DamperDp array of before.
+    if isinstance(like, types.UniTuple) and like.count == N_DP_VH:
+        return lambda fp, like: to_fixed_tuple(fp[EstFp.dp : EstFp.dp + N_DP_VH], N_DP_VH)
+    return lambda fp, like: fp[EstFp.dp : EstFp.dp + N_DP]
+
+
 @numba.njit(cache=True)
-def estimator_step(fp, st, y, v_prev, out):
+def estimator_step(fp, st, y, v_prev, out, like=None):
     """One control step of the estimator (module docstring); returns the force input [N].
 
     Parameters
@@ -383,9 +403,14 @@ def estimator_step(fp, st, y, v_prev, out):
         Estimates written here: high-passed body, wheel and road displacement [m], body and
         wheel velocity, travel rate [m/s], damper force [N] (measured or predicted, with
         the viscous part).
+    like : tuple, optional
+        The plant's packed damper (:meth:`SpencerDamper.kernel_dp`) when it is a
+        ``spencer-vh`` one: its type (a :data:`~semiactive.models.damper.DamperVh` tuple)
+        compiles the voltage-dependent hysteresis of the model damper; its values are not
+        read (the model damper is the one in ``fp``).  Omitted: a voltage-independent model.
     """
     x = st[EstState.x : EstState.x + NX]
-    dp = fp[EstFp.dp : EstFp.dp + N_DP]
+    dp = _model_dp(fp, like)
     dmp = st[EstState.damper : EstState.damper + 3]
     has_travel = fp[EstFp.mask + KfY.susp_travel] != 0.0
     first = st[EstState.init] == 0.0

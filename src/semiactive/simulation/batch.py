@@ -24,6 +24,7 @@ import numpy as np
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, SimulationDiverged
+from semiactive.models.kernels import dp_row
 from semiactive.simulation import kernels as K
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
@@ -40,11 +41,14 @@ from semiactive.simulation.result import SimulationResult
 @numba.njit(cache=True, parallel=True)
 def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate, out, log_out,
                   lat, lim, status, ideal, sfp, sst, srng, efp, est,
-                  counts):  # fmt: skip
+                  counts, dp_like):  # fmt: skip
     # kind is one scalar for the call (runs grouped by kind): the loop compiles per kind.
+    # dp_like is one damper of the group (grouped by layout too): a DamperVh tuple makes the
+    # rows tuples of its length, which compiles the vh model (semiactive.models.kernels).
     for r in numba.prange(s.shape[0]):
         status[r] = K.closed_loop(
-            s[r], vp[r], dp[r], road[r], n_ctrl, n_sub, h, v_max[r], kind, fp[r], ip[r],
+            s[r], vp[r], dp_row(dp, r, dp_like), road[r], n_ctrl, n_sub, h, v_max[r], kind,
+            fp[r], ip[r],
             cstate[r], out[r], log_out[r], lat[r], lim[r], ideal[r], sfp[r],
             sst[r], srng[r], efp[r], est[r], counts[r],
         )  # fmt: skip
@@ -124,14 +128,14 @@ def simulate_batch(
     ideal, sfp, sst, srng, efp, est = (np.stack(a) for a in zip(*sense, strict=True))
     ideal = ideal.astype(np.int64)
     vp = np.stack([p.vp for p, _, _ in setups])
-    dp = np.stack([p.dp for p, _, _ in setups])
+    dps = [p.dp for p, _, _ in setups]  # arrays, or DamperVh tuples (grouped apart below)
     v_max = np.array([p.v_max for p, _, _ in setups])
     lim = np.stack([p.limits(zr) for (p, _, _), zr in zip(setups, roads, strict=True)])
     counts = np.zeros((len(configs), K.RunCount.size), dtype=np.int64)
     fp, ip, cst = _pad(fps, np.float64), _pad(ips, np.int64), _pad(sts, np.float64)
-    groups: dict[int, list[int]] = {}
+    groups: dict[tuple[int, bool], list[int]] = {}
     for i, (_, c, _) in enumerate(setups):
-        groups.setdefault(int(c.kind), []).append(i)
+        groups.setdefault((int(c.kind), isinstance(dps[i], tuple)), []).append(i)
     # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: results are views.
     out = np.zeros((n, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
     log_out = np.zeros((n, n_ctrl, max(logs)))
@@ -142,16 +146,17 @@ def simulate_batch(
         numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
     try:
         wall0 = time.perf_counter()
-        for kind_id, idx in groups.items():
+        for (kind_id, _vh), idx in groups.items():
             g = np.array(idx)
             # Fancy indexing copies; the group's results are written back below.
             sg, og, lg, tg, stg = s[g], out[g], log_out[g], lat[g], status[g]
             sstg, cg = sst[g], counts[g]
+            dpg = np.array([dps[i] for i in idx], float)
             _batch_kernel(
-                sg, vp[g], dp[g], np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h, v_max[g],
+                sg, vp[g], dpg, np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h, v_max[g],
                 Kind(kind_id),  # a member: the loop compiles for this kind only
                 fp[g], ip[g], cst[g], og, lg, tg, lim[g], stg, ideal[g],
-                sfp[g], sstg, srng[g], efp[g], est[g], cg,
+                sfp[g], sstg, srng[g], efp[g], est[g], cg, dps[idx[0]],
             )  # fmt: skip
             s[g], out[g], log_out[g], lat[g], status[g], sst[g] = sg, og, lg, tg, stg, sstg
             counts[g] = cg

@@ -140,7 +140,7 @@ def simulate_damper(
     acc = np.ascontiguousarray(acc, dtype=float)
     if acc.shape != (m,) or not np.all(np.isfinite(acc)):
         raise ConfigError("acceleration", "array", f"{m} finite samples")
-    bad = simulate_damper_kernel(x, xd, acc, v, n_sub, h, d.packed(), st, force)
+    bad = simulate_damper_kernel(x, xd, acc, v, n_sub, h, d.kernel_dp(), st, force)
     if bad >= 0:
         raise SimulationDiverged(float(t[bad]), {"y": st[0], "z": st[1], "u": st[2]})
     if st[3] > 0:

@@ -21,7 +21,6 @@ from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
 from semiactive.models.kernels import (
     MAX_SPLIT,
-    N_DP,
     N_STATE,
     N_VP,
     VS,
@@ -31,6 +30,7 @@ from semiactive.models.kernels import (
     U,
     Y,
     Z,
+    dp_tuple,
     ros2_step,
     vehicle_rhs,
 )
@@ -116,7 +116,7 @@ def observe(s, t, zr, dt, vp, dp, der, ideal, sfp, sst, srng, efp, est, v_prev, 
     true_channels(s, zr, force, der, truth)
     meas[M.T] = t
     meas[M.DT] = dt
-    _sense(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas)
+    _sense(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas, dp)
     for c in range(N_CHANNELS):
         meas[M.CHANNEL_SLOTS[c]] = y[c]
     return force
@@ -137,33 +137,38 @@ def _full_state(s, zr, force, truth, y, meas):
 
 
 @numba.njit(cache=True, inline="always")
-def _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
-    """Sensor model, then the estimator; its estimates fill the state slots."""
+def _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas, dp):
+    """Sensor model, then the estimator; its estimates fill the state slots.
+
+    ``dp`` (the plant's packed damper) only selects, by its type, the estimator's damper
+    model code (:func:`semiactive.sensing.estimator.estimator_step`, ``like``).
+    """
     sensor_step(sfp, sst, srng, truth, y)
-    estimator_step(efp, est, y, v_prev, eo)
+    estimator_step(efp, est, y, v_prev, eo, dp)
     write_estimates(eo, meas)
 
 
-def _sense(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+def _sense(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas, dp):
     """Typing stub of :func:`_sense_overload` (compiled code only)."""
     raise NotImplementedError  # pragma: no cover
 
 
 @overload(_sense, prefer_literal=True)
-def _sense_overload(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+def _sense_overload(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas,
+                    dp):  # fmt: skip
     # A SensingMode member is a literal: compile only its branch (semiactive.sensing.mode).
     if isinstance(ideal, types.IntegerLiteral):
         if ideal.literal_value != 0:
             return lambda ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, \
-                meas: _full_state(s, zr, force, truth, y, meas)  # fmt: skip
+                meas, dp: _full_state(s, zr, force, truth, y, meas)  # fmt: skip
         return lambda ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, \
-            meas: _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas)  # fmt: skip
+            meas, dp: _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas, dp)  # fmt: skip
 
-    def generic(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas):
+    def generic(ideal, s, zr, force, truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas, dp):
         if ideal != 0:
             _full_state(s, zr, force, truth, y, meas)
         else:
-            _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas)
+            _measured(truth, y, sfp, sst, srng, efp, est, v_prev, eo, meas, dp)
 
     return generic
 
@@ -261,7 +266,10 @@ def closed_loop(
     s : ndarray (7,)
         Initial state, advanced in place.
     vp, dp : ndarray
-        Packed vehicle and damper parameters.
+        Packed vehicle and damper parameters; ``dp`` a :data:`~semiactive.models.damper.DamperDp` array or a
+        :data:`~semiactive.models.damper.DamperVh` tuple
+        (:meth:`~semiactive.models.damper.SpencerDamper.kernel_dp`), which compiles the
+        voltage-dependent hysteresis shape.
     road : ndarray (n_ctrl*n_sub + 1,)
         Road elevation on the integration grid [m].
     n_ctrl, n_sub : int
@@ -335,7 +343,7 @@ def closed_loop_span(
     # Parameters as tuples (values, not memory): the compiler keeps them in registers and
     # hoists the model options' tests out of the loop (see fuzzy_de_pid.rollout_iae).
     vpt = to_fixed_tuple(vp, N_VP)
-    dpt = to_fixed_tuple(dp, N_DP)
+    dpt = dp_tuple(dp)  # a DamperDp array, or a DamperVh tuple: the vh code (models.kernels)
     tc = h * n_sub
     v = out[i0 - 1, Out.voltage] if i0 > 0 else 0.0  # the command held since the last step
     for i in range(i0, i1):

@@ -64,11 +64,12 @@ class Plant:
         return out
 
     @property
-    def dp(self) -> np.ndarray:
-        """Packed damper vector (zeros with valid placeholders for the passive car)."""
+    def dp(self) -> np.ndarray | tuple[float, ...]:
+        """Packed damper as the kernels take it (:meth:`SpencerDamper.kernel_dp`: an array,
+        a tuple for ``spencer-vh``); Spencer's preset as a placeholder for the passive car."""
         if self.damper is None:
             return SpencerDamper.preset("spencer1997").packed()
-        return self.damper.packed()
+        return self.damper.kernel_dp()
 
     @property
     def v_max(self) -> float:
