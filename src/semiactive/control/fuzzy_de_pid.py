@@ -94,6 +94,7 @@ from semiactive.models.kernels import (
     DZ_LIM,
     K1,
     N_DP,
+    N_DP_VH,
     N_STATE,
     N_VP,
     VS,
@@ -120,13 +121,14 @@ FORCE_SLOT = getattr(M, "FORCE_MEAS", M.FORCE)
 
 RolloutData = layout(
     "RolloutData",
-    s0=N_STATE, zr=1, t0=1, de0=1, pid=PidState.size, vp=N_VP, dp=N_DP, dt=1, h=1, nh=1,
+    s0=N_STATE, zr=1, t0=1, de0=1, pid=PidState.size, vp=N_VP, dp=N_DP_VH, dt=1, h=1, nh=1,
     msub=1, tf=1, i_limit=1, f_gain=1, v_max=1, direct=1, preview=1, road_dt=1, road_len=1,
     objective=1, scr_s=N_STATE, scr_k1=N_STATE, scr_k2=N_STATE, scr_tmp=N_STATE,
-    scr_pid=PidState.size,
+    scr_pid=PidState.size, vh=1,
 )  # fmt: skip
 """The rollout's data block (the ``data`` of the DE objective): start state [SI], held road
-[m], time [s], filtered de [m/s], PID state, model vehicle and damper, control period and
+[m], time [s], filtered de [m/s], PID state, model vehicle and damper (a DamperDp, zero-padded,
+or a DamperVh, with ``vh`` 1), control period and
 model step [s], horizon [control steps], model steps per control step, the PID law's
 parameters, preview flag, road grid step [s] and length, objective (0: IAE of the body
 displacement, 1: of the body acceleration), then scratch.  The preview road follows it."""
@@ -182,8 +184,19 @@ def rollout_iae(x, data):
     The objective is the integral of |body displacement| [m s] (the paper's) or, with
     ``objective=acc``, of |body acceleration| [m/s].  Rolls out the internal model from the
     state in ``data`` (layout :data:`RolloutData`) under the PID + force-to-voltage law with
-    the candidate gains held.
+    the candidate gains held.  The model damper is passed on as a tuple of its layout's
+    length: a ``spencer-vh`` damper (``vh``) runs the voltage-dependent hysteresis code,
+    every other model the code it had without it (one test per rollout, none in its loop;
+    :mod:`semiactive.models.kernels`).
     """
+    D = RolloutData
+    if data[D.vh] != 0.0:
+        return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH))
+    return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP], N_DP))
+
+
+@numba.njit(cache=True)
+def _rollout_iae(x, data, dp):
     D = RolloutData
     s = data[D.scr_s : D.scr_s + N_STATE]
     k1 = data[D.scr_k1 : D.scr_k1 + N_STATE]
@@ -198,7 +211,6 @@ def rollout_iae(x, data):
     # while the scratch rows of ``data`` are written, hoists every model option's test out of
     # the loop and keeps the parameters in registers (3x faster than reading the array).
     vp = to_fixed_tuple(data[D.vp : D.vp + N_VP], N_VP)
-    dp = to_fixed_tuple(data[D.dp : D.dp + N_DP], N_DP)
     dt = data[D.dt]
     h = data[D.h]
     nh = int(data[D.nh])
@@ -262,8 +274,18 @@ def observer_update(est, state, meas, fp, data, dt):
     Prediction: the internal damper model driven by the measured travel (linear between
     control steps) under the previous command.  Correction (where measured): u from the
     effective-voltage feedback, then z from the damper force (see the module docstring).
+    The model damper as in :func:`rollout_iae` (a DamperVh tuple runs the vh code).
     """
-    dp = data[RolloutData.dp : RolloutData.dp + N_DP]
+    D = RolloutData
+    if data[D.vh] != 0.0:
+        dpt = to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH)
+        _observer_update(est, state, meas, fp, data, dt, dpt)
+    else:
+        _observer_update(est, state, meas, fp, data, dt, data[D.dp : D.dp + N_DP])
+
+
+@numba.njit(cache=True)
+def _observer_update(est, state, meas, fp, data, dt, dp):
     x = travel(meas)
     xd = meas[M.TRAVEL_VEL]
     if state[DeState.init] == 0.0:
@@ -531,7 +553,9 @@ class FuzzyDEPID(FuzzyPID):
             RolloutData,
             s0=np.zeros(N_STATE), zr=0.0, t0=0.0, de0=0.0, pid=np.zeros(PidState.size),
             vp=pack_vehicle(veh.ms, veh.mu, veh.ks, veh.kt, c_par, True, dmp.packed()),
-            dp=dmp.packed(), dt=ctx.period, h=h, nh=nh, msub=msub, tf=fz["tf"],
+            dp=np.pad(dmp.packed(), (0, N_DP_VH - dmp.packed().size)),
+            vh=1.0 if dmp.voltage_dependent_shape else 0.0, dt=ctx.period, h=h, nh=nh,
+            msub=msub, tf=fz["tf"],
             i_limit=fz["i_limit"], f_gain=fz["f_gain"], v_max=fz["v_max"], direct=fz["direct"],
             preview=1.0 if self.preview else 0.0, road_dt=ctx.road_dt, road_len=road.size,
             objective=1.0 if self.objective == "acc" else 0.0, scr_s=np.zeros(N_STATE),

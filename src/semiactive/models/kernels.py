@@ -107,12 +107,20 @@ def hysteresis_shape(u, dp):
     return dp[GAMMA], dp[BETA], dp[A_]
 
 
+@numba.njit(cache=True, fastmath=FASTMATH)
+def _vh_shape(u, dp):
+    # Not inlined at the numba level on purpose: inlined (numba IR, like the rest of
+    # spencer_rates), the vehicle kernels compiled in a process gave other last bits
+    # (1e-14) than the same kernels loaded from numba's cache; as a function of its own
+    # (LLVM still inlines it) cold and cached runs agree (tests/simulation/
+    # test_damper_vh_cache.py; docs/guide/damper-models.md).
+    return dp[GAMMA] + dp[GAMMA_B] * u, dp[BETA] + dp[BETA_B] * u, dp[A_] + dp[A_B] * u
+
+
 @overload(hysteresis_shape, inline="always")
 def _hysteresis_shape_overload(u, dp):
     if isinstance(dp, types.UniTuple) and dp.count == N_DP_VH:
-        return lambda u, dp: (
-            dp[GAMMA] + dp[GAMMA_B] * u, dp[BETA] + dp[BETA_B] * u, dp[A_] + dp[A_B] * u
-        )  # fmt: skip
+        return lambda u, dp: _vh_shape(u, dp)
     return lambda u, dp: (dp[GAMMA], dp[BETA], dp[A_])
 
 
