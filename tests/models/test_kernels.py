@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from semiactive.models import QuarterCar, SpencerDamper
+from semiactive.models.damper import DamperVh
 from semiactive.models.kernels import pack_vehicle, spencer_rates, vehicle_rhs
 from semiactive.models.reference import spencer_rhs_reference, vehicle_ode
 
@@ -81,21 +82,25 @@ def test_extensions_match_reference(eta_down):
         assert out[2] == pytest.approx(-rate * (u - v), rel=1e-12)
 
 
-def test_vehicle_rhs_with_the_identified_damper_matches_reference():
-    # dyke-fit (spencer-ext: fluid inertia through the mass matrix, shear thinning) in the car.
+@pytest.mark.parametrize("name", ["dyke-fit", "dyke-fit-ext"])
+def test_vehicle_rhs_with_the_identified_damper_matches_reference(name):
+    # dyke-fit (spencer-vh) and dyke-fit-ext (spencer-ext): fluid inertia through the mass
+    # matrix, shear thinning, and for dyke-fit the voltage-dependent shape, in the car.
     car = QuarterCar.preset("paper-sim")
-    d = SpencerDamper.preset("dyke-fit")
-    assert d.model == "spencer-ext" and d.m_e > 0
+    d = SpencerDamper.preset(name)
+    assert d.model == {"dyke-fit": "spencer-vh", "dyke-fit-ext": "spencer-ext"}[name]
+    assert d.m_e > 0
     vp = pack_vehicle(car.ms, car.mu, car.ks, car.kt, 0.0, True, d.packed())
     f = vehicle_ode(car, d, lambda t: 0.01, lambda t: 1.2)
     rng = np.random.default_rng(4)
     out = np.zeros(7)
     for _ in range(50):
         s = rng.normal(0, [0.01, 0.005, 0.2, 0.4, 0.005, 0.0, 0.5])
-        s[5] = rng.uniform(-1, 1) * d.z_max
         s[6] = abs(s[6]) % d.v_max
-        vehicle_rhs(s, 0.01, 1.2, vp, d.packed(), out)
+        s[5] = rng.uniform(-1, 1) * d.z_bound(s[6])
+        vehicle_rhs(s, 0.01, 1.2, vp, d.kernel_dp(), out)
         np.testing.assert_allclose(out, f(0.0, s), rtol=1e-9, atol=1e-9)
+
 
 def test_voltage_dependent_hysteresis_matches_reference():
     # gamma(u), beta(u), A(u) linear in u (spencer-vh), with a negative slope too, against
@@ -103,7 +108,8 @@ def test_voltage_dependent_hysteresis_matches_reference():
     d = SpencerDamper.preset("spencer1997").replace(
         n=1.7, gamma_b=-1.0e6, beta_b=2.0e6, A_b=40.0, q=0.3, v_c=0.2
     )
-    dp = d.packed()
+    dp = d.kernel_dp()  # a DamperVh tuple: the kernels compile the vh code for it
+    assert isinstance(dp, tuple) and len(dp) == DamperVh.size
     rng = np.random.default_rng(11)
     for _ in range(100):
         x, xd, y = rng.normal(0, [0.02, 0.3, 0.02])
@@ -134,4 +140,5 @@ def test_hysteresis_noop_keeps_spencers_step_limit():
     assert z_move_limit(d.packed()) == DZ_LIMIT * np.sqrt(d.A / (d.beta + d.gamma))
     # With slopes, the smaller bound of the two ends of [0, v_max].
     vh = d.replace(gamma_b=d.gamma / d.v_max)
-    assert z_move_limit(vh.packed()) == pytest.approx(DZ_LIMIT * vh.z_bound(vh.v_max))
+    assert z_move_limit(vh.kernel_dp()) == pytest.approx(DZ_LIMIT * vh.z_bound(vh.v_max))
+    assert z_move_limit.py_func(vh.packed()) == z_move_limit(vh.kernel_dp())

@@ -5,7 +5,7 @@ type of the packed damper (:mod:`semiactive.models.kernels`).  An earlier formul
 terms inlined into ``spencer_rates`` at the numba level) gave results that differed in the
 last bits (1e-14 relative) between a process that compiled the kernels and one that loaded
 them from numba's on-disk cache.  This test runs the same short closed-loop run (skyhook,
-the default sensor set, so the estimator's damper model runs too, and the damper bench) in
+the ``car`` sensor set, so the estimator's damper model runs too, and the damper bench) in
 a fresh subprocess with an EMPTY cache directory (cold compile) and again in a second
 subprocess with the cache it filled (cached), and compares the bits.
 """
@@ -42,7 +42,7 @@ def h(*arrays):
     return hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in arrays)).hexdigest()
 
 r = simulate(damper=d, controller="skyhook", road="iso8608:class=C,speed=20", duration=1.0,
-             seed=1)
+             seed=1, sensors="car")
 out = {"simulate": h(*(r[c] for c in ("body_acc", "damper_force", "voltage", "damper_z",
                                       "est_body_vel")))}
 t = np.arange(2000) * 1e-3

@@ -460,11 +460,38 @@ DAMPER_PRESETS: dict[str, dict[str, float]] = {
         "eta": 190.0,
         "v_max": 2.25,
     },  # fmt: skip
-    # Identified on all of the measured Dyke record ransim_u (model spencer-ext: fluid
-    # inertia, shear thinning, fitted n; sensor_delay is the record's lag, not used by
-    # simulations);
-    # provenance in DAMPER_PROVENANCE and docs/guide/damper-models.md.
+    # Identified on all of the measured Dyke record ransim_u (model spencer-vh: fluid
+    # inertia, shear thinning, fitted n, gamma, beta and A linear in the voltage;
+    # sensor_delay is the record's lag, not used by simulations); provenance in
+    # DAMPER_PROVENANCE and docs/guide/damper-models.md.
     "dyke-fit": {
+        "c0a": 2125.083452,
+        "c0b": 3.655217871,
+        "k0": 1531.088763,
+        "c1a": 19257.35491,
+        "c1b": 5285.344624,
+        "k1": 28.36198304,
+        "x0": 4.713810469,
+        "alpha_a": 3996.812165,
+        "alpha_b": 42455.86245,
+        "gamma": 3917175.124,
+        "beta": 101770071.1,
+        "A": 301.0,
+        "n": 3.250053643,
+        "eta": 113.5683797,
+        "v_max": 2.25,
+        "m_e": 1.603601706,
+        "v_c": 2.311818047,
+        "q": 0.7136325605,
+        "gamma_b": 81513884.49,
+        "beta_b": -41065622.64,
+        "A_b": -103.8839271,
+        "sensor_delay": 0.000734419972,
+    },
+    # The same record and settings with spencer-ext (no voltage-dependent shape): the
+    # dyke-fit of the previous release, kept for comparison and for runs that need the
+    # damper without the vh terms.
+    "dyke-fit-ext": {
         "c0a": 5234.658031,
         "c0b": 3435.180707,
         "k0": 8489.674452,
@@ -487,10 +514,28 @@ DAMPER_PRESETS: dict[str, dict[str, float]] = {
     },
 }
 """MR damper presets (SI): ``spencer1997``, ``paper`` (Table 4), ``vehicle-scale``,
-``dyke-fit`` (identified on measured data, :data:`DAMPER_PROVENANCE`)."""
+``dyke-fit`` and ``dyke-fit-ext`` (identified on measured data, :data:`DAMPER_PROVENANCE`)."""
 
 DAMPER_PROVENANCE: dict[str, dict[str, Any]] = {
     "dyke-fit": {
+        "data": "dyke_mr_damper_ransim_u.csv (S. Dyke, NEES-2012-1158, doi:10.4231/D3V11VM6X)",
+        "data_sha256": "27448d7f912dda5ef2bf719b0a77bcfb503c260a71a472ca37ad3b37db7dde04",
+        "command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
+        "--model spencer-vh --seed 0 --out dyke-fit.toml",
+        "source_version": "git 6e43ebf (branch s4-vh)",
+        "model": "spencer-vh",
+        "evaluations": 16303,
+        "wall_time_s_one_thread": 531.8,
+        "fit_window_s": [0.0, 20.0],
+        "nrmse_fit_record": 0.3043,
+        "nrmse_ransim_u_0_10s": 0.1110,
+        "nrmse_ransim_u_10_19.5s": 0.1126,
+        "held_out_file": "dyke_mr_damper_ranran_50.csv",
+        "held_out_sha256": "beedbf5599828ba017650b1ac4486d2757d51a01ac5a5f1df77db6a0b1355f2e",
+        "held_out_nrmse": 0.1443,
+        "held_out_nrmse_free_offset": 0.1407,
+    },
+    "dyke-fit-ext": {
         "data": "dyke_mr_damper_ransim_u.csv (S. Dyke, NEES-2012-1158, doi:10.4231/D3V11VM6X)",
         "data_sha256": "27448d7f912dda5ef2bf719b0a77bcfb503c260a71a472ca37ad3b37db7dde04",
         "command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
