@@ -7,6 +7,7 @@ import pytest
 
 from semiactive.errors import ConfigError
 from semiactive.models import DAMPER_PRESETS, PARAM_NAMES, QuarterCar, SpencerDamper
+from semiactive.models.damper import DamperDp
 from semiactive.models.damper import CORE_NAMES
 
 # REFERENCE section 2, SI column by column.
@@ -72,7 +73,9 @@ def test_damper_presets_match_reference_table(name):
     assert [*CORE_NAMES] == [*DAMPER_PRESETS[name]]
     # Literature presets are Spencer's model: the extensions at their no-op values.
     assert (d.m_e, d.q, d.sensor_delay, d.model) == (0.0, 0.0, 0.0, "spencer")
-    assert len(PARAM_NAMES) == d.packed().size
+    # Packed in the DamperDp layout (the voltage-independent code); every parameter is
+    # one of PARAM_NAMES (the DamperVh layout adds the three vh slopes).
+    assert d.layout is DamperDp and d.packed().size == DamperDp.size == len(PARAM_NAMES) - 3
 
 
 def test_vehicle_presets_match_paper_tables():

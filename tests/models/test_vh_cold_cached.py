@@ -54,7 +54,10 @@ print("RESULT " + json.dumps(out))
 
 
 def _run(cache: Path) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CACHE")}
+    # semiactive keys its cache folder under SEMIACTIVE_NUMBA_BASE (set by an import in this
+    # process) before NUMBA_CACHE_DIR: drop both so the child uses ``cache`` only.
+    drop = ("NUMBA_CACHE_DIR", "SEMIACTIVE_NUMBA_BASE")
+    env = {k: v for k, v in os.environ.items() if k not in drop}
     env.update(NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1",
                PYTHONPATH=str(SRC) + os.pathsep + env.get("PYTHONPATH", ""))  # fmt: skip
     p = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True,
