@@ -1,7 +1,7 @@
 """Time one rollout of Fuzzy-DE-PID's internal model (the DE objective) [us per call].
 
 The online DE evaluates this objective about 30-40 times per control step, so its cost sets
-the controller's step latency.  Usage: ``python benchmarks/de_rollout.py [--calls N]``.
+the controller's step latency.  Usage: ``python benchmarks/de_rollout.py [--calls N] [--damper NAME]``.
 Compare two source versions by running it in each checkout in the same invocation window.
 """
 
@@ -22,9 +22,10 @@ from semiactive.models import QuarterCar, SpencerDamper
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--damper", default="paper", help="damper preset of the internal model")
     args = ap.parse_args()
     ctrl = parse_controller("fuzzy-de-pid")
-    ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)
+    ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset(args.damper), 1e-3, 2.25)
     ctrl.setup(ctx)
     _, _, st = ctrl.packed_arrays()
     data = ctrl.rollout_data(st)

@@ -112,7 +112,7 @@ def simulate(
     damper: Annotated[
         str,
         Opt(
-            help="MR damper preset (spencer1997, paper, vehicle-scale, dyke-fit) or TOML file "
+            help="MR damper preset (spencer1997, paper, vehicle-scale, dyke-fit, dyke-fit-ext) or TOML file "
             "(SI; any model written by semiactive identify)."
         ),
     ] = "paper",
