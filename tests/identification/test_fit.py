@@ -44,7 +44,7 @@ def test_batch_kernel_matches_plain_twin(synth, model, loss):
     spec = get_model(model).with_delay()
     P, delay = _random_sets(spec, 5, seed=11)
     truth = TRUE_DAMPER.replace(m_e=2.0, v_c=0.3, q=0.4) if spec.extended else TRUE_DAMPER
-    P = np.vstack([P, truth.packed()])
+    P = np.vstack([P, np.pad(truth.packed(), (0, P.shape[1] - truth.packed().size))])
     delay = np.append(delay, 0.0013)  # 1.3 samples of the 1 kHz record
     prob = FitProblem(rec, loss=loss)
     a = batch_loss(prob, P, delay)
