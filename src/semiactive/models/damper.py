@@ -530,6 +530,12 @@ DAMPER_PROVENANCE: dict[str, dict[str, Any]] = {
         "nrmse_fit_record": 0.3043,
         "nrmse_ransim_u_0_10s": 0.1110,
         "nrmse_ransim_u_10_19.5s": 0.1126,
+        "split_command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
+        "--model spencer-vh --seed 0 --t-start 10 --out split.toml",
+        "split_evaluations": 15295,
+        "split_nrmse_fit_window_10_19.5s": 0.1144,
+        "split_nrmse_check_0_10s": 0.1172,
+        "split_held_out_nrmse": 0.1578,
         "held_out_file": "dyke_mr_damper_ranran_50.csv",
         "held_out_sha256": "beedbf5599828ba017650b1ac4486d2757d51a01ac5a5f1df77db6a0b1355f2e",
         "held_out_nrmse": 0.1443,
