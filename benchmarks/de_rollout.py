@@ -25,7 +25,9 @@ def main() -> None:
     ap.add_argument("--damper", default="paper", help="damper preset of the internal model")
     args = ap.parse_args()
     ctrl = parse_controller("fuzzy-de-pid")
-    ctx = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset(args.damper), 1e-3, 2.25)
+    ctx = ControlContext(
+        QuarterCar.preset("paper-sim"), SpencerDamper.preset(args.damper), 1e-3, 2.25
+    )
     ctrl.setup(ctx)
     _, _, st = ctrl.packed_arrays()
     data = ctrl.rollout_data(st)

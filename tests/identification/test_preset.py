@@ -25,9 +25,7 @@ def test_dyke_fit_scores_as_its_provenance_says(name):
                         ("nrmse_ransim_u_10_19.5s", (10.0, 19.5))):  # fmt: skip
         got = validate(name, fit.segment(a, b)).metrics["nrmse"]
         assert got == pytest.approx(prov[key], abs=1e-3), key
-    assert validate(name, fit).metrics["nrmse"] == pytest.approx(
-        prov["nrmse_fit_record"], abs=1e-3
-    )
+    assert validate(name, fit).metrics["nrmse"] == pytest.approx(prov["nrmse_fit_record"], abs=1e-3)
 
 
 def test_dyke_fit_runs_in_the_closed_loop():

@@ -7,8 +7,7 @@ import pytest
 
 from semiactive.errors import ConfigError
 from semiactive.models import DAMPER_PRESETS, PARAM_NAMES, QuarterCar, SpencerDamper
-from semiactive.models.damper import DamperDp
-from semiactive.models.damper import CORE_NAMES
+from semiactive.models.damper import CORE_NAMES, DamperDp
 
 # REFERENCE section 2, SI column by column.
 REFERENCE_SI = {

@@ -176,7 +176,9 @@ def _stderr_console():
 def validate_command(
     damper: Annotated[
         str,
-        Opt(help="Damper preset (dyke-fit, dyke-fit-ext, spencer1997, paper, vehicle-scale) or TOML file (SI)."),
+        Opt(
+            help="Damper preset (dyke-fit, dyke-fit-ext, spencer1997, paper, vehicle-scale) or TOML file (SI)."
+        ),
     ],
     data: Annotated[
         Path, Opt(help="Measured record (Dyke CSV or plain CSV in SI, see `identify --help`).")

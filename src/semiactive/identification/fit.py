@@ -304,9 +304,9 @@ def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, ou
         xs = np.empty(m)
         vs = np.empty(m)
         as_ = np.empty(m)
+        dp = dp_row(P, s, like)
         out[s] = _one_loss(
-            x, xd, xdd, v, force, weight, scale, n_sub[s], h[s], dp_row(P, s, like), lead[s], f,
-            xs, vs, as_,
+            x, xd, xdd, v, force, weight, scale, n_sub[s], h[s], dp, lead[s], f, xs, vs, as_
         )
 
 

@@ -145,9 +145,7 @@ def _z_ratio_overload(dp):
         def vh(dp):
             ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
             vm = dp[VMAX]
-            r1 = (dp[A_] + dp[A_B] * vm) / (
-                dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm
-            )
+            r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
             return r1 if r1 < ratio else ratio
 
         return vh
