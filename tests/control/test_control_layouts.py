@@ -71,7 +71,9 @@ def test_fuzzy_de_pid_blocks():
     assert (i["pop"], i["max_gen"], i["every"]) == (9, 4, 2)
     assert i["work"] == DeState.size and i["data"] == DeState.size + 4 * 9
     data = unpack(RolloutData, c.rollout_data(st))
-    np.testing.assert_array_equal(data["dp"], DAMPER.packed())
+    # The damper slot holds a DamperVh; a DamperDp damper fills its front (vh flag 0).
+    np.testing.assert_array_equal(data["dp"][: DAMPER.packed().size], DAMPER.packed())
+    assert not data["dp"][DAMPER.packed().size :].any() and data["vh"] == 0.0
     assert data["vp"][4] == 150.0  # the model's parallel damping (pack_vehicle's c_visc)
     assert (data["dt"], data["nh"], data["msub"]) == (1e-3, 50, 1)
     s = unpack(DeState, st)
