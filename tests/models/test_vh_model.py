@@ -92,7 +92,13 @@ def test_internal_model_of_the_online_de_is_the_vh_plant():
     """The DE rollout with a vh damper equals an independent simulation of the PID on the
     plant with that damper (the stepper, from rest below a held 1 cm road step)."""
     from semiactive.control.base import ControlContext
-    from semiactive.control.fuzzy_de_pid import FuzzyDEPID, RolloutData, rollout_iae
+    from semiactive.control.fuzzy_de_pid import (
+        FuzzyDEPID,
+        RolloutData,
+        rollout_iae,
+        rollout_iae_vh,
+    )
+    from semiactive.control.kinds import Kind
     from semiactive.control.pid import PID
     from semiactive.models import QuarterCar
     from semiactive.simulation.stepper import QuarterCarSim
@@ -126,12 +132,21 @@ def test_internal_model_of_the_online_de_is_the_vh_plant():
         _, _, st = ctrl.packed_arrays()
         data = ctrl.rollout_data(st)
         assert data[RolloutData.vh] == (1.0 if damper is VH else 0.0)
+        # The kind, and with it the compiled step, follows the internal damper.
+        assert ctrl.kind == (Kind.FUZZY_DE_PID_VH if damper is VH else Kind.FUZZY_DE_PID)
         ctrl.set_rollout_start(data, s0=np.zeros(7), road=0.01, t0=0.0, de0=0.0,
                                pid_state=[0.0, 0.0, 0.0, 1.0])  # fmt: skip
-        return rollout_iae(gains, data)
+        return (rollout_iae_vh if damper is VH else rollout_iae)(gains, data)
 
     assert model_iae(VH) == pytest.approx(iae_plant, rel=1e-9)
     assert model_iae(FLAT) != pytest.approx(iae_plant, rel=1e-6)  # the shape matters here
+
+
+def test_fuzzy_de_pid_runs_with_the_vh_damper():
+    """A closed-loop Fuzzy-DE-PID run with dyke-fit: the vh kind, and every DE step ran."""
+    r = simulate(damper=VH, controller="fuzzy-de-pid:pop=8,max_gen=2", road=ROAD, duration=1.0,
+                 seed=1)  # fmt: skip
+    assert np.all(np.isfinite(r["voltage"])) and r.metrics["de"]["steps"] == 1000
 
 
 def test_estimator_model_damper_is_the_vh_damper():

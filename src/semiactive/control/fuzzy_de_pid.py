@@ -71,6 +71,8 @@ from typing import Any
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from semiactive._layout import layout, pack, unpack
@@ -184,15 +186,19 @@ def rollout_iae(x, data):
     The objective is the integral of |body displacement| [m s] (the paper's) or, with
     ``objective=acc``, of |body acceleration| [m/s].  Rolls out the internal model from the
     state in ``data`` (layout :data:`RolloutData`) under the PID + force-to-voltage law with
-    the candidate gains held.  The model damper is passed on as a tuple of its layout's
-    length: a ``spencer-vh`` damper (``vh``) runs the voltage-dependent hysteresis code,
-    every other model the code it had without it (one test per rollout, none in its loop;
-    :mod:`semiactive.models.kernels`).
+    the candidate gains held.  The model damper is a DamperDp; :func:`rollout_iae_vh` is the
+    same for a ``spencer-vh`` model damper (the kernels compile the vh code for a tuple of
+    the DamperVh length, :mod:`semiactive.models.kernels`).
     """
     D = RolloutData
-    if data[D.vh] != 0.0:
-        return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH))
     return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP], N_DP))
+
+
+@numba.njit(cache=True)
+def rollout_iae_vh(x, data):
+    """:func:`rollout_iae` with a ``spencer-vh`` model damper (a DamperVh in ``data``)."""
+    D = RolloutData
+    return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH))
 
 
 @numba.njit(cache=True)
@@ -274,14 +280,18 @@ def observer_update(est, state, meas, fp, data, dt):
     Prediction: the internal damper model driven by the measured travel (linear between
     control steps) under the previous command.  Correction (where measured): u from the
     effective-voltage feedback, then z from the damper force (see the module docstring).
-    The model damper as in :func:`rollout_iae` (a DamperVh tuple runs the vh code).
+    The model damper is a DamperDp; :func:`observer_update_vh` for a ``spencer-vh`` one.
     """
     D = RolloutData
-    if data[D.vh] != 0.0:
-        dpt = to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH)
-        _observer_update(est, state, meas, fp, data, dt, dpt)
-    else:
-        _observer_update(est, state, meas, fp, data, dt, data[D.dp : D.dp + N_DP])
+    _observer_update(est, state, meas, fp, data, dt, data[D.dp : D.dp + N_DP])
+
+
+@numba.njit(cache=True)
+def observer_update_vh(est, state, meas, fp, data, dt):
+    """:func:`observer_update` with a ``spencer-vh`` model damper (a DamperVh tuple)."""
+    D = RolloutData
+    dpt = to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH)
+    _observer_update(est, state, meas, fp, data, dt, dpt)
 
 
 @numba.njit(cache=True)
@@ -320,102 +330,135 @@ def fuzzy_de_pid_step(fp, ip, state, meas, log):
     """Fuzzy-DE-PID step (see module docstring); returns voltage [V].
 
     Logs kp, ki, kd, de_improved, de_generations, de_evaluations, de_fallback, de_status.
+    The internal model's damper is a DamperDp (kind ``FUZZY_DE_PID``).
     """
-    budget = fp[DeFp.budget]
-    timed = budget > 0.0
-    t_start = ticks() if timed else 0  # the default never reads a clock
-    pop = ip[DeIp.pop]
-    max_gen = ip[DeIp.max_gen]
-    every = ip[DeIp.every]
-    w_off = ip[DeIp.work]
-    d_off = ip[DeIp.data]
-    dt = fp[PidFp.dt]
-    data = state[d_off:]
-    est = state[DeState.est : DeState.est + 3]
-    # 1. damper observer (internal model driven by the measured travel)
-    observer_update(est, state, meas, fp, data, dt)
-    # 2. fuzzy gains
-    pid = state[DeState.pid : DeState.pid + PidState.size]
-    e = -meas[M.ZS]
-    de = filtered_derivative(e, pid, fp[PidFp.tf], dt)
-    gf = state[DeState.gf : DeState.gf + 3]
-    fis_out = np.empty(ip[FuzzyIp.n_out])
-    fuzzy_gains(fp, ip, e, de, fis_out, gf)
-    lo = state[DeState.lo : DeState.lo + 3]
-    hi = state[DeState.hi : DeState.hi + 3]
-    delta = state[DeState.delta : DeState.delta + 3]
-    gains = np.empty(3)
-    improved = 0.0
-    n_gen = 0
-    n_eval = 0
-    fallback = 0.0
-    status = -1
-    count = int(state[DeState.count])
-    state[DeState.count] = count + 1
-    if count % every == 0:
-        D = RolloutData
-        data[D.s0 + ZS] = meas[M.ZS]
-        data[D.s0 + 1] = meas[M.ZU]
-        data[D.s0 + VS] = meas[M.VS]
-        data[D.s0 + VU] = meas[M.VU]
-        data[D.s0 + 4] = est[0]
-        data[D.s0 + 5] = est[1]
-        data[D.s0 + 6] = est[2]
-        zr = meas[M.ROAD]
-        data[D.zr] = zr if np.isfinite(zr) else 0.0
-        data[D.t0] = meas[M.T]
-        data[D.de0] = de
-        for i in range(PidState.size):
-            data[D.pid + i] = pid[i]
-        f_ref = rollout_iae(gf, data)
-        n_eval = 1
-        remaining = 0.0  # 0: no wall-clock budget in de_minimize
-        if timed:
-            remaining = budget - (ticks() - t_start) * fp[DeFp.tick]
-        if timed and remaining <= 0.0:
-            status = STOP_MAX_TIME
-            fallback = 1.0
-        else:
-            work_fit = state[w_off : w_off + pop]
-            work_pop = state[w_off + pop : w_off + 4 * pop].reshape((pop, 3))
-            out_x = state[DeState.out_x : DeState.out_x + 3]
-            rng = state[DeState.rng : DeState.rng + 4].view(np.uint64)
-            n_gen, ne, imp, f_best, status = de_minimize(
-                rollout_iae, data, gf, f_ref, lo, hi, pop, fp[DeFp.F], fp[DeFp.CR], max_gen,
-                fp[DeFp.spread], rng, work_pop, work_fit, out_x, 0, remaining, 0.0,
-            )  # fmt: skip
-            n_eval += ne
-            if imp:
-                improved = 1.0
-                status = STOP_TARGET  # a budget stop that still improved counts as improved
-                for g in range(3):
-                    gains[g] = out_x[g]
-                    delta[g] = out_x[g] - gf[g]
-            else:
+    return _fuzzy_de_pid(fp, ip, state, meas, log, 0)
+
+
+@numba.njit(cache=True)
+def fuzzy_de_pid_vh_step(fp, ip, state, meas, log):
+    """:func:`fuzzy_de_pid_step` with a ``spencer-vh`` model damper (kind
+    ``FUZZY_DE_PID_VH``, chosen by :meth:`FuzzyDEPID.setup`): the vh code is compiled
+    only for a run whose model damper has it."""
+    return _fuzzy_de_pid(fp, ip, state, meas, log, 1)
+
+
+def _fuzzy_de_pid(fp, ip, state, meas, log, vh):
+    """Typing stub of :func:`_fuzzy_de_pid_overload` (compiled code only)."""
+    raise NotImplementedError  # pragma: no cover
+
+
+@overload(_fuzzy_de_pid, prefer_literal=True)
+def _fuzzy_de_pid_overload(fp, ip, state, meas, log, vh):
+    # The literal vh flag picks the rollout and the observer of the model damper's layout
+    # (closures over module-level dispatchers, like the kinds dispatcher: cacheable; a
+    # function passed as an argument made the step uncacheable, measured).
+    if not isinstance(vh, types.IntegerLiteral):
+        raise TypeError("_fuzzy_de_pid: vh must be a literal 0 or 1")
+    if vh.literal_value:
+        return _step_impl(rollout_iae_vh, observer_update_vh)
+    return _step_impl(rollout_iae, observer_update)
+
+
+def _step_impl(rollout, observe):
+    def impl(fp, ip, state, meas, log, vh):
+        budget = fp[DeFp.budget]
+        timed = budget > 0.0
+        t_start = ticks() if timed else 0  # the default never reads a clock
+        pop = ip[DeIp.pop]
+        max_gen = ip[DeIp.max_gen]
+        every = ip[DeIp.every]
+        w_off = ip[DeIp.work]
+        d_off = ip[DeIp.data]
+        dt = fp[PidFp.dt]
+        data = state[d_off:]
+        est = state[DeState.est : DeState.est + 3]
+        # 1. damper observer (internal model driven by the measured travel)
+        observe(est, state, meas, fp, data, dt)
+        # 2. fuzzy gains
+        pid = state[DeState.pid : DeState.pid + PidState.size]
+        e = -meas[M.ZS]
+        de = filtered_derivative(e, pid, fp[PidFp.tf], dt)
+        gf = state[DeState.gf : DeState.gf + 3]
+        fis_out = np.empty(ip[FuzzyIp.n_out])
+        fuzzy_gains(fp, ip, e, de, fis_out, gf)
+        lo = state[DeState.lo : DeState.lo + 3]
+        hi = state[DeState.hi : DeState.hi + 3]
+        delta = state[DeState.delta : DeState.delta + 3]
+        gains = np.empty(3)
+        improved = 0.0
+        n_gen = 0
+        n_eval = 0
+        fallback = 0.0
+        status = -1
+        count = int(state[DeState.count])
+        state[DeState.count] = count + 1
+        if count % every == 0:
+            D = RolloutData
+            data[D.s0 + ZS] = meas[M.ZS]
+            data[D.s0 + 1] = meas[M.ZU]
+            data[D.s0 + VS] = meas[M.VS]
+            data[D.s0 + VU] = meas[M.VU]
+            data[D.s0 + 4] = est[0]
+            data[D.s0 + 5] = est[1]
+            data[D.s0 + 6] = est[2]
+            zr = meas[M.ROAD]
+            data[D.zr] = zr if np.isfinite(zr) else 0.0
+            data[D.t0] = meas[M.T]
+            data[D.de0] = de
+            for i in range(PidState.size):
+                data[D.pid + i] = pid[i]
+            f_ref = rollout(gf, data)
+            n_eval = 1
+            remaining = 0.0  # 0: no wall-clock budget in de_minimize
+            if timed:
+                remaining = budget - (ticks() - t_start) * fp[DeFp.tick]
+            if timed and remaining <= 0.0:
+                status = STOP_MAX_TIME
                 fallback = 1.0
-        if improved == 0.0:
+            else:
+                work_fit = state[w_off : w_off + pop]
+                work_pop = state[w_off + pop : w_off + 4 * pop].reshape((pop, 3))
+                out_x = state[DeState.out_x : DeState.out_x + 3]
+                rng = state[DeState.rng : DeState.rng + 4].view(np.uint64)
+                n_gen, ne, imp, f_best, status = de_minimize(
+                    rollout, data, gf, f_ref, lo, hi, pop, fp[DeFp.F], fp[DeFp.CR], max_gen,
+                    fp[DeFp.spread], rng, work_pop, work_fit, out_x, 0, remaining, 0.0,
+                )  # fmt: skip
+                n_eval += ne
+                if imp:
+                    improved = 1.0
+                    status = STOP_TARGET  # a budget stop that still improved counts as improved
+                    for g in range(3):
+                        gains[g] = out_x[g]
+                        delta[g] = out_x[g] - gf[g]
+                else:
+                    fallback = 1.0
+            if improved == 0.0:
+                for g in range(3):
+                    gains[g] = gf[g]
+                    delta[g] = 0.0
+        else:
             for g in range(3):
-                gains[g] = gf[g]
-                delta[g] = 0.0
-    else:
-        for g in range(3):
-            gains[g] = min(max(gf[g] + delta[g], lo[g]), hi[g])
-    fd = pid_apply(gains[0], gains[1], gains[2], e, de, pid, meas[M.TRAVEL_VEL],
-                   fp[PidFp.i_limit], dt)  # fmt: skip
-    v = pid_voltage(fp, fd, meas)
-    v = min(max(v, 0.0), fp[PidFp.v_max])
-    state[DeState.x_prev] = travel(meas)
-    state[DeState.xd_prev] = meas[M.TRAVEL_VEL]
-    state[DeState.v_prev] = v
-    log[0] = gains[0]
-    log[1] = gains[1]
-    log[2] = gains[2]
-    log[3] = improved
-    log[4] = n_gen
-    log[5] = n_eval
-    log[6] = fallback
-    log[7] = status
-    return v
+                gains[g] = min(max(gf[g] + delta[g], lo[g]), hi[g])
+        fd = pid_apply(gains[0], gains[1], gains[2], e, de, pid, meas[M.TRAVEL_VEL],
+                       fp[PidFp.i_limit], dt)  # fmt: skip
+        v = pid_voltage(fp, fd, meas)
+        v = min(max(v, 0.0), fp[PidFp.v_max])
+        state[DeState.x_prev] = travel(meas)
+        state[DeState.xd_prev] = meas[M.TRAVEL_VEL]
+        state[DeState.v_prev] = v
+        log[0] = gains[0]
+        log[1] = gains[1]
+        log[2] = gains[2]
+        log[3] = improved
+        log[4] = n_gen
+        log[5] = n_eval
+        log[6] = fallback
+        log[7] = status
+        return v
+
+    return impl
 
 
 LOG_NAMES = ("kp", "ki", "kd", "de_improved", "de_generations", "de_evaluations", "de_fallback",
@@ -507,6 +550,17 @@ class FuzzyDEPID(FuzzyPID):
                                 "N s/m", allow_zero=True)
         )  # fmt: skip
         self.obs_gain = check_range("controller.obs_gain", obs_gain, 0.0, 1.0, "-")
+
+    def setup(self, ctx: ControlContext) -> None:
+        """Bind to a run; the kind follows the internal model's damper: ``FUZZY_DE_PID_VH``
+        for a ``spencer-vh`` one (its compiled step runs the vh code), else ``FUZZY_DE_PID``."""
+        super().setup(ctx)
+        dmp = self.model_damper or ctx.damper
+        vh = dmp is not None and dmp.voltage_dependent_shape
+        kind = Kind.FUZZY_DE_PID_VH if vh else Kind.FUZZY_DE_PID
+        if kind is not self.kind:
+            self.kind = kind
+            self._step_fn = None
 
     def pack(self, ctx: ControlContext) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if ctx.damper is None:

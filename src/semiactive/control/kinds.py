@@ -43,6 +43,9 @@ class Kind(IntEnum):
     PID = 5, "semiactive.control.pid:pid_step"
     FUZZY_PID = 6, "semiactive.control.fuzzy_pid:fuzzy_pid_step"
     FUZZY_DE_PID = 7, "semiactive.control.fuzzy_de_pid:fuzzy_de_pid_step"
+    # The same controller with a spencer-vh internal damper (FuzzyDEPID.setup chooses it):
+    # its vh code is compiled only for runs that use it (semiactive.models.kernels).
+    FUZZY_DE_PID_VH = 8, "semiactive.control.fuzzy_de_pid:fuzzy_de_pid_vh_step"
 
 
 @typeof_impl.register(Kind)
