@@ -130,7 +130,8 @@ RolloutData = layout(
 )  # fmt: skip
 """The rollout's data block (the ``data`` of the DE objective): start state [SI], held road
 [m], time [s], filtered de [m/s], PID state, model vehicle and damper (a DamperDp, zero-padded,
-or a DamperVh, with ``vh`` 1), control period and
+or a DamperVh; ``vh`` 1 records which, the compiled step is chosen by the controller's kind),
+control period and
 model step [s], horizon [control steps], model steps per control step, the PID law's
 parameters, preview flag, road grid step [s] and length, objective (0: IAE of the body
 displacement, 1: of the body acceleration), then scratch.  The preview road follows it."""
@@ -201,8 +202,9 @@ def rollout_iae_vh(x, data):
     return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _rollout_iae(x, data, dp):
+    # Inlined (numba IR): rollout_iae compiles to the code it had as one function.
     D = RolloutData
     s = data[D.scr_s : D.scr_s + N_STATE]
     k1 = data[D.scr_k1 : D.scr_k1 + N_STATE]
@@ -294,8 +296,9 @@ def observer_update_vh(est, state, meas, fp, data, dt):
     _observer_update(est, state, meas, fp, data, dt, dpt)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _observer_update(est, state, meas, fp, data, dt, dp):
+    # Inlined (numba IR), as _rollout_iae.
     x = travel(meas)
     xd = meas[M.TRAVEL_VEL]
     if state[DeState.init] == 0.0:

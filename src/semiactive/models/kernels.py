@@ -112,8 +112,8 @@ def _vh_shape(u, dp):
     # Not inlined at the numba level on purpose: inlined (numba IR, like the rest of
     # spencer_rates), the vehicle kernels compiled in a process gave other last bits
     # (1e-14) than the same kernels loaded from numba's cache; as a function of its own
-    # (LLVM still inlines it) cold and cached runs agree (tests/simulation/
-    # test_damper_vh_cache.py; docs/guide/damper-models.md).
+    # (LLVM still inlines it) cold and cached runs agree (tests/models/
+    # test_vh_cold_cached.py; docs/guide/damper-models.md).
     return dp[GAMMA] + dp[GAMMA_B] * u, dp[BETA] + dp[BETA_B] * u, dp[A_] + dp[A_B] * u
 
 
