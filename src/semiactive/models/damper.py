@@ -522,10 +522,11 @@ DAMPER_PROVENANCE: dict[str, dict[str, Any]] = {
         "data_sha256": "27448d7f912dda5ef2bf719b0a77bcfb503c260a71a472ca37ad3b37db7dde04",
         "command": "semiactive identify --data ../shared/data/dyke_mr_damper_ransim_u.csv "
         "--model spencer-vh --seed 0 --out dyke-fit.toml",
-        "source_version": "git 6e43ebf (branch s4-vh)",
+        "source_version": "git 1038333 (branch s4-vh; the first run, on 6e43ebf, gave the "
+        "same parameters)",
         "model": "spencer-vh",
         "evaluations": 16303,
-        "wall_time_s_one_thread": 531.8,
+        "wall_time_s_one_thread": 344.7,
         "fit_window_s": [0.0, 20.0],
         "nrmse_fit_record": 0.3043,
         "nrmse_ransim_u_0_10s": 0.1110,
