@@ -1,4 +1,5 @@
-"""A spencer-vh damper gives the same bits compiled in the process and loaded from the cache.
+"""A spencer-vh damper (and a Spencer one) gives the same bits compiled in the process and
+loaded from the cache.
 
 The kernels select the voltage-dependent hysteresis shape when they are compiled, from the
 type of the packed damper (:mod:`semiactive.models.kernels`).  An earlier formulation (the vh
@@ -47,6 +48,12 @@ t = np.arange(2000) * 1e-3
 w = 2 * np.pi * 3.0
 v = np.where(t < 1.0, 1.5, 0.3)
 out["damper_bench"] = h(simulate_damper(d, t, 0.01 * np.sin(w * t), 0.01 * w * np.cos(w * t), v))
+# A Spencer damper too: its integration step is compiled with numpy's error model, the vh
+# one with Python's (models.kernels.ros2_select), and both must reproduce from the cache.
+r = simulate(damper="paper", controller="skyhook", road="iso8608:class=C,speed=20",
+             duration=1.0, seed=1, sensors="car")
+out["simulate_paper"] = h(*(r[c] for c in ("body_acc", "damper_force", "voltage", "damper_z",
+                                            "est_body_vel")))
 print("RESULT " + json.dumps(out))
 """
 

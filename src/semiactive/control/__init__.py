@@ -2,7 +2,7 @@
 
 Adding a compiled controller takes three steps, none of them in the simulation core:
 
-1. its own module, say ``control/mylaw.py``: an ``@numba.njit(cache=True)`` step function
+1. its own module, say ``control/mylaw.py``: an ``@numba.njit(cache=True, error_model="numpy")`` step function
    ``mylaw_step(fp, ip, state, meas, log) -> voltage`` reading its packed vectors through
    named layouts (``MyFp = layout("MyFp", gain=1, ...)``, :mod:`semiactive._layout`), and
    a :class:`CompiledController` subclass whose ``pack(ctx)`` returns ``pack(MyFp, ...)``,

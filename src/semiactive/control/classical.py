@@ -16,13 +16,13 @@ ConstantFp = layout("ConstantFp", voltage=1)
 """Float parameters of :class:`Constant`: the voltage [V]."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def passive_step(fp, ip, state, meas, log):
     """Passive car: no MR damper, the command is 0 V."""
     return 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def constant_step(fp, ip, state, meas, log):
     """Constant command voltage [V]."""
     return fp[ConstantFp.voltage]

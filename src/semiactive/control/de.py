@@ -36,10 +36,10 @@ keep a reference to it: it is a row of the work population or the trial buffer) 
 float64 1-D array carrying everything else (plant state, model parameters, horizon) packed by
 the caller.  ``obj`` must be an ``@numba.njit`` function.  From other compiled code::
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, error_model="numpy")
     def iae(x, data): ...
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, error_model="numpy")
     def control_step(data, gains_fuzzy, lower, upper, rng_state, work_pop, work_fit, out_x):
         f_ref = iae(gains_fuzzy, data)
         n_gen, n_eval, improved, f_best, status = de_minimize(
@@ -185,7 +185,7 @@ def _clock_monotonic(typingctx):  # pragma: no cover - compiled-code only
     return sig, codegen
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def monotonic_time() -> float:
     """Read the monotonic clock from compiled code (same clock as :func:`time.monotonic`).
 
@@ -200,7 +200,7 @@ def monotonic_time() -> float:
 # --------------------------------------------------------------------------- checks
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _check_args(
     x_ref, lower, upper, pop_size, F, CR, max_gen, init_spread, rng_state, work_pop, work_fit,
     out_x, max_eval, max_time,
@@ -253,7 +253,7 @@ def _check_args(
 # time of the inlined part small.
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _stop_budget(n_eval, max_eval, t_start, max_time):
     if max_eval > 0 and n_eval >= max_eval:
         return STOP_MAX_EVAL
@@ -262,7 +262,7 @@ def _stop_budget(n_eval, max_eval, t_start, max_time):
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _stop_generation(f_best, vtr, tol, work_fit, pop_size):
     if f_best < vtr:
         return STOP_TARGET
@@ -277,7 +277,7 @@ def _stop_generation(f_best, vtr, tol, work_fit, pop_size):
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _init_member(i, x_ref, lower, upper, init_spread, rng_state, work_pop):
     for j in range(x_ref.shape[0]):
         u = 2.0 * rng_uniform(rng_state) - 1.0
@@ -289,7 +289,7 @@ def _init_member(i, x_ref, lower, upper, init_spread, rng_state, work_pop):
         work_pop[i, j] = v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _make_trial(i, pop_size, F, CR, lower, upper, rng_state, work_pop, out_x):
     r1 = rng_randint(rng_state, pop_size)
     while r1 == i:
@@ -314,7 +314,7 @@ def _make_trial(i, pop_size, F, CR, lower, upper, rng_state, work_pop, out_x):
         out_x[j] = v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _copy_row(src, dst):
     for j in range(dst.shape[0]):
         dst[j] = src[j]
@@ -648,7 +648,7 @@ work_pop, work_fit, out_x, tol, vtr, max_eval, max_time
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def de_workspace(pop_size: int, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Allocate the work arrays of :func:`de_minimize` once, outside the control loop.
 

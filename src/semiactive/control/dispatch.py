@@ -76,7 +76,7 @@ def _dispatch_overload(kind, fp, ip, state, meas, log):
     return lambda kind, fp, ip, state, meas, log: fn(fp, ip, state, meas, log)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def controller_step(kind, fp, ip, state, meas, log):
     """Run one step of the controller ``kind``; returns the commanded voltage [V].
 

@@ -110,7 +110,7 @@ from semiactive.models.kernels import (
     damper_ros2_step,
     n_split,
     pack_vehicle,
-    ros2_step,
+    ros2_select,
     spencer_rates,
     vehicle_rhs,
 )
@@ -168,7 +168,7 @@ OUTCOMES = {"improved": STOP_TARGET, "max_gen": STOP_MAX_GEN, "flat": STOP_TOL,
             "timed_out": STOP_MAX_TIME}  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _road_at(data, t):
     if data[RolloutData.preview] == 0.0:
         return data[RolloutData.zr]
@@ -182,7 +182,7 @@ def _road_at(data, t):
     return (1.0 - a) * data[r0 + i] + a * data[r0 + i + 1]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rollout_iae(x, data):
     """IAE over the horizon with gains x = (kp, ki, kd).
 
@@ -197,14 +197,14 @@ def rollout_iae(x, data):
     return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP], N_DP))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rollout_iae_vh(x, data):
     """:func:`rollout_iae` with a ``spencer-vh`` model damper (a DamperVh in ``data``)."""
     D = RolloutData
     return _rollout_iae(x, data, to_fixed_tuple(data[D.dp : D.dp + N_DP_VH], N_DP_VH))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _rollout_iae(x, data, dp):
     # Inlined (numba IR): rollout_iae compiles to the code it had as one function.
     D = RolloutData
@@ -252,7 +252,7 @@ def _rollout_iae(x, data, dp):
             for k in range(msub):
                 za = _road_at(data, t + k * h)
                 zb = _road_at(data, t + (k + 1) * h)
-                ros2_step(s, za, zb, v, h, vp, dp, k1, k2, tmp)
+                ros2_select(s, za, zb, v, h, vp, dp, k1, k2, tmp)
         if not on_acc:
             iae += abs(s[ZS]) * dt
     if not np.isfinite(iae):
@@ -260,7 +260,7 @@ def _rollout_iae(x, data, dp):
     return iae
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def observer_force(est, x, xd, dp, c_par):
     """Damper force the observer's model predicts, c_par*x' + c1*y' + k1*x [N], and dF/dz.
 
@@ -271,14 +271,14 @@ def observer_force(est, x, xd, dp, c_par):
     return c_par * xd + c1yd + dp[K1] * x, dfdz
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def travel(meas):
     """Suspension travel [m]: the travel sensor, else the difference of the displacements."""
     x = meas[M.TRAVEL]
     return x if np.isfinite(x) else meas[M.ZS] - meas[M.ZU]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def observer_update(est, state, meas, fp, data, dt):
     """Advance the damper observer ``est`` = (y, z, u) to this step; correct with measurements.
 
@@ -291,7 +291,7 @@ def observer_update(est, state, meas, fp, data, dt):
     _observer_update(est, state, meas, fp, data, dt, data[D.dp : D.dp + N_DP])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def observer_update_vh(est, state, meas, fp, data, dt):
     """:func:`observer_update` with a ``spencer-vh`` model damper (a DamperVh tuple)."""
     D = RolloutData
@@ -299,7 +299,7 @@ def observer_update_vh(est, state, meas, fp, data, dt):
     _observer_update(est, state, meas, fp, data, dt, dpt)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _observer_update(est, state, meas, fp, data, dt, dp):
     # Inlined (numba IR), as _rollout_iae.
     x = travel(meas)
@@ -331,7 +331,7 @@ def _observer_update(est, state, meas, fp, data, dt, dp):
             est[1] = min(max(z, -zm), zm)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def fuzzy_de_pid_step(fp, ip, state, meas, log):
     """Fuzzy-DE-PID step (see module docstring); returns voltage [V].
 
@@ -341,7 +341,7 @@ def fuzzy_de_pid_step(fp, ip, state, meas, log):
     return _fuzzy_de_pid(fp, ip, state, meas, log, 0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def fuzzy_de_pid_vh_step(fp, ip, state, meas, log):
     """:func:`fuzzy_de_pid_step` with a ``spencer-vh`` model damper (kind
     ``FUZZY_DE_PID_VH``, chosen by :meth:`FuzzyDEPID.setup`): the vh code is compiled

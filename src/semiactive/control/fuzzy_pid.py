@@ -73,7 +73,7 @@ def flatten_fis(system: FuzzySystem) -> tuple[np.ndarray, np.ndarray]:
     return fvec.astype(np.float64), ivec.astype(np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def fis_eval_flat(f, f0, iv, i0, x_in, out):
     """Evaluate a flattened fuzzy system stored at ``f[f0:]`` and ``iv[i0:]``."""
     n_in = iv[i0 + FisHdr.n_in]
@@ -109,7 +109,7 @@ def fis_eval_flat(f, f0, iv, i0, x_in, out):
              out_wm, out_range, and_mode, x_in, out)  # fmt: skip
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def fuzzy_gains(fp, ip, e, de, fis_out, gains):
     """Scheduled gains (kp, ki, kd) from the fuzzy factors; writes ``gains``."""
     x_in = np.empty(2)
@@ -122,7 +122,7 @@ def fuzzy_gains(fp, ip, e, de, fis_out, gains):
         gains[g] = lo + fis_out[ip[FuzzyIp.i_kp + g]] * (hi - lo)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def fuzzy_pid_step(fp, ip, state, meas, log):
     """Fuzzy-PID step; state = PID state; logs kp, ki, kd; returns voltage [V]."""
     dt = fp[PidFp.dt]

@@ -37,13 +37,13 @@ HybridFp = layout("HybridFp", alpha=1, c_sky=1, c_gnd=1, f_gain=1, v_max=1, cont
 v_max [V], continuous (1.0 for the continuous mode, 0.0 for on-off)."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def clipped_optimal(f_des, f_meas, v_max):
     """Dyke's clipped-optimal law: v_max when (f_des - f_meas)*f_meas > 0, else 0 [V]."""
     return v_max if (f_des - f_meas) * f_meas > 0.0 else 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def hybrid_step(fp, ip, state, meas, log):
     """Skyhook / groundhook / hybrid step (see module docstring); returns voltage [V]."""
     vs = meas[M.VS]

@@ -39,7 +39,7 @@ PidState = layout("PidState", integral=1, e_prev=1, d_filt=1, init=1)
 """State: integral of e [m s], previous e [m], filtered de [m/s], initialised flag."""
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def filtered_derivative(e, state, tf, dt):
     """Low-pass filtered backward difference of e; updates state; returns de [m/s]."""
     if state[PidState.init] == 0.0:
@@ -52,7 +52,7 @@ def filtered_derivative(e, state, tf, dt):
     return state[PidState.d_filt]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def force_to_voltage(fd_des, f_meas, v_max, f_gain, direct):
     """Voltage from a desired damper force: clipped-optimal or proportional (``direct``)."""
     if direct != 0.0:
@@ -60,7 +60,7 @@ def force_to_voltage(fd_des, f_meas, v_max, f_gain, direct):
     return clipped_optimal(fd_des, f_meas, v_max)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def pid_apply(kp, ki, kd, e, de, state, vrel, i_limit, dt):
     """PID output with conditional integration; returns the desired damper force [N].
 
@@ -79,7 +79,7 @@ def pid_apply(kp, ki, kd, e, de, state, vrel, i_limit, dt):
     return fd_des
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def pid_step(fp, ip, state, meas, log):
     """PID controller step; returns voltage [V]. Logs kp, ki, kd."""
     dt = fp[PidFp.dt]
@@ -93,7 +93,7 @@ def pid_step(fp, ip, state, meas, log):
     return pid_voltage(fp, fd, meas)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def pid_voltage(fp, fd_des, meas):
     """Voltage for the desired force with the force-to-voltage law of a PID block ``fp``."""
     return force_to_voltage(fd_des, meas[M.FORCE], fp[PidFp.v_max], fp[PidFp.f_gain],

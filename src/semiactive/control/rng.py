@@ -7,7 +7,7 @@ its four 64-bit state words seeded by splitmix64 from one integer, as its author
 The state is a plain ``numpy.uint64`` array of length 4 owned by the caller, not numba's global
 ``np.random`` stream: several controllers in one process draw from independent streams, and a
 run is reproducible from its seed whatever else the process does.  Every function below is
-``@numba.njit(cache=True)``: it can be called from Python and from other compiled code, and it
+``@numba.njit(cache=True, error_model="numpy")``: it can be called from Python and from other compiled code, and it
 allocates nothing except :func:`rng_new`.
 
 Plain-Python twins (``*_reference``) implement the same generator with Python integers on the
@@ -71,7 +71,7 @@ _TWO_PI = 2.0 * math.pi
 # --------------------------------------------------------------------------- compiled
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rng_seed(state: np.ndarray, seed: int) -> None:
     """Seed ``state`` in place from an integer via splitmix64.
 
@@ -93,7 +93,7 @@ def rng_seed(state: np.ndarray, seed: int) -> None:
         state[k] = z ^ (z >> _U31)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rng_new_jit(seed: int) -> np.ndarray:
     state = np.empty(STATE_SIZE, dtype=np.uint64)
     rng_seed(state, seed)
@@ -132,12 +132,12 @@ def _rng_new_overload(seed):  # pragma: no cover - compiled-code entry point
     return impl
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _rotl(x: np.uint64, k: np.uint64) -> np.uint64:
     return (x << k) | (x >> (np.uint64(64) - k))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rng_next(state: np.ndarray) -> np.uint64:
     """Advance the generator and return the next raw 64-bit output (xoshiro256**).
 
@@ -170,7 +170,7 @@ def rng_next(state: np.ndarray) -> np.uint64:
     return result
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rng_uniform(state: np.ndarray) -> float:
     """Draw a float uniform on [0, 1) with 53 random bits.
 
@@ -187,7 +187,7 @@ def rng_uniform(state: np.ndarray) -> float:
     return np.float64(rng_next(state) >> _U11) * _TWO_M53
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rng_normal(state: np.ndarray) -> float:
     """Draw a standard normal sample (Box-Muller, cosine branch; the sine branch is dropped).
 
@@ -207,7 +207,7 @@ def rng_normal(state: np.ndarray) -> float:
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(_TWO_PI * u2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rng_randint(state: np.ndarray, n: int) -> int:
     """Draw an integer uniform on [0, n) without modulo bias.
 

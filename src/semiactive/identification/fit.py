@@ -227,7 +227,7 @@ def n_substeps(P: np.ndarray, sample_interval: float) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _loss(f, force, weight, scale):
     acc = 0.0
     for i in range(f.shape[0]):
@@ -244,7 +244,7 @@ def _loss(f, force, weight, scale):
     return acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _one_loss(x, xd, xdd, v, force, weight, scale, n_sub, h, dp, lead, f, xs, vs, as_):
     st = np.empty(4)
     st[3] = 0.0
@@ -264,7 +264,7 @@ def _one_loss(x, xd, xdd, v, force, weight, scale, n_sub, h, dp, lead, f, xs, vs
     return _loss(f, force, weight, scale)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, error_model="numpy", parallel=True)
 def batch_loss_kernel(x, xd, xdd, v, force, weight, scale, n_sub, h, P, lead, out, like):
     """Loss of many damper parameter sets on one record, in parallel over the sets.
 

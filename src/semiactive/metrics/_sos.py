@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _sosfilt_rows(sos, x, y):
     # Samples outer, sections inner: each section's recursion is a chain of dependent
     # multiply-adds, and the chains of different sections are independent, so the

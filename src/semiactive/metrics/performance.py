@@ -269,7 +269,7 @@ def _prepared(t, body_acc, susp_travel, tyre_defl, kt, ms, mu, settle, stroke, s
     return t, fs, signals, f_static, kt, stroke, n_window, keep
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _scan_record(t, a, b, c, dt):
     """(all values finite, largest deviation of a time step from ``dt`` [s])."""
     ok = True
@@ -288,7 +288,7 @@ Stats = layout(
 """Named layout of the statistics vector of :func:`_record_stats`."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _record_stats(acc, aw, travel, tyre_defl, i0, n_window, kt, f_static):
     """The statistics of :func:`compute_metrics` over samples ``i0:`` in one pass.
 

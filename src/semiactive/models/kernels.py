@@ -43,6 +43,12 @@ from semiactive.models.damper import DamperDp, DamperVh
 
 # Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# The kernels of control/, sensing/, metrics/, identification/ and rig/ are compiled with
+# error_model="numpy" (a float division by zero gives inf/NaN, which the divergence checks
+# catch, instead of raising).  This module's and the simulation loop's keep Python's, except
+# the integration step of the voltage-independent dampers (ros2_select): with numpy's
+# model the vh closed loop gave other last bits cold than loaded from numba's cache; see
+# ros2_select for what was measured.
 
 N_DP = DamperDp.size
 N_DP_VH = DamperVh.size
@@ -535,6 +541,11 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
     int
         Number of sub-steps used (1 when not split).
     """
+    return ros2_select(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp)
+
+
+def _ros2_body(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
+    """The body of :func:`ros2_step`, compiled through :func:`ros2_select`."""
     # One loop for the plain and the split step, with the right-hand side once at its top:
     # the inlined right-hand side is compiled twice (here and in the second stage), not
     # three or four times (compile time of the cold start).  The sub-step count m follows
@@ -557,6 +568,33 @@ def ros2_step(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
             s[Z] = clip_z(s[Z], vp[ZMAX])
         q += 1
     return m
+
+
+def ros2_select(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):  # pragma: no cover - typing stub
+    """:func:`ros2_step` for compiled callers, without its wrapper call (compiled code
+    only): the step compiled with the error model of the damper's layout (below)."""
+    raise NotImplementedError("compiled code only: call ros2_step")
+
+
+# The step with numpy's error model (a division by zero gives inf/NaN, which the divergence
+# checks catch, instead of raising): without the zero tests and their exception exits numba
+# prunes the reference counting of the four array arguments, an atomic increment and
+# decrement each per call; the step runs 26 % faster, the closed loop 15 % (measured).  For
+# a spencer-vh damper (a DamperVh tuple) the step keeps Python's error model: compiled with
+# numpy's, the vh closed loop gave other last bits cold than loaded from numba's cache
+# (tests/models/test_vh_cold_cached.py), which the DamperDp code does not.
+@overload(ros2_select, jit_options={"fastmath": FASTMATH, "error_model": "numpy"})
+def _ros2_select_dp(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
+    if not (isinstance(dp, types.UniTuple) and dp.count == N_DP_VH):
+        return _ros2_body
+    return None
+
+
+@overload(ros2_select, jit_options={"fastmath": FASTMATH})
+def _ros2_select_vh(s, zr0, zr1, v, h, vp, dp, k1, k2, tmp):
+    if isinstance(dp, types.UniTuple) and dp.count == N_DP_VH:
+        return _ros2_body
+    return None
 
 
 @numba.njit(cache=True, fastmath=FASTMATH)

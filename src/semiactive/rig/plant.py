@@ -57,7 +57,7 @@ def pack_shaker(cfg) -> np.ndarray:
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def shaker_substep(sh, shp, valve, zu, kt, h):
     """Advance the shaker by ``h`` [s]; returns the new plate position [m] (the road)."""
     target = shp[ShakerParams.p_supply] if valve != 0 else 0.0
@@ -86,7 +86,7 @@ def shaker_substep(sh, shp, valve, zu, kt, h):
     return x
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def driver_substep(sh, shp, u_cmd, h):
     """Advance the current driver lag by ``h`` [s]; returns the damper model input [V]."""
     lag = shp[ShakerParams.driver_lag]
@@ -97,7 +97,7 @@ def driver_substep(sh, shp, u_cmd, h):
     return sh[ShakerState.u]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rig_advance(s, sh, shp, valve, u_cmd, n_sub, h, vp, dp, k1, k2, tmp):
     """Advance the virtual rig one control period of ``n_sub`` steps ``h`` [s].
 
@@ -141,7 +141,7 @@ Q_BODY_ACC, Q_WHEEL_ACC, Q_TRAVEL = Ch.body_acc, Ch.wheel_acc, Ch.susp_travel
 Q_FORCE, Q_PLATE, Q_COMMAND = Ch.damper_force, Ch.road, Ch.command
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rig_sample(s, sh, t, dt, vp, dp, der, meas, phys, truth):
     """Sample the rig at time ``t``: true sensor channels and the truth block.
 
@@ -168,7 +168,7 @@ def rig_sample(s, sh, t, dt, vp, dp, der, meas, phys, truth):
     return force
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def to_volts(y, qcode, scale, offset, vmin, vmax, chan):
     """Analog inputs [V] from channel values ``y``: ``volts = y / scale + offset`` clipped to
     the input range [vmin, vmax] (the ADC rails); NaN where no quantity is wired (or ``y``

@@ -179,7 +179,7 @@ def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str
     return cols + list(log_names), units
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
                     fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
     """The first half of a control tick: inputs, fault checks, estimator, controller step.
@@ -304,7 +304,7 @@ def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, 
     return faults
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def safe_output(run_controller, faults, lim, rs, row):
     """The safe-output rule: the voltage and driver command of a tick (the second half).
 
@@ -357,7 +357,7 @@ def safe_output(run_controller, faults, lim, rs, row):
     return cmd
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
                  fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
     """One control tick without a time budget: :func:`control_compute` then :func:`safe_output`.

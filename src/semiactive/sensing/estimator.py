@@ -363,7 +363,7 @@ def design_estimator(
                      measured, float(c_lin), mr, np.asarray(dp, float), info)  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mr_force(st, x, xd, v, dp):
     """Dynamic MR force c1 y' + k1 x [N] of the damper-model state ``st`` = [y, z, u]."""
     _, _, _, c1yd, _, _, _ = spencer_rates(x, xd, st[0], st[1], st[2], v, dp)
@@ -385,7 +385,7 @@ def _model_dp_overload(fp, like):
     return lambda fp, like: fp[EstFp.dp : EstFp.dp + N_DP]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def estimator_step(fp, st, y, v_prev, out, like=None):
     """One control step of the estimator (module docstring); returns the force input [N].
 

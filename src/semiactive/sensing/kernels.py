@@ -13,7 +13,7 @@ from semiactive.control.rng import rng_normal
 from semiactive.sensing.channels import N_CHANNELS, ChannelFp, ChannelState, SensorFp, SensorState
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sensor_step(fp, st, rng, truth, out):
     """Sample every channel once (see :mod:`semiactive.sensing.channels` for the chain).
 

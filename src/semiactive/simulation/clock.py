@@ -31,7 +31,7 @@ def _readcyclecounter(typingctx):  # pragma: no cover - compiled
     return sig, codegen
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def ticks() -> int:
     """Current value of the processor's monotonic counter [ticks]."""
     return _readcyclecounter()

@@ -31,7 +31,7 @@ from semiactive.models.kernels import (
     Y,
     Z,
     dp_tuple,
-    ros2_step,
+    ros2_select,
     vehicle_rhs,
 )
 from semiactive.sensing.channels import CHANNEL_NAMES, CHANNELS, MEAS_COLUMNS, N_CHANNELS, Ch
@@ -198,7 +198,7 @@ def advance_counted(s, road, j0, n_sub, h, v, vp, dp, k1, k2, tmp):
     """
     capped = 0
     for k in range(n_sub):
-        m = ros2_step(s, road[j0 + k], road[j0 + k + 1], v, h, vp, dp, k1, k2, tmp)
+        m = ros2_select(s, road[j0 + k], road[j0 + k + 1], v, h, vp, dp, k1, k2, tmp)
         capped += m >= MAX_SPLIT
     for i in range(N_STATE):
         if not np.isfinite(s[i]):

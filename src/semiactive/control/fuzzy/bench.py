@@ -89,7 +89,7 @@ def skfuzzy_eval(sim: Any, system: FuzzySystem, point: np.ndarray) -> np.ndarray
     return np.array([float(sim.output.get(n, np.nan)) for n in system.output_names])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _kernel_loop(packed: tuple, points: np.ndarray) -> float:
     # Mimics a compiled controller: the packed tuple passed into njit code, one call per step.
     out = np.empty(packed[10].shape[0])

@@ -385,7 +385,7 @@ out_range, and_mode : numpy.ndarray
         out[o] = lo + moment / area if area > 0.0 else 0.5 * (lo + out_range[o, 1])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def fis_eval_batch(
     in_range: np.ndarray,
     in_ptr: np.ndarray,
