@@ -135,9 +135,13 @@ def run(
         lat = np.zeros(n_ctrl, dtype=np.int64)
         sens = sensing.arrays(config.seed)
         if progress is None:
-            status = K.closed_loop(
-                s, plant.vp, plant.dp, zr, n_ctrl, n_sub, h, plant.v_max, controller.kind, fp,
-                ip, st, out, log_out, lat, lim, *sens, counts,
+            # One span over the whole run: the kernel of the spans below (the panel's), so
+            # both share one compiled entry, and a cold start compiles it once (calling
+            # closed_loop would compile and optimise its body a second time, linked in).
+            log = np.zeros(max(n_log, 1))
+            status = K.closed_loop_span(
+                s, plant.vp, plant.dp, zr, 0, n_ctrl, n_sub, h, plant.v_max, controller.kind,
+                fp, ip, st, out, log_out, lat, lim, *sens, log, counts,
             )  # fmt: skip
         else:
             status = _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out,
