@@ -130,32 +130,48 @@ def _hysteresis_shape_overload(u, dp):
     return lambda u, dp: (dp[GAMMA], dp[BETA], dp[A_])
 
 
-def z_ratio(dp):
-    """Smallest A/(beta + gamma) over [0, v_max] [m^n] (z_max^n of :func:`z_move_limit`).
+def _ratio_ends_plain(dp):
+    r0 = dp[A_] / (dp[BETA] + dp[GAMMA])
+    return r0, r0
 
-    Without the vh terms it does not depend on u; with them A(u)/(beta(u) + gamma(u)) is
-    monotone in u (a ratio of linear functions), so its minimum is at an end.
+
+def _ratio_ends_vh(dp):
+    vm = dp[VMAX]
+    r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
+    return dp[A_] / (dp[BETA] + dp[GAMMA]), r1
+
+
+def z_ratio_ends(dp):
+    """A/(beta + gamma) at u = 0 and at u = v_max [m^n] (equal without the vh terms).
+
+    With a voltage-dependent shape A(u)/(beta(u) + gamma(u)) is monotone in u (a ratio of
+    linear functions), so its extremes over [0, v_max] are these two values.
     """
-    ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
-    if len(dp) == N_DP_VH:
-        vm = dp[VMAX]
-        r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
-        ratio = min(ratio, r1)
-    return ratio
+    return _ratio_ends_vh(dp) if len(dp) == N_DP_VH else _ratio_ends_plain(dp)
 
 
-@overload(z_ratio, inline="always")
-def _z_ratio_overload(dp):
+@overload(z_ratio_ends, inline="always")
+def _z_ratio_ends_overload(dp):
     if isinstance(dp, types.UniTuple) and dp.count == N_DP_VH:
+        return _ratio_ends_vh
+    return _ratio_ends_plain
 
-        def vh(dp):
-            ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
-            vm = dp[VMAX]
-            r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
-            return r1 if r1 < ratio else ratio
 
-        return vh
-    return lambda dp: dp[A_] / (dp[BETA] + dp[GAMMA])
+def z_ratio(dp):
+    """Smallest A/(beta + gamma) over [0, v_max] [m^n] (z_max^n of :func:`z_move_limit`)."""
+    r0, r1 = z_ratio_ends(dp)
+    return r1 if r1 < r0 else r0
+
+
+def z_ratio_max(dp):
+    """Largest A/(beta + gamma) over [0, v_max] [m^n] (z_max^n of :func:`z_bound`)."""
+    r0, r1 = z_ratio_ends(dp)
+    return r1 if r1 > r0 else r0
+
+
+# Compiled callers get the same bodies (z_ratio_ends resolves to its overload there).
+overload(z_ratio, inline="always")(lambda dp: z_ratio)
+overload(z_ratio_max, inline="always")(lambda dp: z_ratio_max)
 
 
 def dp_tuple(dp):
@@ -348,34 +364,6 @@ SPLIT_LIMIT = 0.3
 # sweeps from -z_max to +z_max within the "yield" displacement 2*z_max/A).
 DZ_LIMIT = 0.5
 MAX_SPLIT = 256
-
-
-def z_ratio_max(dp):
-    """Largest A/(beta + gamma) over [0, v_max] [m^n] (z_max^n of :func:`z_bound`).
-
-    Without the vh terms it does not depend on u; with them it is monotone in u (a ratio
-    of linear functions), so its maximum is at an end.
-    """
-    ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
-    if len(dp) == N_DP_VH:
-        vm = dp[VMAX]
-        r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
-        ratio = max(ratio, r1)
-    return ratio
-
-
-@overload(z_ratio_max, inline="always")
-def _z_ratio_max_overload(dp):
-    if isinstance(dp, types.UniTuple) and dp.count == N_DP_VH:
-
-        def vh(dp):
-            ratio = dp[A_] / (dp[BETA] + dp[GAMMA])
-            vm = dp[VMAX]
-            r1 = (dp[A_] + dp[A_B] * vm) / (dp[BETA] + dp[GAMMA] + (dp[BETA_B] + dp[GAMMA_B]) * vm)
-            return r1 if r1 > ratio else ratio
-
-        return vh
-    return lambda dp: dp[A_] / (dp[BETA] + dp[GAMMA])
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH)
