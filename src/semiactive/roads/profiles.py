@@ -167,8 +167,9 @@ class SineRoad:
 
         The same values as :meth:`elevation` of ``np.arange(n)*h`` to a few ulps, from
         sin(a + b) = sin(a) cos(b) + cos(a) sin(b) with ``a`` on every 64th node and ``b``
-        the 64 offsets: about 380 sines and cosines instead of n (a tenth of the time on a
-        10 s run), each value a single product sum, so no error accumulates along the grid.
+        the 64 offsets: about 380 sines and cosines instead of n (100 us instead of 160 us
+        for the 20 001 nodes of a 10 s run, CI machine under load), each value a single
+        product sum, so no error accumulates along the grid.
         """
         n = int(n)
         if n <= _GRID_BLOCK:
