@@ -185,8 +185,8 @@ def dp_tuple(dp):
 
 @overload(dp_tuple, inline="always")
 def _dp_tuple_overload(dp):
-    if isinstance(dp, types.UniTuple):
-        return lambda dp: dp
+    if isinstance(dp, (types.UniTuple, types.NoneType)):
+        return lambda dp: dp  # None: no MR damper (see mr_rates)
     return lambda dp: to_fixed_tuple(dp, N_DP)
 
 
@@ -274,6 +274,44 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     return yd, zd, ud, c1 * yd, jzz, dzd_dw * c1 * inv, c1 * alpha * inv
 
 
+def mr_rates(x, xd, y, z, u, v, dp):
+    """The MR damper's part of :func:`vehicle_rhs`: :func:`spencer_rates` with the spring
+    term of the force added, ``(yd, zd, ud, c1*yd + k1*x, jzz, dzd_dxd, dfd_dz)``.
+
+    ``dp=None`` stands for "no MR damper" (the passive car): zeros, and the compiled code
+    of that car holds none of the damper model (a third of a cold start's compile time,
+    the damper's right-hand side being inlined three times in the closed loop).
+    """
+    if dp is None:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates.py_func(x, xd, y, z, u, v, dp)
+    return yd, zd, ud, c1yd + dp[K1] * x, jzz, cz, fz
+
+
+@overload(mr_rates, inline="always")
+def _mr_rates_overload(x, xd, y, z, u, v, dp):
+    if isinstance(dp, types.NoneType):
+        return lambda x, xd, y, z, u, v, dp: (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def impl(x, xd, y, z, u, v, dp):
+        yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates(x, xd, y, z, u, v, dp)
+        return yd, zd, ud, c1yd + dp[K1] * x, jzz, cz, fz
+
+    return impl
+
+
+def lag_rate(u, v, dp):
+    """:func:`driver_rate`, or 0 for ``dp=None`` (no MR damper, see :func:`mr_rates`)."""
+    return 0.0 if dp is None else driver_rate.py_func(u, v, dp)
+
+
+@overload(lag_rate, inline="always")
+def _lag_rate_overload(u, v, dp):
+    if isinstance(dp, types.NoneType):
+        return lambda u, v, dp: 0.0
+    return lambda u, v, dp: driver_rate(u, v, dp)
+
+
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def suspension_stop_force(x, vp):
     """Force of the progressive bump/rebound stops at suspension travel ``x`` [m] -> [N].
@@ -329,8 +367,8 @@ def vehicle_rhs(s, zr, v, vp, dp, out):
     cz = 0.0
     fz = 0.0
     if vp[MR] != 0.0:
-        yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates(x, xd, s[Y], s[Z], s[U], v, dp)
-        force += c1yd + dp[K1] * x
+        yd, zd, ud, fmr, jzz, cz, fz = mr_rates(x, xd, s[Y], s[Z], s[U], v, dp)
+        force += fmr
         out[Y] = yd
         out[Z] = zd
         out[U] = ud
@@ -484,7 +522,7 @@ def _ros2_vehicle_from_k1(s, jzz, cz, fz, zr1, v, h, vp, dp, k1, k2, tmp):
     inv_ms = vp[INV_MS]
     inv_mu = vp[INV_MU]
     inv_den = 1.0 / (1.0 - gh * jzz + gh * gh * cz * fz * (inv_ms + inv_mu))
-    wu = 1.0 / (1.0 + gh * driver_rate(s[U], v, dp)) if vp[MR] != 0.0 else 1.0
+    wu = 1.0 / (1.0 + gh * lag_rate(s[U], v, dp)) if vp[MR] != 0.0 else 1.0
     _w_solve(k1, gh, inv_den, cz, fz, inv_ms, inv_mu, wu)
     for i in range(N_STATE):
         tmp[i] = s[i] + h * k1[i]

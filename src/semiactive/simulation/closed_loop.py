@@ -140,7 +140,7 @@ def run(
             # closed_loop would compile and optimise its body a second time, linked in).
             log = np.zeros(max(n_log, 1))
             status = K.closed_loop_span(
-                s, plant.vp, plant.dp, zr, 0, n_ctrl, n_sub, h, plant.v_max, controller.kind,
+                s, plant.vp, plant.loop_dp, zr, 0, n_ctrl, n_sub, h, plant.v_max, controller.kind,
                 fp, ip, st, out, log_out, lat, lim, *sens, log, counts,
             )  # fmt: skip
         else:
@@ -186,7 +186,7 @@ def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out,
     for i0 in range(0, n_ctrl, chunk):
         i1 = min(i0 + chunk, n_ctrl)
         status = K.closed_loop_span(
-            s, plant.vp, plant.dp, zr, i0, i1, n_sub, h, plant.v_max, controller.kind, fp, ip,
+            s, plant.vp, plant.loop_dp, zr, i0, i1, n_sub, h, plant.v_max, controller.kind, fp, ip,
             st, out, log_out, lat, lim, *sens, log, counts,
         )  # fmt: skip
         if status != K.STATUS_OK:

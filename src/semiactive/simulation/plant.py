@@ -68,6 +68,13 @@ class Plant:
         return self.damper.kernel_dp()
 
     @property
+    def loop_dp(self) -> np.ndarray | tuple[float, ...] | None:
+        """Packed damper for the closed-loop kernel: :attr:`dp`, or ``None`` for the passive
+        car, which then compiles without the MR damper's model
+        (:func:`semiactive.models.kernels.mr_rates`)."""
+        return None if self.damper is None else self.dp
+
+    @property
     def v_max(self) -> float:
         """Voltage saturation [V] (0 for the passive car)."""
         return 0.0 if self.damper is None else self.damper.v_max
