@@ -202,6 +202,8 @@ def dp_row(rows, r, like):
 
 @overload(dp_row, inline="always")
 def _dp_row_overload(rows, r, like):
+    if isinstance(like, types.NoneType):
+        return lambda rows, r, like: None  # no MR damper (mr_rates)
     if isinstance(like, types.UniTuple):
         n = like.count
         return lambda rows, r, like: to_fixed_tuple(rows[r], n)

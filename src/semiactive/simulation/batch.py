@@ -45,7 +45,8 @@ def _batch_kernel(s, vp, dp, road, n_ctrl, n_sub, h, v_max, kind, fp, ip, cstate
                   counts, dp_like):  # fmt: skip
     # kind is one scalar for the call (runs grouped by kind): the loop compiles per kind.
     # dp_like is one damper of the group (grouped by layout too): a DamperVh tuple makes the
-    # rows tuples of its length, which compiles the vh model (semiactive.models.kernels).
+    # rows tuples of its length, which compiles the vh model (semiactive.models.kernels);
+    # None (the passive car) compiles the loop without the MR damper, as a single run does.
     for r in numba.prange(s.shape[0]):
         status[r] = K.closed_loop(
             s[r], vp[r], dp_row(dp, r, dp_like), road[r], n_ctrl, n_sub, h, v_max[r], kind,
@@ -130,13 +131,17 @@ def simulate_batch(
     ideal = ideal.astype(np.int64)
     vp = np.stack([p.vp for p, _, _ in setups])
     dps = [p.dp for p, _, _ in setups]  # arrays, or DamperVh tuples (grouped apart below)
+    # One damper of each run in the form the loop compiles for (Plant.loop_dp): None for the
+    # passive car (no MR damper code, as in single runs: the same bits), a DamperVh tuple.
+    likes = [p.loop_dp for p, _, _ in setups]
     v_max = np.array([p.v_max for p, _, _ in setups])
     lim = np.stack([p.limits(zr) for (p, _, _), zr in zip(setups, roads, strict=True)])
     counts = np.zeros((len(configs), K.RunCount.size), dtype=np.int64)
     fp, ip, cst = _pad(fps, np.float64), _pad(ips, np.int64), _pad(sts, np.float64)
-    groups: dict[tuple[int, bool], list[int]] = {}
+    groups: dict[tuple[int, str], list[int]] = {}
     for i, (_, c, _) in enumerate(setups):
-        groups.setdefault((int(c.kind), isinstance(dps[i], tuple)), []).append(i)
+        layout = "none" if likes[i] is None else "vh" if isinstance(likes[i], tuple) else "dp"
+        groups.setdefault((int(c.kind), layout), []).append(i)
     # out[r] is (n_ctrl, N_OUT) with contiguous columns, as in single runs: results are views.
     out = np.zeros((n, K.N_OUT, n_ctrl)).transpose(0, 2, 1)
     log_out = np.zeros((n, n_ctrl, max(logs)))
@@ -147,7 +152,7 @@ def simulate_batch(
         numba.set_num_threads(max(1, min(int(jobs), numba.config.NUMBA_NUM_THREADS)))
     try:
         wall0 = time.perf_counter()
-        for (kind_id, _vh), idx in groups.items():
+        for (kind_id, _layout), idx in groups.items():
             g = np.array(idx)
             # Fancy indexing copies; the group's results are written back below.
             sg, og, lg, tg, stg = s[g], out[g], log_out[g], lat[g], status[g]
@@ -157,7 +162,7 @@ def simulate_batch(
                 sg, vp[g], dpg, np.stack([roads[i] for i in idx]), n_ctrl, n_sub, h, v_max[g],
                 Kind(kind_id),  # a member: the loop compiles for this kind only
                 fp[g], ip[g], cst[g], og, lg, tg, lim[g], stg, ideal[g],
-                sfp[g], sstg, srng[g], efp[g], est[g], cg, dps[idx[0]],
+                sfp[g], sstg, srng[g], efp[g], est[g], cg, likes[idx[0]],
             )  # fmt: skip
             s[g], out[g], log_out[g], lat[g], status[g], sst[g] = sg, og, lg, tg, stg, sstg
             counts[g] = cg
