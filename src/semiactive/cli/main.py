@@ -324,6 +324,9 @@ def _announce_compile(controller: object = "") -> None:
     from semiactive.bench import COMPILE_ESTIMATE_DE_S, COMPILE_ESTIMATE_S
 
     if not _numba_cache.cache_is_warm():
+        from semiactive import _compile_ahead
+
+        _compile_ahead.prestart()  # a helper compiles part of the run on another core
         de = str(controller).strip().lower().startswith("fuzzy-de-pid")
         est = COMPILE_ESTIMATE_DE_S if de else COMPILE_ESTIMATE_S
         typer.echo(

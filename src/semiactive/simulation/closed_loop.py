@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from semiactive import _compile_ahead as compile_ahead
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.roads.profiles import elevation_on_grid
@@ -134,6 +135,9 @@ def run(
         fp, ip, st = controller.packed_arrays()
         lat = np.zeros(n_ctrl, dtype=np.int64)
         sens = sensing.arrays(config.seed)
+        # A cold cache only: a helper process compiles part of the loop on another core.
+        compile_ahead.loop(s, plant.vp, plant.loop_dp, zr, n_sub, h, controller.kind, fp, ip,
+                           st, out, sens, np.zeros(1))  # fmt: skip
         if progress is None:
             # One span over the whole run: the kernel of the spans below (the panel's), so
             # both share one compiled entry, and a cold start compiles it once (calling
