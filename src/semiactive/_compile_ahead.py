@@ -40,11 +40,13 @@ _METRICS = ("semiactive.metrics", "compute_metrics", ())  # marker: a synthetic 
 _MODULES = ("semiactive.simulation.kernels", "semiactive.control.dispatch", "semiactive.metrics")
 _proc: subprocess.Popen | None = None
 _sent = False
+_warm = False  # the cache was found warm once: it stays so (no folder scan per run)
 
 
 def enabled() -> bool:
     """Whether a cold start may use a helper process (see the module docstring)."""
-    if os.environ.get("SEMIACTIVE_COMPILE_AHEAD", "1") == "0":
+    global _warm
+    if _warm or os.environ.get("SEMIACTIVE_COMPILE_AHEAD", "1") == "0":
         return False
     try:
         cores = len(os.sched_getaffinity(0))
@@ -54,7 +56,10 @@ def enabled() -> bool:
         return False
     from semiactive import _numba_cache
 
-    return _numba_cache.CACHE_DIR is not None and not _numba_cache.cache_is_warm()
+    if _numba_cache.CACHE_DIR is None:
+        return False
+    _warm = _numba_cache.cache_is_warm()
+    return not _warm
 
 
 def prestart() -> None:
@@ -173,13 +178,13 @@ def _main() -> None:  # pragma: no cover - runs in the helper process
     for module in _MODULES:
         importlib.import_module(module)
     data = sys.stdin.buffer.read()
-    if not data:
-        return
-    for job in pickle.loads(data):
+    failed = 0
+    for job in pickle.loads(data) if data else []:
         try:
             _compile(job)
         except Exception:  # noqa: BLE001 - the run compiles what the helper could not
-            pass
+            failed += 1
+    sys.exit(min(failed, 99))  # the exit status counts the jobs that failed (tests read it)
 
 
 if __name__ == "__main__":  # pragma: no cover

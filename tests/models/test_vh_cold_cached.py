@@ -63,7 +63,9 @@ def _run(cache: Path) -> dict[str, str]:
     # process) before NUMBA_CACHE_DIR: drop both so the child uses ``cache`` only.
     drop = ("NUMBA_CACHE_DIR", "SEMIACTIVE_NUMBA_BASE")
     env = {k: v for k, v in os.environ.items() if k not in drop}
-    env.update(NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1",
+    # SEMIACTIVE_COMPILE_AHEAD=0: the cold run compiles everything itself (no helper process
+    # that would write part of the cache), so "cold" is a compile in this very process.
+    env.update(NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1", SEMIACTIVE_COMPILE_AHEAD="0",
                PYTHONPATH=str(SRC) + os.pathsep + env.get("PYTHONPATH", ""))  # fmt: skip
     p = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True,
                        timeout=300)  # fmt: skip

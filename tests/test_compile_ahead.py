@@ -1,0 +1,103 @@
+"""The helper process of a cold start (:mod:`semiactive._compile_ahead`) compiles exactly
+what the closed loop asks for, and the run's results do not depend on it.
+
+The helper only saves time if its signatures are those the loop compiles: a mismatch would
+not change any result (the run compiles what is missing itself), so only a test can see it.
+The script below runs, in a fresh process with an EMPTY cache (every callee is compiled
+there, so its signatures are recorded), a passive run (no MR damper, ``dp=None``) and a
+skyhook run with the ``car`` sensors (the DamperDp array and the estimator), records the
+jobs the loop would hand to the helper, and checks each against the signatures numba
+compiled.  Then it starts the real helper on the passive run's jobs against a second empty
+cache and checks that it compiled every job (its exit status counts failures).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from semiactive import _compile_ahead as CA
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+SCRIPT = r"""
+import importlib, json, os, sys
+from semiactive import _compile_ahead as CA
+
+recorded = []
+CA.loop = lambda *args: recorded.append(CA.loop_jobs(*args))  # record, compile nothing
+
+from semiactive import simulate
+from semiactive.metrics import performance as P, _sos
+
+a = simulate(controller="passive", duration=0.2)
+simulate(controller="skyhook", damper="paper", sensors="car", duration=0.2)
+report = {"jobs": 0, "missing": []}
+for jobs in recorded:
+    for module, name, sig in jobs:
+        report["jobs"] += 1
+        compiled = [tuple(s) for s in getattr(importlib.import_module(module), name).signatures]
+        if tuple(sig) not in compiled:
+            report["missing"].append([name, str(sig), [str(s) for s in compiled]])
+kernels = (P._record_stats, P._scan_record, _sos._sosfilt_rows)
+before = [list(k.signatures) for k in kernels]
+CA._metrics_pass()  # the helper's metrics pass: no new signature
+report["metrics_same"] = before == [list(k.signatures) for k in kernels] and all(before)
+
+# The real helper on the passive run's jobs, into another empty cache.
+os.environ["NUMBA_CACHE_DIR"] = sys.argv[1]
+os.environ.pop("SEMIACTIVE_NUMBA_BASE", None)
+CA._spawn()
+import pickle
+CA._proc.stdin.write(pickle.dumps([*recorded[0][:-1], CA._METRICS]))
+CA._proc.stdin.close()
+report["helper_status"] = CA._proc.wait(timeout=240)
+print("RESULT " + json.dumps(report))
+"""
+
+
+def test_helper_jobs_are_the_loops_signatures_and_the_helper_compiles_them(tmp_path):
+    drop = ("NUMBA_CACHE_DIR", "SEMIACTIVE_NUMBA_BASE")
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    env.update(NUMBA_CACHE_DIR=str(tmp_path / "a"), NUMBA_NUM_THREADS="1",
+               PYTHONPATH=str(SRC) + os.pathsep + env.get("PYTHONPATH", ""))  # fmt: skip
+    p = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path / "b")], env=env,
+                       capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert p.returncode == 0, p.stderr[-3000:]
+    rep = json.loads(next(x for x in p.stdout.splitlines() if x.startswith("RESULT "))[7:])
+    assert rep["jobs"] == 8 and rep["missing"] == [], rep["missing"]
+    assert rep["metrics_same"]
+    assert rep["helper_status"] == 0
+    assert any((tmp_path / "b").rglob("*observe*.nbi")), "the helper wrote no observe kernel"
+
+
+def test_off_switch_and_single_core(monkeypatch):
+    monkeypatch.setattr(CA, "_warm", False)
+    monkeypatch.setenv("SEMIACTIVE_COMPILE_AHEAD", "0")
+    assert not CA.enabled()
+    monkeypatch.delenv("SEMIACTIVE_COMPILE_AHEAD")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    assert not CA.enabled()
+
+
+def test_warm_cache_starts_no_helper(monkeypatch):
+    from semiactive import _numba_cache, simulate
+
+    if _numba_cache.CACHE_DIR is None:
+        pytest.skip("numba caching is off (NUMBA_CACHE_DIR unusable): no helper ever starts")
+    monkeypatch.setattr(CA, "_warm", False)
+    monkeypatch.setattr(CA, "_proc", None)
+    monkeypatch.setattr(CA, "_sent", False)
+    monkeypatch.setattr(_numba_cache, "cache_is_warm", lambda folder=None: True)
+    spawned = []
+    monkeypatch.setattr(CA, "_spawn", lambda: spawned.append(1) or False)
+    r = simulate(controller="passive", duration=0.1)
+    assert spawned == [] and np.isfinite(r.metrics["rms_body_acc"])
