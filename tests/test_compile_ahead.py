@@ -36,8 +36,8 @@ CA.loop = lambda *args: recorded.append(CA.loop_jobs(*args))  # record, compile 
 from semiactive import simulate
 from semiactive.metrics import performance as P, _sos
 
-a = simulate(controller="passive", duration=0.2)
-simulate(controller="skyhook", damper="paper", sensors="car", duration=0.2)
+a = simulate(controller="passive", duration=1.0)
+simulate(controller="skyhook", damper="paper", sensors="car", duration=1.0)
 report = {"jobs": 0, "missing": []}
 for jobs in recorded:
     for module, name, sig in jobs:
@@ -99,5 +99,5 @@ def test_warm_cache_starts_no_helper(monkeypatch):
     monkeypatch.setattr(_numba_cache, "cache_is_warm", lambda folder=None: True)
     spawned = []
     monkeypatch.setattr(CA, "_spawn", lambda: spawned.append(1) or False)
-    r = simulate(controller="passive", duration=0.1)
+    r = simulate(controller="passive", duration=1.0)
     assert spawned == [] and np.isfinite(r.metrics["rms_body_acc"])
