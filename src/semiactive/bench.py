@@ -264,9 +264,12 @@ def _de_bench() -> Any:
     return de_bench
 
 
+COMPILE_ESTIMATE_PASSIVE_S = 5
+"""Rough duration of a first passive simulation's compilation on 2 cores [s] (printed, never
+asserted; measured 3.3-5.0 s for ``simulate --controller passive`` on a 2-core VM, the
+helper process of :mod:`semiactive._compile_ahead` included)."""
 COMPILE_ESTIMATE_S = 10
-"""Rough duration of a first simulation's compilation on 2 cores [s] (printed, never
-asserted; measured 7-9 s for ``simulate --controller passive`` on a loaded 2-core VM)."""
+"""The same with an MR damper [s] (measured 6.4 s with skyhook, 8.9 s with fuzzy-pid)."""
 COMPILE_ESTIMATE_DE_S = 25
 """The same with the online DE (``fuzzy-de-pid``: its internal model and DE loop) [s]
 (measured 24 s)."""

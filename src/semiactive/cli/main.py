@@ -321,14 +321,20 @@ def warmup_cmd() -> None:
 def _announce_compile(controller: object = "") -> None:
     """Say so on the terminal when the kernels are not in the cache yet (no silent pause)."""
     from semiactive import _numba_cache
-    from semiactive.bench import COMPILE_ESTIMATE_DE_S, COMPILE_ESTIMATE_S
+    from semiactive.bench import (
+        COMPILE_ESTIMATE_DE_S,
+        COMPILE_ESTIMATE_PASSIVE_S,
+        COMPILE_ESTIMATE_S,
+    )
 
     if not _numba_cache.cache_is_warm():
         from semiactive import _compile_ahead
 
         _compile_ahead.prestart()  # a helper compiles part of the run on another core
-        de = str(controller).strip().lower().startswith("fuzzy-de-pid")
-        est = COMPILE_ESTIMATE_DE_S if de else COMPILE_ESTIMATE_S
+        name = str(controller).strip().lower().split(":")[0]
+        est = {"fuzzy-de-pid": COMPILE_ESTIMATE_DE_S, "passive": COMPILE_ESTIMATE_PASSIVE_S}.get(
+            name, COMPILE_ESTIMATE_S
+        )
         typer.echo(
             f"compiling kernels, once, ~{est} s (semiactive warmup does it ahead of time)",
             err=True,
