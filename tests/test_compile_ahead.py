@@ -17,14 +17,11 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from semiactive import _compile_ahead as CA
-
-SRC = Path(__file__).resolve().parents[1] / "src"
 
 SCRIPT = r"""
 import importlib, json, os, sys
@@ -62,13 +59,12 @@ print("RESULT " + json.dumps(report))
 """
 
 
-def test_helper_jobs_are_the_loops_signatures_and_the_helper_compiles_them(tmp_path):
-    drop = ("NUMBA_CACHE_DIR", "SEMIACTIVE_NUMBA_BASE")
-    env = {k: v for k, v in os.environ.items() if k not in drop}
+def test_helper_jobs_are_the_loops_signatures_and_the_helper_compiles_them(
+    tmp_path, fresh_cache_env
+):
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
-    env.update(NUMBA_CACHE_DIR=str(tmp_path / "a"), NUMBA_NUM_THREADS="1",
-               PYTHONPATH=str(SRC) + os.pathsep + env.get("PYTHONPATH", ""))  # fmt: skip
+    env = fresh_cache_env(tmp_path / "a")
     p = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path / "b")], env=env,
                        capture_output=True, text=True, timeout=600)  # fmt: skip
     assert p.returncode == 0, p.stderr[-3000:]

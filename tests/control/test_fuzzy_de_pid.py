@@ -1,64 +1,24 @@
 """Fuzzy-DE-PID: internal model, early stop/fallback, determinism, figures."""
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
 from semiactive.control import parse_controller
 from semiactive.control.fuzzy_de_pid import FuzzyDEPID, rollout_iae
-from semiactive.control.pid import PID
 from semiactive.errors import ConfigError
 from semiactive.simulation import simulate
 
 ROAD = "sine:amplitude=0.04,frequency=2"
 
 
-@dataclass(frozen=True)
-class StepRoad:
-    """A road step of ``height`` at t = 0 (held afterwards)."""
-
-    height: float
-    is_random: bool = False
-
-    def elevation(self, t, seed=None):
-        return np.full_like(np.asarray(t, dtype=float), self.height)
-
-    def to_config(self):
-        return {"type": "step", "height": self.height}
-
-
-def _pid_from_rest_below_step(gains, n=51):
-    """Body displacement and acceleration of the plant under a PID, from rest at zero below
-    a 1 cm road step.  Runs start at equilibrium over zr(0), so the stepper's state is set to
-    zero by hand and the PID stepped from Python (the same compiled plant and controller
-    step as simulate())."""
-    from semiactive.control.base import ControlContext
-    from semiactive.simulation.stepper import QuarterCarSim
-
-    sim = QuarterCarSim(damper="paper", road=StepRoad(0.01), duration=1.0, dt=1e-3)
-    sim.reset()
-    sim.state[:] = 0.0
-    m = sim._observe()
-    pid = PID(kp=gains[0], ki=gains[1], kd=gains[2])
-    pid.setup(ControlContext(sim.plant.vehicle, sim.plant.damper, 1e-3, sim.v_max))
-    pid.reset(0)
-    zs, acc = [], []
-    for _ in range(n):
-        zs.append(m.body_disp)
-        acc.append(m.body_acc)
-        m = sim.step(pid.step(m))
-    return np.array(zs), np.array(acc)
-
-
-def test_rollout_equals_an_independent_simulation_of_the_pid():
+def test_rollout_equals_an_independent_simulation_of_the_pid(pid_from_rest_below_step):
     """The internal model rolled out from rest with a held road step equals simulate()."""
     from semiactive.control.base import ControlContext
     from semiactive.models import QuarterCar, SpencerDamper
 
     gains = np.array([15000.0, 1500.0, 2500.0])
     ctrl = FuzzyDEPID(horizon=0.05)
-    zs, _ = _pid_from_rest_below_step(gains)
+    zs, _ = pid_from_rest_below_step(gains)
     iae_plant = np.sum(np.abs(zs[1:51])) * 1e-3
     # Build the controller's data block for the same situation (rest, road held at 1 cm).
 
@@ -124,13 +84,13 @@ def test_model_mismatch_and_preview_run():
     assert r.config["controller"]["model_damper"]["name"] == "spencer1997"
 
 
-def test_acceleration_objective():
+def test_acceleration_objective(pid_from_rest_below_step):
     """objective=acc: the rollout integrates |body acceleration| (checked against simulate)."""
     from semiactive.control.base import ControlContext
     from semiactive.models import QuarterCar, SpencerDamper
 
     gains = np.array([15000.0, 1500.0, 2500.0])
-    _, acc = _pid_from_rest_below_step(gains)
+    _, acc = pid_from_rest_below_step(gains)
     iaa_plant = np.sum(np.abs(acc[:50])) * 1e-3
     ctrl = FuzzyDEPID(objective="acc")
     ctrl.setup(

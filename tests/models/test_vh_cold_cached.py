@@ -14,12 +14,8 @@ subprocess with the cache it filled (cached), and compares the bits.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-from pathlib import Path
-
-SRC = Path(__file__).resolve().parents[2] / "src"
 
 SCRIPT = r"""
 import hashlib, json
@@ -58,15 +54,7 @@ print("RESULT " + json.dumps(out))
 """
 
 
-def _run(cache: Path) -> dict[str, str]:
-    # semiactive keys its cache folder under SEMIACTIVE_NUMBA_BASE (set by an import in this
-    # process) before NUMBA_CACHE_DIR: drop both so the child uses ``cache`` only.
-    drop = ("NUMBA_CACHE_DIR", "SEMIACTIVE_NUMBA_BASE")
-    env = {k: v for k, v in os.environ.items() if k not in drop}
-    # SEMIACTIVE_COMPILE_AHEAD=0: the cold run compiles everything itself (no helper process
-    # that would write part of the cache), so "cold" is a compile in this very process.
-    env.update(NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1", SEMIACTIVE_COMPILE_AHEAD="0",
-               PYTHONPATH=str(SRC) + os.pathsep + env.get("PYTHONPATH", ""))  # fmt: skip
+def _run(env: dict[str, str]) -> dict[str, str]:
     p = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True,
                        timeout=300)  # fmt: skip
     assert p.returncode == 0, p.stderr[-2000:]
@@ -74,10 +62,13 @@ def _run(cache: Path) -> dict[str, str]:
     return json.loads(line[len("RESULT ") :])
 
 
-def test_vh_damper_cold_compile_equals_cached_run(tmp_path):
+def test_vh_damper_cold_compile_equals_cached_run(tmp_path, fresh_cache_env):
     cache = tmp_path / "numba-cache"
     cache.mkdir()
-    cold = _run(cache)
+    # SEMIACTIVE_COMPILE_AHEAD=0: the cold run compiles everything itself (no helper process
+    # that would write part of the cache), so "cold" is a compile in this very process.
+    env = fresh_cache_env(cache, SEMIACTIVE_COMPILE_AHEAD="0")
+    cold = _run(env)
     assert any(cache.rglob("*.nbi")), "the cold run wrote no numba cache"
-    cached = _run(cache)
+    cached = _run(env)
     assert cold == cached

@@ -88,7 +88,7 @@ def test_batch_with_vh_and_spencer_dampers_equals_single_runs():
         np.testing.assert_array_equal(single["damper_force"], b["damper_force"])
 
 
-def test_internal_model_of_the_online_de_is_the_vh_plant():
+def test_internal_model_of_the_online_de_is_the_vh_plant(pid_from_rest_below_step):
     """The DE rollout with a vh damper equals an independent simulation of the PID on the
     plant with that damper (the stepper, from rest below a held 1 cm road step)."""
     from semiactive.control.base import ControlContext
@@ -99,31 +99,10 @@ def test_internal_model_of_the_online_de_is_the_vh_plant():
         rollout_iae_vh,
     )
     from semiactive.control.kinds import Kind
-    from semiactive.control.pid import PID
     from semiactive.models import QuarterCar
-    from semiactive.simulation.stepper import QuarterCarSim
-
-    class StepRoad:
-        is_random = False
-
-        def elevation(self, t, seed=None):
-            return np.full_like(np.asarray(t, dtype=float), 0.01)
-
-        def to_config(self):
-            return {"type": "step", "height": 0.01}
 
     gains = np.array([15000.0, 1500.0, 2500.0])
-    sim = QuarterCarSim(damper=VH, road=StepRoad(), duration=1.0, dt=1e-3)
-    sim.reset()
-    sim.state[:] = 0.0
-    m = sim._observe()
-    pid = PID(kp=gains[0], ki=gains[1], kd=gains[2])
-    pid.setup(ControlContext(sim.plant.vehicle, sim.plant.damper, 1e-3, sim.v_max))
-    pid.reset(0)
-    zs = []
-    for _ in range(51):
-        zs.append(m.body_disp)
-        m = sim.step(pid.step(m))
+    zs, _ = pid_from_rest_below_step(gains, damper=VH)
     iae_plant = np.sum(np.abs(np.array(zs)[1:51])) * 1e-3
 
     def model_iae(damper):
