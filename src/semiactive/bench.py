@@ -125,7 +125,7 @@ def bench_batch(n_runs: int = 64, repeat: int = 3) -> dict[str, Any]:
 
 def bench_startup() -> dict[str, Any]:
     """``semiactive --help``, cold (empty numba cache) and warm ``simulate --controller
-    passive`` as subprocesses, and ``semiactive warmup`` (compiles everything)."""
+    passive`` as subprocesses."""
     run = [sys.executable, "-m", "semiactive"]
     args = [*run, "simulate", "--controller", "passive", "--duration", "2", "--json"]
     with tempfile.TemporaryDirectory() as cache:
@@ -275,38 +275,91 @@ COMPILE_ESTIMATE_DE_S = 25
 (measured 24 s)."""
 
 
-def warmup(progress: bool = True) -> dict[str, float]:
+def _warmup_steps() -> list[str]:
+    """The steps of :func:`warmup`, longest first (the online DE, then the fuzzy PID), so
+    that parallel workers finish together."""
+    from semiactive.control.registry import EXAMPLE_SPECS
+
+    specs = sorted(EXAMPLE_SPECS.values(), key=lambda c: (not c.startswith("fuzzy-de-pid"),
+                                                          not c.startswith("fuzzy")))  # fmt: skip
+    return [f"simulate --controller {c}" for c in specs] + ["damper", "identify"]
+
+
+def _warmup_step(name: str) -> float:
+    """Run one step of :func:`warmup` (in a worker process or here); its wall time [s]."""
+    t0 = time.perf_counter()
+    if name.startswith("simulate --controller "):
+        from semiactive.simulation import simulate
+
+        simulate(controller=name.removeprefix("simulate --controller "), duration=1.0)
+    elif name == "damper":
+        from semiactive.simulation.damper_bench import run_damper_test
+
+        run_damper_test("spencer1997", "sine:amplitude=0.01,frequency=2", 1.0, 0.1)
+    elif name == "identify":
+        from semiactive.identification.data import make_record
+        from semiactive.identification.fit import FitProblem, batch_loss
+        from semiactive.models import SpencerDamper
+
+        t = np.arange(200) / 1000.0
+        rec = make_record(t, 0.01 * np.sin(20 * t), np.full(t.size, 1.0), np.sin(20 * t) * 100.0)
+        d = SpencerDamper.preset("spencer1997")
+        batch_loss(FitProblem(rec), d.packed()[None, :], np.zeros(1))
+    else:
+        raise ValueError(f"unknown warmup step {name!r}")
+    return time.perf_counter() - t0
+
+
+def warmup(progress: bool = True, jobs: int | None = None) -> dict[str, float]:
     """Compile every kernel a command can use, once, into the on-disk cache.
 
-    Runs one short simulation per built-in controller (the compiled closed loop), the damper
-    bench and a tiny identification batch; returns the wall time of each step [s].
-    """
-    from semiactive.control.registry import CONTROLLERS
-    from semiactive.identification.data import make_record
-    from semiactive.identification.fit import FitProblem, batch_loss
-    from semiactive.models import SpencerDamper
-    from semiactive.simulation import simulate
-    from semiactive.simulation.damper_bench import run_damper_test
+    Runs one short simulation per built-in controller
+    (:data:`~semiactive.control.registry.EXAMPLE_SPECS`: the compiled closed loop of each
+    kind), the damper bench and a tiny identification batch.  numba compiles one function
+    at a time per process, so the steps run in ``jobs`` worker processes (default: the
+    usable cores, at most 2 on a 2-core machine), which share the cache: a kernel one of
+    them wrote is loaded by the others.
 
+    Returns
+    -------
+    dict
+        Wall time of each step [s] (in its worker).
+    """
+    steps = _warmup_steps()
+    if jobs is None:
+        try:
+            jobs = len(os.sched_getaffinity(0))
+        except AttributeError:  # not Linux
+            jobs = os.cpu_count() or 1
+    jobs = max(1, min(int(jobs), len(steps)))
     times: dict[str, float] = {}
 
-    def step(name: str, fn: Callable[[], Any]) -> None:
+    def done(name: str, dt: float) -> None:
+        times[name] = dt
         if progress:
-            print(f"compiling {name} ...", file=sys.stderr, flush=True)
-        t0 = time.perf_counter()
-        fn()
-        times[name] = time.perf_counter() - t0
+            print(f"compiled {name} ({dt:.1f} s)", file=sys.stderr, flush=True)
 
-    for name in CONTROLLERS:
-        step(f"simulate --controller {name}",
-             lambda n=name: simulate(controller=n, duration=1.0))  # fmt: skip
-    step("damper", lambda: run_damper_test("spencer1997", "sine:amplitude=0.01,frequency=2",
-                                           1.0, 0.1))  # fmt: skip
-    t = np.arange(200) / 1000.0
-    rec = make_record(t, 0.01 * np.sin(20 * t), np.full(t.size, 1.0), np.sin(20 * t) * 100.0)
-    d = SpencerDamper.preset("spencer1997")
-    step("identify", lambda: batch_loss(FitProblem(rec), d.packed()[None, :], np.zeros(1)))
-    return times
+    if jobs == 1:
+        for name in steps:
+            done(name, _warmup_step(name))
+        return times
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # The workers compile side by side: no helper process each (semiactive._compile_ahead).
+    old = os.environ.get("SEMIACTIVE_COMPILE_AHEAD")
+    os.environ["SEMIACTIVE_COMPILE_AHEAD"] = "0"
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
+            futures = {ex.submit(_warmup_step, name): name for name in steps}
+            for f in as_completed(futures):
+                done(futures[f], f.result())
+    finally:
+        if old is None:
+            os.environ.pop("SEMIACTIVE_COMPILE_AHEAD", None)
+        else:
+            os.environ["SEMIACTIVE_COMPILE_AHEAD"] = old
+    return {name: times[name] for name in steps}
 
 
 TARGETS: dict[tuple[str, str], tuple[str, float, str]] = {

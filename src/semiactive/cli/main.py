@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import json
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -314,8 +315,9 @@ def warmup_cmd() -> None:
     """Compile every kernel ahead of time (once per installed source version)."""
     from semiactive.bench import warmup
 
-    times = warmup(progress=True)
-    typer.echo(f"compiled in {sum(times.values()):.1f} s; later starts use the cache")
+    t0 = time.perf_counter()
+    warmup(progress=True)
+    typer.echo(f"compiled in {time.perf_counter() - t0:.1f} s; later starts use the cache")
 
 
 def _announce_compile(controller: object = "") -> None:

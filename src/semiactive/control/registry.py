@@ -137,6 +137,19 @@ CONTROLLERS: dict[str, Callable[[Spec, Any], Controller]] = {
 }
 """Factories by controller name; each validates its options."""
 
+EXAMPLE_SPECS: dict[str, str] = {
+    "passive": "passive",
+    "constant": "constant:voltage=1.0",
+    "skyhook": "skyhook",
+    "groundhook": "groundhook",
+    "hybrid": "hybrid:alpha=0.5",
+    "pid": "pid",
+    "fuzzy-pid": "fuzzy-pid",
+    "fuzzy-de-pid": "fuzzy-de-pid",
+}
+"""A valid spec of every controller, its required options given (``semiactive warmup``
+compiles each; ``tests/control/test_registry.py`` checks that every name has one)."""
+
 
 def parse_controller(text: str | Controller, *, fis: Any = None) -> Controller:
     """Build a controller from a spec string such as ``constant:voltage=1.0``.

@@ -276,42 +276,28 @@ def spencer_rates(x, xd, y, z, u, v, dp):
     return yd, zd, ud, c1 * yd, jzz, dzd_dw * c1 * inv, c1 * alpha * inv
 
 
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def mr_rates(x, xd, y, z, u, v, dp):
     """The MR damper's part of :func:`vehicle_rhs`: :func:`spencer_rates` with the spring
     term of the force added, ``(yd, zd, ud, c1*yd + k1*x, jzz, dzd_dxd, dfd_dz)``.
 
-    ``dp=None`` stands for "no MR damper" (the passive car): zeros, and the compiled code
-    of that car holds none of the damper model (a third of a cold start's compile time,
-    the damper's right-hand side being inlined three times in the closed loop).
+    ``dp=None`` stands for "no MR damper" (the passive car): zeros.  numba prunes the other
+    branch when ``dp`` is None, so the compiled code of that car holds none of the damper
+    model (about a third of a cold start's compile time: the damper's right-hand side is
+    inlined three times in the closed loop).
     """
     if dp is None:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates.py_func(x, xd, y, z, u, v, dp)
+    yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates(x, xd, y, z, u, v, dp)
     return yd, zd, ud, c1yd + dp[K1] * x, jzz, cz, fz
 
 
-@overload(mr_rates, inline="always")
-def _mr_rates_overload(x, xd, y, z, u, v, dp):
-    if isinstance(dp, types.NoneType):
-        return lambda x, xd, y, z, u, v, dp: (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-    def impl(x, xd, y, z, u, v, dp):
-        yd, zd, ud, c1yd, jzz, cz, fz = spencer_rates(x, xd, y, z, u, v, dp)
-        return yd, zd, ud, c1yd + dp[K1] * x, jzz, cz, fz
-
-    return impl
-
-
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH)
 def lag_rate(u, v, dp):
     """:func:`driver_rate`, or 0 for ``dp=None`` (no MR damper, see :func:`mr_rates`)."""
-    return 0.0 if dp is None else driver_rate.py_func(u, v, dp)
-
-
-@overload(lag_rate, inline="always")
-def _lag_rate_overload(u, v, dp):
-    if isinstance(dp, types.NoneType):
-        return lambda u, v, dp: 0.0
-    return lambda u, v, dp: driver_rate(u, v, dp)
+    if dp is None:
+        return 0.0
+    return driver_rate(u, v, dp)
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, inline="always")
