@@ -310,7 +310,9 @@ def _warmup_step(name: str) -> float:
     return time.perf_counter() - t0
 
 
-def warmup(progress: bool = True, jobs: int | None = None) -> dict[str, float]:
+def warmup(
+    progress: bool = True, jobs: int | None = None, steps: list[str] | None = None
+) -> dict[str, float]:
     """Compile every kernel a command can use, once, into the on-disk cache.
 
     Runs one short simulation per built-in controller
@@ -318,14 +320,15 @@ def warmup(progress: bool = True, jobs: int | None = None) -> dict[str, float]:
     kind), the damper bench and a tiny identification batch.  numba compiles one function
     at a time per process, so the steps run in ``jobs`` worker processes (default: the
     usable cores, at most 2 on a 2-core machine), which share the cache: a kernel one of
-    them wrote is loaded by the others.
+    them wrote is loaded by the others.  ``steps`` runs a subset (names as in
+    :func:`_warmup_steps`, e.g. ``"simulate --controller skyhook"``; the study's warm-up).
 
     Returns
     -------
     dict
         Wall time of each step [s] (in its worker).
     """
-    steps = _warmup_steps()
+    steps = _warmup_steps() if steps is None else list(steps)
     if jobs is None:
         try:
             jobs = len(os.sched_getaffinity(0))

@@ -59,11 +59,15 @@ def _run_one(spec_dict: dict[str, Any], path: str, source: str) -> tuple[str, fl
 
 def _warm_up() -> None:
     # Compile (or load) the kernels once before the workers start, so each worker only
-    # loads them from the on-disk cache.
-    from semiactive.simulation import simulate
+    # loads them from the on-disk cache; on a cold cache the controllers compile side by
+    # side in worker processes (semiactive.bench.warmup).
+    # A warm cache loads in this process (worker processes would cost their start-up).
+    from semiactive import _numba_cache
+    from semiactive.bench import warmup
 
-    for c in ("passive", "constant:voltage=1", "skyhook", "fuzzy-pid", "fuzzy-de-pid"):
-        simulate(controller=c, damper="paper", duration=1.0)
+    specs = ("fuzzy-de-pid", "fuzzy-pid", "passive", "constant:voltage=1", "skyhook")
+    warmup(progress=False, steps=[f"simulate --controller {c}" for c in specs],
+           jobs=1 if _numba_cache.cache_is_warm() else None)  # fmt: skip
 
 
 def run_study(
