@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import FIT_FILE, HELD_OUT_FILE, needs_shared_data
+from damper_records import FIT_FILE, HELD_OUT_FILE, needs_shared_data
 
 from semiactive.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import (

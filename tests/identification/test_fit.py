@@ -5,7 +5,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import TRUE_DAMPER, synthetic_motion, synthetic_record
+from damper_records import TRUE_DAMPER, synthetic_motion, synthetic_record
 from scipy.integrate import solve_ivp
 
 from semiactive.errors import ConfigError

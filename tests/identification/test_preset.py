@@ -2,7 +2,7 @@
 provenance checks out against the measured records."""
 
 import pytest
-from conftest import FIT_FILE, HELD_OUT_FILE, needs_shared_data
+from damper_records import FIT_FILE, HELD_OUT_FILE, needs_shared_data
 
 from semiactive import simulate
 from semiactive.identification.data import file_sha256, load_record

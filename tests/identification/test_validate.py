@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 import typer
-from conftest import HELD_OUT_FILE, TRUE_DAMPER, needs_shared_data, synthetic_record
+from damper_records import HELD_OUT_FILE, TRUE_DAMPER, needs_shared_data, synthetic_record
 from typer.testing import CliRunner
 
 from semiactive.cli.identify_cmd import identify_command, validate_command
