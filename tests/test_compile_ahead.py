@@ -4,11 +4,13 @@ what the closed loop asks for, and the run's results do not depend on it.
 The helper only saves time if its signatures are those the loop compiles: a mismatch would
 not change any result (the run compiles what is missing itself), so only a test can see it.
 The script below runs, in a fresh process with an EMPTY cache (every callee is compiled
-there, so its signatures are recorded), a passive run (no MR damper, ``dp=None``) and a
-skyhook run with the ``car`` sensors (the DamperDp array and the estimator), records the
-jobs the loop would hand to the helper, and checks each against the signatures numba
-compiled.  Then it starts the real helper on the passive run's jobs against a second empty
-cache and checks that it compiled every job (its exit status counts failures).
+there, so its signatures are recorded), a passive run (the cold start of the issue; no MR
+damper, ``dp=None``), records the jobs the loop would hand to the helper, and checks each
+against the signatures numba compiled.  Then it starts the real helper on those jobs
+against a second empty cache and checks that it compiled every job (its exit status counts
+failures).  The damper's type for the other layouts (the DamperDp array, the DamperVh
+tuple) is checked in this process against what ``dp_tuple`` compiles to, without a cold
+compile of an MR loop (seconds of the suite).
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ from semiactive import simulate
 from semiactive.metrics import performance as P, _sos
 
 a = simulate(controller="passive", duration=1.0)
-simulate(controller="skyhook", damper="paper", sensors="car", duration=1.0)
 report = {"jobs": 0, "missing": []}
 for jobs in recorded:
     for module, name, sig in jobs:
@@ -69,10 +70,30 @@ def test_helper_jobs_are_the_loops_signatures_and_the_helper_compiles_them(
                        capture_output=True, text=True, timeout=600)  # fmt: skip
     assert p.returncode == 0, p.stderr[-3000:]
     rep = json.loads(next(x for x in p.stdout.splitlines() if x.startswith("RESULT "))[7:])
-    assert rep["jobs"] == 8 and rep["missing"] == [], rep["missing"]
+    assert rep["jobs"] == 4 and rep["missing"] == [], rep["missing"]
     assert rep["metrics_same"]
     assert rep["helper_status"] == 0
     assert any((tmp_path / "b").rglob("*observe*.nbi")), "the helper wrote no observe kernel"
+
+
+def test_damper_type_of_the_jobs_is_what_dp_tuple_compiles_to():
+    import numba
+
+    from semiactive.models import SpencerDamper
+    from semiactive.models.kernels import dp_tuple
+
+    as_loop = numba.njit(lambda dp: dp_tuple(dp))
+    s, z = np.zeros(7), np.zeros(3)
+    sens = (np.int64(0), z, z, np.zeros(3, np.uint64), z, z)
+    for dp in (
+        SpencerDamper.preset("paper").kernel_dp(),
+        SpencerDamper.preset("dyke-fit").kernel_dp(),
+    ):
+        as_loop(dp)
+        want = as_loop.nopython_signatures[-1].return_type
+        jobs = CA.loop_jobs(s, np.zeros(3), dp, z, 2, 5e-4, 0, z, z, z, z, sens, z)
+        assert {job[2][5] for job in jobs if job[1] == "observe"} == {want}
+        assert {job[2][7] for job in jobs if job[1] == "advance_counted"} == {want}
 
 
 def test_off_switch_and_single_core(monkeypatch):
