@@ -91,7 +91,7 @@ def test_damper_type_of_the_jobs_is_what_dp_tuple_compiles_to():
     ):
         as_loop(dp)
         want = as_loop.nopython_signatures[-1].return_type
-        jobs = CA.loop_jobs(s, np.zeros(3), dp, z, 2, 5e-4, 0, z, z, z, z, sens, z)
+        jobs = CA.loop_jobs(s, dp, z, 2, 5e-4, 0, z, z, z, sens, z)
         assert {job[2][5] for job in jobs if job[1] == "observe"} == {want}
         assert {job[2][7] for job in jobs if job[1] == "advance_counted"} == {want}
 

@@ -69,9 +69,10 @@ def prestart() -> None:
         _spawn()
 
 
-def loop_jobs(s, vp, dp, road, n_sub, h, kind, fp, ip, cstate, out, sens, log) -> list[Job]:
+def loop_jobs(s, dp, road, n_sub, h, kind, fp, ip, cstate, sens, log) -> list[Job]:
     """The compilations the closed loop (:func:`~semiactive.simulation.kernels.closed_loop_span`)
-    asks for, with the argument types it gives them; the arguments are those of the loop.
+    asks for, with the argument types it gives them; the arguments are those of the loop
+    (``sens`` the sensing arrays, ``log`` the diagnostics buffer).
 
     The last job is the integrator step (``advance_counted``), which this process compiles;
     the others go to the helper.
@@ -103,7 +104,7 @@ def loop_jobs(s, vp, dp, road, n_sub, h, kind, fp, ip, cstate, out, sens, log) -
     ]
 
 
-def loop(s, vp, dp, road, n_sub, h, kind, fp, ip, cstate, out, sens, log) -> None:
+def loop(s, dp, road, n_sub, h, kind, fp, ip, cstate, sens, log) -> None:
     """On a cold cache: hand the loop's callees and the metrics to the helper (started now
     unless :func:`prestart` did) and compile the integrator step here meanwhile; once per
     process (arguments as for :func:`loop_jobs`)."""
@@ -111,14 +112,17 @@ def loop(s, vp, dp, road, n_sub, h, kind, fp, ip, cstate, out, sens, log) -> Non
     if _sent or (_proc is None and not (enabled() and _spawn())):
         return
     _sent = True
-    *helper, here = loop_jobs(s, vp, dp, road, n_sub, h, kind, fp, ip, cstate, out, sens, log)
+    *helper, here = loop_jobs(s, dp, road, n_sub, h, kind, fp, ip, cstate, sens, log)
     try:
         assert _proc is not None and _proc.stdin is not None
         _proc.stdin.write(pickle.dumps([*helper, _METRICS]))
         _proc.stdin.close()
     except (OSError, pickle.PicklingError):
         return  # this process compiles everything itself, as without the helper
-    _compile(here)
+    try:
+        _compile(here)
+    except Exception:  # noqa: BLE001 - never fail a run: the loop compiles what it needs
+        pass
 
 
 def _spawn() -> bool:

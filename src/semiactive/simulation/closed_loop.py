@@ -136,8 +136,8 @@ def run(
         lat = np.zeros(n_ctrl, dtype=np.int64)
         sens = sensing.arrays(config.seed)
         # A cold cache only: a helper process compiles part of the loop on another core.
-        compile_ahead.loop(s, plant.vp, plant.loop_dp, zr, n_sub, h, controller.kind, fp, ip,
-                           st, out, sens, np.zeros(1))  # fmt: skip
+        compile_ahead.loop(s, plant.loop_dp, zr, n_sub, h, controller.kind, fp, ip, st, sens,
+                           np.zeros(1))  # fmt: skip
         if progress is None:
             # One span over the whole run: the kernel of the spans below (the panel's), so
             # both share one compiled entry, and a cold start compiles it once (calling
