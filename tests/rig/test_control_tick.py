@@ -135,3 +135,39 @@ def test_record_columns_match_layout():
     assert cols[R.RecRow.t] == "t" and cols[R.RecRow.command] == "command"
     assert cols[R.RecRow.ai + 3] == "ai3" and cols[R.RecRow.true] == "true_body_disp"
     assert cols[-2:] == ["kp", "ki"] and units["command"] == "V"
+
+
+def test_kalman_estimator_of_a_vh_damper_runs_its_vh_model():
+    """With a spencer-vh damper (dyke-fit) the runtime's estimator gets the DamperVh layout
+    (``like``), as the simulation's does: the voltage-dependent hysteresis is in its model."""
+    import dataclasses
+
+    from semiactive.models import SpencerDamper
+
+    d = SpencerDamper.preset("dyke-fit")
+    cfg = dataclasses.replace(CFG, estimator="kalman", damper=d)
+    ea = estimator_arrays(cfg)
+    assert ea.like is not None and len(ea.like) == d.packed().size
+    assert np.array_equal(np.array(ea.like), ea.estimator.dp)
+    assert (
+        estimator_arrays(dataclasses.replace(cfg, damper=SpencerDamper.preset("paper"))).like
+        is None
+    )
+
+    def run(like):
+        tick = Tick(voltage=2.0)
+        tick.lim[R.RtLimits.ideal] = 0.0  # the controller sees the estimate
+        e = estimator_arrays(cfg)
+        force = []
+        for k in range(200):
+            raw = np.full(8, np.nan)
+            raw[:4] = [0.5 * np.sin(0.05 * k), -0.2, 0.3 * np.sin(0.03 * k), 1.0]
+            R.control_tick(True, raw, np.zeros(8), k * 1e-3, *tick.cmap, tick.lim, tick.rs,
+                           tick.meas, tick.ctrl.kind, tick.fp, tick.ip, tick.cst, tick.log,
+                           tick.row, True, e.fp, e.state, e.out, like)  # fmt: skip
+            force.append(tick.meas[M.FORCE])
+        return np.array(force)
+
+    with_vh, without = run(ea.like), run(None)
+    assert np.all(np.isfinite(with_vh))
+    assert not np.allclose(with_vh, without, rtol=1e-6)  # the vh terms change the estimate

@@ -181,7 +181,7 @@ def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str
 
 @numba.njit(cache=True, error_model="numpy")
 def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
-                    fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
+                    fp, ip, cst, log, row, run_controller, efp, est, eo, like=None):  # fmt: skip
     """The first half of a control tick: inputs, fault checks, estimator, controller step.
 
     Returns the fault bits and writes ``row`` (:data:`RecRow`); ``row[voltage]`` holds the
@@ -280,7 +280,7 @@ def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, 
         meas[M.FORCE] = truth[5] if not np.isfinite(cal[Q_FORCE]) else cal[Q_FORCE]
         meas[M.U_EFF] = truth[6]
     elif (faults & (F_LOST | F_NAN)) == 0:
-        estimator_step(efp, est, cal, rs[RtState.v_prev], eo)
+        estimator_step(efp, est, cal, rs[RtState.v_prev], eo, like)
         write_estimates(eo, meas)  # the simulation loop's own mapping
     row[RecRow.damper_force] = meas[M.FORCE]  # load cell where fitted, else the estimate
     row[RecRow.body_disp] = meas[M.ZS]
@@ -359,7 +359,7 @@ def safe_output(run_controller, faults, lim, rs, row):
 
 @numba.njit(cache=True, error_model="numpy")
 def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs, meas, kind,
-                 fp, ip, cst, log, row, run_controller, efp, est, eo):  # fmt: skip
+                 fp, ip, cst, log, row, run_controller, efp, est, eo, like=None):  # fmt: skip
     """One control tick without a time budget: :func:`control_compute` then :func:`safe_output`.
 
     Returns the fault bits and writes ``row`` (:data:`RecRow`; ``voltage`` and ``command``
@@ -367,7 +367,8 @@ def control_tick(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
     calls the two halves itself, to check the step's time between them.
     """
     faults = control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, rs,
-                             meas, kind, fp, ip, cst, log, row, run_controller, efp, est, eo)  # fmt: skip
+                             meas, kind, fp, ip, cst, log, row, run_controller, efp, est, eo,
+                             like)  # fmt: skip
     safe_output(run_controller, faults, lim, rs, row)
     return faults
 
@@ -544,8 +545,9 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     x0 = RecRow.size + n_log
     ring = Ring(len(cols))
     efp, est, eo = ea.fp, ea.state, ea.out
+    like = ea.like  # the estimator's damper layout (a DamperVh tuple compiles the vh model)
     _warm_up((True, chan, truth, 0.0, qcode, scale, offset, vmin, vmax, lim, rs, meas,
-              ctrl.kind, fp, ip, cst, log, ring.rows[0], True, efp, est, eo))  # fmt: skip
+              ctrl.kind, fp, ip, cst, log, ring.rows[0], True, efp, est, eo, like))  # fmt: skip
     meta = {
         "kind": "rig",
         "rig_config": cfg.to_dict(),
@@ -621,7 +623,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             running = sm.state == State.RUNNING
             faults = control_compute(have, chan, truth, k * period, qcode, scale, offset,
                                      vmin, vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log,
-                                     row, running, efp, est, eo)  # fmt: skip
+                                     row, running, efp, est, eo, like)  # fmt: skip
             t_ctrl = time.perf_counter_ns()
             # An overrun is decided here, before anything is sent: a step that took longer
             # than its budget has a late command, which the safe-output rule replaces.

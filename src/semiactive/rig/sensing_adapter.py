@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from semiactive.control.rng import rng_new
+from semiactive.models.kernels import N_DP_VH
 from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
 from semiactive.sensing.estimator import N_EST_OUT, EstFp, Estimator, EstOut, design_estimator
 from semiactive.sensing.estimator import estimator_step as estimator_step
@@ -95,6 +96,16 @@ class EstimatorArrays:
         self.fp = est.packed() if est is not None else np.zeros(EstFp.size)
         self.state = Estimator.new_state()
         self.out = np.full(N_EST_OUT, np.nan)
+
+    @property
+    def like(self) -> tuple[float, ...] | None:
+        """The estimator's model damper in the form that selects its kernel
+        (``estimator_step``'s ``like``): a :data:`~semiactive.models.damper.DamperVh` tuple for
+        a ``spencer-vh`` damper, which compiles the voltage-dependent hysteresis as the
+        simulation's estimator does; None (the DamperDp layout) otherwise."""
+        if self.estimator is None or self.estimator.dp.size != N_DP_VH:
+            return None
+        return tuple(float(x) for x in self.estimator.dp)
 
     def to_dict(self) -> dict[str, Any]:
         """Description stored in the run metadata."""
