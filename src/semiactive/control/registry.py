@@ -31,11 +31,10 @@ from typing import Any
 from semiactive._spec import Spec, parse_spec
 from semiactive.control.base import Controller
 from semiactive.control.classical import Constant, Passive
-from semiactive.control.fuzzy_de_pid import FuzzyDEPID
-from semiactive.control.fuzzy_pid import DEFAULT_RANGES, FuzzyPID
-from semiactive.control.laws import Hybrid
-from semiactive.control.pid import PID
 from semiactive.errors import SpecError
+
+# The other controllers' modules are imported by their factories: a run imports the
+# controller it uses (the fuzzy system's schema and the DE cost ~40 ms of a start-up).
 
 
 def _passive(spec: Spec, fis: Any) -> Controller:
@@ -50,6 +49,8 @@ def _constant(spec: Spec, fis: Any) -> Controller:
 
 def _hybrid_family(alpha: float | None, name: str) -> Callable[[Spec, Any], Controller]:
     def build(spec: Spec, fis: Any) -> Controller:
+        from semiactive.control.laws import Hybrid
+
         keys = {"mode", "c_sky", "c_gnd", "f_gain"} | ({"alpha"} if alpha is None else set())
         spec.check_keys(keys)
         a = spec.float("alpha") if alpha is None else alpha
@@ -65,6 +66,8 @@ def _opt_float(spec: Spec, key: str) -> float | None:
 
 
 def _pid(spec: Spec, fis: Any) -> Controller:
+    from semiactive.control.pid import PID
+
     spec.check_keys({"kp", "ki", "kd", "tf", "i_limit", "mode", "f_gain"})
     d = PID()
     return PID(kp=spec.float("kp", d.kp), ki=spec.float("ki", d.ki), kd=spec.float("kd", d.kd),
@@ -80,6 +83,8 @@ DE_KEYS = {"pop", "f", "cr", "max_gen", "every", "horizon", "model_dt", "budget"
 
 
 def _fuzzy_kwargs(spec: Spec, fis: Any) -> dict[str, Any]:
+    from semiactive.control.fuzzy_pid import DEFAULT_RANGES
+
     ranges = {}
     # tuned=NAME|PATH: gain ranges of a saved tuning (semiactive.studies.tuning.load_tuned).
     base = DEFAULT_RANGES
@@ -97,6 +102,8 @@ def _fuzzy_kwargs(spec: Spec, fis: Any) -> dict[str, Any]:
 
 
 def _fuzzy_pid(spec: Spec, fis: Any) -> Controller:
+    from semiactive.control.fuzzy_pid import FuzzyPID
+
     spec.check_keys(FUZZY_KEYS)
     return FuzzyPID(**_fuzzy_kwargs(spec, fis))
 
@@ -111,6 +118,8 @@ def _int(spec: Spec, key: str, default: int) -> int:
 
 
 def _fuzzy_de_pid(spec: Spec, fis: Any) -> Controller:
+    from semiactive.control.fuzzy_de_pid import FuzzyDEPID
+
     spec.check_keys(FUZZY_KEYS | DE_KEYS)
     return FuzzyDEPID(
         pop=_int(spec, "pop", 30), F=spec.float("f", 0.1), CR=spec.float("cr", 0.9),
