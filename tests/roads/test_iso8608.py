@@ -154,7 +154,8 @@ def test_same_seed_identical_different_seed_different(method):
     road = Iso8608Road.from_class("C", speed=20.0, method=method)
     t = np.linspace(0.0, 30.0, 3001)
     z1 = road.elevation(t, 42)
-    iso_module._harmonic_grid.cache_clear()
+    iso_module._harmonic_block.cache_clear()
+    iso_module._chirps.cache_clear()
     iso_module._filter_chain.cache_clear()
     z2 = Iso8608Road.from_class("C", speed=20.0, method=method).elevation(t, 42)
     assert np.array_equal(z1, z2)
@@ -205,3 +206,30 @@ def test_filter_road_is_continuous_across_zero_and_two_sided():
     # x < 0 is not a mirror image of x > 0
     x = np.arange(100.0, 5000.0, 1.0)
     assert abs(np.corrcoef(road.profile(x, 0), road.profile(-x, 0))[0, 1]) < 0.4
+
+
+@pytest.mark.parametrize(("length", "n_max"), [(10_000.0, 2.83), (2000.0, 2.83), (1000.0, 0.5)])
+def test_blocks_equal_the_whole_periods_inverse_fft(length, n_max):
+    """The block synthesis (Bluestein) against the N-point inverse FFT of the whole period
+    (the former method, an independent reference) and the direct sum of the harmonics."""
+    road = Iso8608Road.from_class("C", speed=20.0, length=length, n_max=n_max)
+    n, a, phi = road.harmonics(3)
+    size = road.n_samples
+    spectrum = np.zeros(size // 2 + 1, dtype=complex)
+    spectrum[np.rint(n * road.length).astype(int)] = 0.5 * size * a * np.exp(1j * phi)
+    full = np.fft.irfft(spectrum, size)
+    block = min(iso_module._BLOCK, size)
+    blocks = np.concatenate([iso_module._harmonic_block(road, 3, b) for b in range(size // block)])
+    assert np.max(np.abs(blocks - full)) < 1e-14 * road.rms
+    j = np.random.default_rng(2).integers(0, size, 50)
+    k = np.rint(n * road.length).astype(np.int64)  # phases reduced exactly (integers)
+    direct = np.cos(2 * np.pi * (np.outer(j, k) % size) / size + phi) @ a
+    np.testing.assert_allclose(blocks[j], direct, rtol=0, atol=1e-12 * road.rms)
+    # a request across blocks and the period's end: the one-block and general paths agree
+    x = np.concatenate([np.linspace(0.0, 200.0, 2001), [road.length - 0.001, -3.0, 1e5]])
+    u = x / road.spatial_step
+    i = np.mod(np.floor(u), size).astype(int)
+    frac = u - np.floor(u)
+    ref = full[i] * (1 - frac) + full[(i + 1) % size] * frac
+    np.testing.assert_allclose(road.profile(x, 3), ref, rtol=0, atol=1e-14 * road.rms)
+    np.testing.assert_allclose(road.profile(x[:2001], 3), ref[:2001], rtol=0, atol=1e-14 * road.rms)

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from semiactive.errors import ConfigError, check_positive
-from semiactive.roads.profiles import _as_times, _check_seed, _fmt, _interp_periodic
+from semiactive.roads.profiles import _as_times, _check_seed, _fmt
 
 __all__ = [
     "ISO8608_CLASSES",
@@ -203,9 +203,11 @@ class Iso8608Road:
         h(x) = sum_k sqrt(2 Gd(n_k) dn) cos(2 pi n_k x + phi_k) over the harmonics
         n_k = k / length inside [n_min, n_max] (dn = 1 / length), phases phi_k uniform on
         [0, 2 pi) and drawn per harmonic index k (so changing the band keeps the other
-        phases).  It is evaluated by inverse FFT on a periodic grid of N = 2^m samples
-        (the smallest power of two with spacing length / N <= 1 / (32 n_max)) and
-        interpolated linearly.  The road is **periodic with period** ``length`` (default
+        phases).  It is evaluated as the inverse DFT on a periodic grid of N = 2^m samples
+        (the smallest power of two with spacing length / N <= 1 / (32 n_max)), block by
+        block of 2^15 samples where a request needs them (Bluestein's chirp-z algorithm:
+        a 10 s run at 20 m/s costs one block, not the whole period), and interpolated
+        linearly.  The road is **periodic with period** ``length`` (default
         10 km, 500 s at 20 m/s): a longer run sees the same road again, it never switches to
         another realisation.  The variance over one period is exactly the sum of the
         harmonics' variances, within 1 % of the closed form :func:`iso8608_rms`.
@@ -385,7 +387,7 @@ class Iso8608Road:
         if x.size == 0:
             return np.zeros_like(x)
         if self.method == "harmonics":
-            return _interp_periodic(_harmonic_grid(self, seed), self.spatial_step, x)
+            return _interp_blocks(self, seed, x)
         return self._filter_profile(x, seed)
 
     def elevation(self, t: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -416,17 +418,89 @@ class Iso8608Road:
         return math.exp(-alpha * self.spatial_step), beta2 / (4.0 * alpha)
 
 
-@functools.lru_cache(maxsize=4)
-def _harmonic_grid(road: Iso8608Road, seed: int) -> np.ndarray:
-    """One period of the harmonic road on its grid (read-only, cached)."""
+# Grid points per synthesis block of the harmonic road (2^15: 312 m of the default 10 km).
+_BLOCK = 1 << 15
+
+
+@functools.lru_cache(maxsize=8)
+def _chirps(
+    n_grid: int, k_lo: int, n_k: int, block: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bluestein's chirps for ``block`` outputs of an ``n_grid``-point inverse DFT of the
+    ``n_k`` consecutive harmonics from ``k_lo``, W = exp(2 pi i / n_grid): the transformed
+    kernel W^(-m^2/2) (m = -(n_k-1) .. block-1), W^(k^2/2) for the inputs, and
+    W^(t^2/2 + t k_lo) for the outputs t of a block.
+
+    The phases are reduced modulo 2 n_grid in integers before the exponential, so they stay
+    exact at large k (k^2 / 2 / n_grid turns).
+    """
+    size = 1 << int(math.ceil(math.log2(n_k + block - 1)))
+    two_n = 2 * n_grid
+    m = np.arange(-(n_k - 1), block, dtype=np.int64)
+    kernel = np.zeros(size, dtype=complex)
+    kernel[: m.size] = np.exp(-1j * np.pi * ((m * m) % two_n) / n_grid)
+    k = np.arange(n_k, dtype=np.int64)
+    t = np.arange(block, dtype=np.int64)
+    chirp_in = np.exp(1j * np.pi * ((k * k) % two_n) / n_grid)
+    chirp_out = np.exp(1j * np.pi * ((t * t + 2 * t * k_lo) % two_n) / n_grid)
+    return np.fft.fft(kernel), chirp_in, chirp_out
+
+
+@functools.lru_cache(maxsize=64)
+def _harmonic_block(road: Iso8608Road, seed: int, b: int) -> np.ndarray:
+    """Block ``b`` of the periodic harmonic grid: samples j = b*B .. (b+1)*B - 1 (read-only,
+    cached).
+
+    h(j dx) = Re sum_k c_k W^(j k), c_k = a_k exp(i phi_k), W = exp(2 pi i / N): the samples
+    the N-point inverse FFT of the whole period gives (to rounding, ~1e-16 of the sum of the
+    amplitudes), computed for one block by Bluestein's chirp-z algorithm in FFTs of
+    2^16 points instead of 2^20: a run of 10 s at 20 m/s (200 m) needs one block, about a
+    seventh of the whole period's cost.  A block depends only on the road, the seed and its
+    index, so a sample's value never depends on how far a request reaches.
+    """
     n, amplitude, phase = road.harmonics(seed)
-    size = road.n_samples
-    spectrum = np.zeros(size // 2 + 1, dtype=complex)
-    # irfft(X)[j] = sum_k (2/N) Re(X_k e^{2 pi i k j / N}) for 0 < k < N/2
-    spectrum[np.rint(n * road.length).astype(np.intp)] = 0.5 * size * amplitude * np.exp(1j * phase)
-    grid = np.fft.irfft(spectrum, size)
-    grid.flags.writeable = False
-    return grid
+    n_grid = road.n_samples
+    block = min(_BLOCK, n_grid)
+    k = np.rint(n * road.length).astype(np.int64)
+    k_lo, n_k = int(k[0]), k.size  # the harmonics are consecutive integers k_lo .. k_hi
+    kernel_f, chirp_in, chirp_out = _chirps(n_grid, k_lo, n_k, block)
+    j0 = b * block
+    kap = np.arange(n_k, dtype=np.int64)
+    # x[j0 + t] = Re W^((j0+t) k_lo) sum_kap c_kap W^(j0 kap) W^(t kap), and
+    # t kap = (t^2 + kap^2 - (t - kap)^2) / 2 makes the sum a convolution (Bluestein).
+    a = amplitude * np.exp(1j * (phase + 2.0 * np.pi * ((j0 * kap) % n_grid) / n_grid)) * chirp_in
+    conv = np.fft.ifft(np.fft.fft(a, kernel_f.size) * kernel_f)[n_k - 1 : n_k - 1 + block]
+    w0 = np.exp(2j * np.pi * ((j0 * k_lo) % n_grid) / n_grid)
+    values = (w0 * chirp_out * conv).real
+    values.flags.writeable = False
+    return values
+
+
+def _interp_blocks(road: Iso8608Road, seed: int, x: np.ndarray) -> np.ndarray:
+    """Linear interpolation of the periodic harmonic grid at distances ``x`` [m], from the
+    blocks the samples fall in (:func:`_harmonic_block`); each output depends only on its
+    own abscissa, as with the whole period's grid."""
+    n_grid = road.n_samples
+    block = min(_BLOCK, n_grid)
+    u = x / road.spatial_step
+    i0 = np.floor(u)
+    frac = u - i0
+    i = np.mod(i0, n_grid).astype(np.intp)
+    lo, hi = (int(i.min()), int(i.max())) if i.size else (0, 0)
+    if hi + 1 < n_grid and lo // block == (hi + 1) // block:
+        # A run's stretch of road inside one block (the common case): i + 1 never wraps.
+        off = (lo // block) * block
+        vals = _harmonic_block(road, seed, lo // block)
+        return vals[i - off] * (1.0 - frac) + vals[i + 1 - off] * frac
+    j = np.where(i + 1 == n_grid, 0, i + 1)
+    bi, bj = i // block, j // block
+    n_blocks = n_grid // block
+    hit = np.bincount(bi.ravel(), minlength=n_blocks) + np.bincount(bj.ravel(), minlength=n_blocks)
+    used = np.flatnonzero(hit)
+    rows = np.empty(n_blocks, dtype=np.intp)
+    rows[used] = np.arange(used.size)
+    stack = np.stack([_harmonic_block(road, seed, int(b)) for b in used])
+    return stack[rows[bi], i - bi * block] * (1.0 - frac) + stack[rows[bj], j - bj * block] * frac
 
 
 def _filter_start(road: Iso8608Road, seed: int) -> float:
