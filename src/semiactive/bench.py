@@ -46,9 +46,9 @@ def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
     t_ours = _best(lambda: simulate(**kw), repeat)
     iso = dict(kw, road="iso8608:class=C,speed=20")
     simulate(**iso)
-    # A new seed at every repetition: the road is synthesised (one period of 10 km, a
-    # 2^20-point inverse FFT, whatever the run's length); then the same seed again: the
-    # synthesised period is cached per seed (roads.iso8608), as in a study's repeated runs.
+    # A new seed at every repetition: the road is synthesised (the 200 m of a 10 s run at
+    # 20 m/s: one block of 2^15 grid samples of the 10 km period, roads.iso8608); then the
+    # same seed again: the blocks are cached per seed, as in a study's repeated runs.
     seeds = iter(range(1_000_001, 1_000_001 + repeat))
     t_iso = _best(lambda: simulate(**iso, seed=next(seeds)), repeat)
     t_iso_cached = _best(lambda: simulate(**iso, seed=1_000_001), repeat)
