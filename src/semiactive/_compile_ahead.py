@@ -43,16 +43,20 @@ _sent = False
 _warm = False  # the cache was found warm once: it stays so (no folder scan per run)
 
 
+def usable_cores() -> int:
+    """Cores this process may run on (its affinity mask on Linux, else the machine's)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def enabled() -> bool:
     """Whether a cold start may use a helper process (see the module docstring)."""
     global _warm
     if _warm or os.environ.get("SEMIACTIVE_COMPILE_AHEAD", "1") == "0":
         return False
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        cores = os.cpu_count() or 1
-    if cores < 2:
+    if usable_cores() < 2:
         return False
     from semiactive import _numba_cache
 

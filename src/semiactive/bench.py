@@ -330,10 +330,9 @@ def warmup(
     """
     steps = _warmup_steps() if steps is None else list(steps)
     if jobs is None:
-        try:
-            jobs = len(os.sched_getaffinity(0))
-        except AttributeError:  # not Linux
-            jobs = os.cpu_count() or 1
+        from semiactive._compile_ahead import usable_cores
+
+        jobs = usable_cores()
     jobs = max(1, min(int(jobs), len(steps)))
     times: dict[str, float] = {}
 
