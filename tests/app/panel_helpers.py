@@ -22,13 +22,17 @@ def free_port() -> int:
 class LiveServer:
     """``semiactive panel`` in a child process on 127.0.0.1 (stopped by the fixture)."""
 
-    def __init__(self, results: Path, token: str | None = None, host: str = "127.0.0.1") -> None:
+    def __init__(
+        self, results: Path, token: str | None = None, host: str = "127.0.0.1",
+        rig: str | None = None,
+    ) -> None:  # fmt: skip
         self.port = free_port()
         self.results = results
         self.token = token
         self.url = f"http://127.0.0.1:{self.port}"
         cmd = [sys.executable, "-m", "semiactive", "panel", "--host", host, "--port",
                str(self.port), "--results", str(results)] + (["--token", token] if token else [])  # fmt: skip
+        cmd += ["--rig", rig] if rig else []
         # Not PYTEST_CURRENT_TEST: NiceGUI would take the child for its own screen test.
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST")}
         env["MPLBACKEND"] = "Agg"

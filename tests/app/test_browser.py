@@ -35,7 +35,18 @@ CONFIG = {"controller": "fuzzy-de-pid:budget=10", "duration": "10", "settle": "1
 def live(tmp_path_factory):
     import httpx
 
-    s = LiveServer(tmp_path_factory.mktemp("browser") / "results")
+    from semiactive.rig.config import PAPER_RIG_TOML
+
+    # The paper rig with a 0.25 s rig-side watchdog instead of 20 ms: on two cores the
+    # browser, the panel and both rig processes compete, and a 20 ms stall of the runtime
+    # (seen in every CI run) trips the watchdog before Stop is pressed.  The 20 ms watchdog
+    # itself is tested without a browser (tests/rig, tests/app/test_rig_backend.py).
+    base = tmp_path_factory.mktemp("browser")
+    rig = base / "browser-rig.toml"
+    text = PAPER_RIG_TOML.replace("watchdog = 0.02 ", "watchdog = 0.25 ")
+    assert text != PAPER_RIG_TOML
+    rig.write_text(text)
+    s = LiveServer(base / "results", rig=str(rig))
     # Warm-up run: loads (or, on a cold cache, compiles) the kernels before anything is watched.
     rid = httpx.post(f"{s.url}/api/runs", json={"controller": CONFIG["controller"], "duration": 1,
                                                 "out": "warm-up"}, timeout=10).json()["id"]  # fmt: skip
@@ -180,21 +191,18 @@ def test_virtual_rig_stop_half_way_from_the_page(live, browser):
     _fill(page, "settle", 0)
     _fill(page, "out", "rig-stop")
     cli = page.locator("[data-testid=cli]")
-    for text in ("semiactive rig run --backend virtual", "--duration '20'", "rig-stop"):
+    for text in ("semiactive rig run --backend virtual", "browser-rig.toml", "--duration '20'",
+                 "rig-stop"):  # fmt: skip
         sync_api.expect(cli).to_contain_text(text, timeout=20000)
     page.get_by_role("button", name="Run shaker").click()
     status = page.locator("[data-testid=status]")
-    # cold cache: compiles; an overloaded machine may trip the rig's watchdog before t shows
+    # cold cache: compiles first
     sync_api.expect(status).to_contain_text(re.compile(r"t = |FAULT"), timeout=240000)
     for _ in range(600):  # bounded: 60 s
         text = status.inner_text()
-        if "FAULT" in text:  # the rig's own safety tripped first (an overloaded machine)
-            sync_api.expect(status).to_contain_text("(damper 0 V, valve exhaust)", timeout=60000)
-            _shot(page, "7-virtual-rig-fault-safe")
-            pytest.skip(
-                f"the virtual rig faulted before Stop; safe state seen: {status.inner_text()}"
-            )
-        if "t = 2" in text or "t = 3" in text:
+        assert "FAULT" not in text, f"the virtual rig faulted before Stop: {text}"
+        m = re.search(r"t = (\d+\.\d+) s", text)
+        if m and float(m.group(1)) >= 2.0:
             break
         page.wait_for_timeout(100)
     _shot(page, "6-virtual-rig-running")
@@ -211,5 +219,11 @@ def test_virtual_rig_stop_half_way_from_the_page(live, browser):
     loop = body["metrics"]["loop"]
     assert body["state"] == "stopped" and loop["final_state"] == "IDLE"
     assert 0.05 < body["progress"] < 0.9
-    _figures({"rig_ticks": loop["ticks"], "rig_deadline_misses": loop["deadline_misses"]})
+    _figures(
+        {
+            "rig_ticks": loop["ticks"],
+            "rig_deadline_misses": loop["deadline_misses"],
+            "rig_stopped_at_s": round(body["progress"] * 20, 2),
+        }
+    )  # Stop pressed at t >= 2 s
     page.close()

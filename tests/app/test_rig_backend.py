@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from semiactive.app.runs import RecTail, RunManager, rig_disturbance
+from semiactive.app.runs import RecTail, RunManager, RunRecord, parse_request, rig_disturbance
 from semiactive.errors import ConfigError
 
 pytest.importorskip("semiactive.rig.runtime", reason="the rig runtime is not in this build")
@@ -18,6 +18,24 @@ def test_rig_disturbance():
     assert rig_disturbance({"disturbance": "off", "road": "bump:height=1"}) == "off"
     with pytest.raises(ConfigError, match="^disturbance"):
         rig_disturbance({"road": "iso8608:class=C,speed=20"})
+
+
+def test_panel_rig_is_the_default_of_rig_requests(tmp_path):
+    from semiactive.app.runs import default_backends
+    from semiactive.rig.config import PAPER_RIG_TOML
+
+    rig = tmp_path / "lab.toml"
+    rig.write_text(PAPER_RIG_TOML.replace('name = "paper-rig"', 'name = "lab"'))
+    m = RunManager(tmp_path / "results", default_backends(str(rig)))
+    be = m.backends["virtual-rig"]
+    assert be.rig_of({}) == str(rig) and be.rig_of({"rig": "paper-rig"}) == "paper-rig"
+    req = {"backend": "virtual-rig", "duration": 1, "out": "lab-run"}
+    cfg, stem, backend = parse_request(req, m.results)  # what submit queues, not started here
+    cmd = be.command(RunRecord("r1", req, cfg, stem, backend), tmp_path / "x.h5")
+    assert cmd[cmd.index("--rig") + 1] == str(rig)
+    bad = RunManager(tmp_path / "r2", default_backends(str(tmp_path / "missing.toml")))
+    with pytest.raises(ConfigError, match="^rig: value"):
+        bad.submit({"backend": "virtual-rig", "duration": 1})
 
 
 def test_rec_tail_reads_whole_rows_incrementally(tmp_path):

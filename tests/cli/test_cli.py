@@ -83,6 +83,7 @@ def test_damper_and_road_and_plot(tmp_path):
         (["simulate", "--out", "x.xlsx"], "out: value 'x.xlsx'"),
         (["simulate", "--vehicle", "bad.toml"], "vehicle"),
         (["damper", "--voltage", "3"], "voltage: value 3.0"),
+        (["panel", "--rig", "no-such-rig.toml", "--port", "1"], "rig: value 'no-such-rig.toml'"),
     ],
 )
 def test_errors_are_one_line_with_exit_2(tmp_path, args, needle):

@@ -29,6 +29,8 @@ from semiactive.errors import SemiactiveError
 
 #: Refresh period of the live plots [s] (20 Hz: margin over the 10 Hz target on a busy machine).
 REFRESH = 0.05
+#: Longest wait for the browser to draw a frame before the next is sent anyway [s].
+FRAME_TIMEOUT = 5.0
 #: Points kept per live series in the browser (60 s at the 100 Hz telemetry rate).
 KEEP_POINTS = 6000
 
@@ -375,8 +377,12 @@ class Panel:
             from semiactive.app.runs import RigBackend, rig_disturbance
 
             be = self.m.backends[req["backend"]]
-            spec = be.spec if isinstance(be, RigBackend) else req["backend"]
-            return (f"semiactive rig run --backend {spec} --rig paper-rig --controller "
+            spec, rig = (
+                (be.spec, be.rig_of(req))
+                if isinstance(be, RigBackend)
+                else (req["backend"], "paper-rig")
+            )
+            return (f"semiactive rig run --backend {spec} --rig '{rig}' --controller "
                     f"'{req['controller']}' --disturbance '{rig_disturbance(req)}' --duration "
                     f"'{req['duration']}' --settle '{req['settle']}' --seed '{req['seed']}' "
                     f"--record '{req['out']}.h5'")  # fmt: skip
@@ -387,8 +393,13 @@ class Panel:
             args = args.replace(" --sensors 'ideal'", "")
         return f"semiactive simulate {args} --out '{req['out']}.h5'"
 
-    def tick(self) -> None:
-        """10 Hz: send new telemetry rows to the plots, update state; results when done."""
+    async def tick(self) -> None:
+        """Every :data:`REFRESH`: new telemetry rows to the plots, state; results when done.
+
+        A frame is sent only once the browser has drawn the previous one (the timer awaits
+        each tick): a browser slower than the refresh gets fewer, larger frames instead of
+        a growing queue, which would delay everything behind it, Stop included.
+        """
         try:
             line = self.cli_line()
         except SemiactiveError as exc:
@@ -405,7 +416,11 @@ class Panel:
             self.sent += n
             rows["deadline_us"] = [period_us] * n
             frame = {c.id: [rows["t"], [rows[ch] for ch in chans]] for c, chans in self.charts}
-            ui.run_javascript(f"saFrame({json.dumps(frame)}, {KEEP_POINTS})")
+            try:
+                await ui.run_javascript(f"saFrame({json.dumps(frame)}, {KEEP_POINTS})",
+                                        timeout=FRAME_TIMEOUT)  # fmt: skip
+            except TimeoutError:
+                pass  # still drawing: the next tick sends what came in meanwhile
         self.bar.value = run.progress
         t_now = rows["t"][-1] if n else None
         self.status.text = (

@@ -285,12 +285,20 @@ class RigBackend(Backend):
     spec : str
         The runtime's ``--backend`` (``virtual``: a virtual rig process on loopback;
         ``nidaqmx``).
+    rig : str
+        The rig (TOML file or ``paper-rig``) of a request that names none
+        (``semiactive panel --rig``).
     """
 
-    def __init__(self, name: str, label: str, spec: str) -> None:
+    def __init__(self, name: str, label: str, spec: str, rig: str = "paper-rig") -> None:
         self.name = name
         self.label = label
         self.spec = spec
+        self.rig = rig
+
+    def rig_of(self, request: dict[str, Any]) -> str:
+        """The rig a request runs: its own ``rig`` or this backend's default."""
+        return str(request.get("rig") or self.rig)
 
     def unavailable(self) -> str:
         try:
@@ -310,7 +318,7 @@ class RigBackend(Backend):
 
         req, cfg = run.request, run.config
         return [sys.executable, "-m", "semiactive", "rig", "run", "--backend", self.spec,
-                "--rig", str(req.get("rig") or "paper-rig"),
+                "--rig", self.rig_of(req),
                 "--controller", str(cfg.controller), "--disturbance", rig_disturbance(req),
                 "--duration", repr(cfg.duration), "--settle", repr(cfg.settle),
                 "--seed", str(cfg.seed), "--record", str(record), "--json"]  # fmt: skip
@@ -404,12 +412,12 @@ def rig_disturbance(req: dict[str, Any]) -> str:
                       "disturbance=sine:frequency=F|random:mean_dwell=T|file:PATH|off")  # fmt: skip
 
 
-def default_backends() -> dict[str, Backend]:
-    """Simulation, virtual rig and NI rig backends."""
+def default_backends(rig: str = "paper-rig") -> dict[str, Backend]:
+    """Simulation, virtual rig and NI rig backends; ``rig`` is the rigs' default rig."""
     return {
         "simulation": SimulationBackend(),
-        "virtual-rig": RigBackend("virtual-rig", "virtual rig", "virtual"),
-        "ni-rig": RigBackend("ni-rig", "NI rig", "nidaqmx"),
+        "virtual-rig": RigBackend("virtual-rig", "virtual rig", "virtual", rig),
+        "ni-rig": RigBackend("ni-rig", "NI rig", "nidaqmx", rig),
     }
 
 
@@ -481,11 +489,12 @@ class RunManager:
         why = self.backends[backend].unavailable()
         if why:
             raise ConfigError("backend", backend, f"an available backend ({why})")
-        if isinstance(self.backends[backend], RigBackend):
+        be = self.backends[backend]
+        if isinstance(be, RigBackend):
             rig_disturbance(data)  # a road a valve cannot follow fails now
             from semiactive.rig.config import RigConfig
 
-            RigConfig.load(str(data.get("rig") or "paper-rig"))
+            RigConfig.load(be.rig_of(data))
         with self._lock:
             busy = {r.stem for r in self.runs.values() if r.state in ("queued", "running")}
             if stem in busy:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from semiactive.app.runs import RunManager
+from semiactive.app.runs import RunManager, default_backends
 from semiactive.app.security import TokenMiddleware, choose_token
 
 
-def build(results: Path, token: str | None = None) -> RunManager:
+def build(results: Path, token: str | None = None, rig: str = "paper-rig") -> RunManager:
     """Register the API, the page and (when ``token``) the token check on NiceGUI's app.
 
     Returns the :class:`RunManager` of the server.
@@ -18,7 +18,7 @@ def build(results: Path, token: str | None = None) -> RunManager:
     from semiactive.app.api import make_router
     from semiactive.app.page import register
 
-    manager = RunManager(Path(results))
+    manager = RunManager(Path(results), default_backends(rig))
     app.include_router(make_router(manager))
     if token:
         app.add_middleware(TokenMiddleware, token=token)
@@ -28,16 +28,16 @@ def build(results: Path, token: str | None = None) -> RunManager:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8080, results: Path = Path("results"),
-          token: str | None = None) -> None:  # fmt: skip
+          token: str | None = None, rig: str = "paper-rig") -> None:  # fmt: skip
     """Serve the panel on ``host:port`` (blocking).
 
     A host other than loopback requires a token: ``token`` or a generated one, printed with
-    the URL to open.
+    the URL to open.  ``rig`` (TOML file or ``paper-rig``) is the rig "Run shaker" drives.
     """
     from nicegui import ui
 
     token = choose_token(host, token)
-    build(results, token)
+    build(results, token, rig)
     url = f"http://{host}:{port}/" + (f"?token={token}" if token else "")
     print(f"semiactive panel: {url}  (results: {Path(results).resolve()})", flush=True)
     ui.run(

@@ -22,14 +22,22 @@ def panel_command(
         str | None,
         Opt(help="Token required on every request (generated and printed off loopback)."),
     ] = None,
+    rig: Annotated[
+        str, Opt(help="Rig TOML file or paper-rig: the rig 'Run shaker' drives.")
+    ] = "paper-rig",
 ) -> None:
     """Serve the control panel: run simulations, watch live plots, compare runs, run studies."""
     from semiactive.errors import ConfigError
 
     if not 0 < port < 65536:
         raise ConfigError("port", port, "1..65535")
+    from semiactive.rig.config import RigConfig
+
+    RigConfig.load(rig)  # a bad rig file is a one-line error now, not at the first run
+    if rig != "paper-rig":
+        rig = str(Path(rig).resolve())  # the rig runtime's child process may run elsewhere
     try:
         from semiactive.app.server import serve
     except ImportError as exc:  # nicegui missing
         raise ConfigError("panel", str(exc), "pip install 'semiactive[panel]'") from None
-    serve(host=host, port=port, results=results, token=token)
+    serve(host=host, port=port, results=results, token=token, rig=rig)
