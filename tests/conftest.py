@@ -52,7 +52,7 @@ def pid_from_rest_below_step() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
         for _ in range(n):
             zs.append(m.body_disp)
             acc.append(m.body_acc)
-            m = sim.step(pid.step(m))
+            m = sim.step(pid.step(m))[0]
         return np.array(zs), np.array(acc)
 
     return run

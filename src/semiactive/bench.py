@@ -38,7 +38,7 @@ def bench_mr_quarter_car(repeat: int = 5) -> dict[str, Any]:
     from semiactive.models import QuarterCar, SpencerDamper
     from semiactive.models.kernels import vehicle_rhs
     from semiactive.simulation import simulate
-    from semiactive.simulation.closed_loop import Plant
+    from semiactive.simulation.plant import Plant
 
     kw = dict(vehicle="paper-sim", damper="spencer1997", controller="constant:voltage=1.0",
               road="sine:amplitude=0.04,frequency=2", duration=10.0)  # fmt: skip
@@ -222,7 +222,7 @@ def bench_internal_model(n_starts: int = 200, horizon: float = 0.05) -> dict[str
     from semiactive.models.kernels import N_STATE, ros2_step
     from semiactive.roads import parse_road
     from semiactive.simulation import simulate
-    from semiactive.simulation.closed_loop import STATE_NAMES, Plant, resolve
+    from semiactive.simulation.plant import STATE_NAMES, Plant, resolve
     from semiactive.simulation.config import SimulationConfig
 
     cfg = SimulationConfig.build(vehicle="paper-sim", damper="paper", controller="fuzzy-pid",

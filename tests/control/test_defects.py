@@ -76,7 +76,7 @@ def test_internal_model_includes_the_parallel_damping():
     pid.reset(0)
     body = []
     for _ in range(50):
-        m = sim.step(pid.step(m))
+        m = sim.step(pid.step(m))[0]
         body.append(m.body_disp)
     iae_plant = np.sum(np.abs(body)) * 1e-3
     ctrl = parse_controller("fuzzy-de-pid")

@@ -135,13 +135,12 @@ def test_estimator_model_damper_is_the_vh_damper():
     the vh terms (the ``like`` argument omitted) other estimates."""
     from semiactive.sensing.channels import CHANNEL_NAMES, MEAS_COLUMNS
     from semiactive.sensing.estimator import N_EST_OUT, EstOut, estimator_step
-    from semiactive.simulation.plant import resolve, resolve_sensing
+    from semiactive.simulation.assembly import plan
 
     cfg = SimulationConfig.build(damper=VH, controller="skyhook", road=ROAD, duration=1.0,
                                  seed=2, sensors="car")  # fmt: skip
     r = simulate(cfg)
-    plant, ctrl, _ = resolve(cfg)
-    sensing = resolve_sensing(cfg, plant, ctrl)
+    sensing = plan(cfg).sensing
     assert sensing.estimator is not None and not sensing.estimator.force_measured
     y = np.column_stack([r[MEAS_COLUMNS[c]] for c in CHANNEL_NAMES])
     v = r["voltage"]

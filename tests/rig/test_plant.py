@@ -10,7 +10,7 @@ from semiactive.models.vehicle import G_STANDARD
 from semiactive.rig import plant as P
 from semiactive.rig.config import RigConfig
 from semiactive.simulation import kernels as K
-from semiactive.simulation.closed_loop import Plant
+from semiactive.simulation.plant import Plant
 from semiactive.simulation.integrators import choose_step
 
 CFG = RigConfig.load("paper-rig")

@@ -103,10 +103,17 @@ def test_unstable_car_stops_well_before_10_m(path):
         elif path == "batch":
             simulate_batch([cfg])
         else:
+            # The stepper reports divergence as Gymnasium's ``terminated``, with the error's
+            # time and state in ``info``; re-raised here to check the same message.
             sim = QuarterCarSim(cfg)
             sim.reset()
-            while not sim.done:
-                sim.step(0.0)
+            terminated = truncated = False
+            while not (terminated or truncated):
+                _, _, terminated, truncated, info = sim.step(0.0)
+            assert terminated and sim.done
+            d = info["diverged"]
+            assert d["reason"].startswith(f"simulation diverged at t = {d['t']:.6g} s")
+            raise SimulationDiverged(d["t"], d["state"])
     st = e.value.state
     assert set(st) >= {"body_disp", "wheel_disp", "body_vel", "wheel_vel", "damper_z"}
     # Stopped on the scaled bound (travel or tyre deflection just past 2 m), far below 10 m.

@@ -180,7 +180,7 @@ def test_sensors_in_every_front_end():
     car = SensorSet.preset("car")
     assert SensorSet.parse(car.to_dict()) == car  # the stored form reads back
     sim = QuarterCarSim(road=ISO, duration=1.0, seed=1, sensors="car")
-    m = sim.reset()
+    m, _ = sim.reset()
     assert np.isnan(m.damper_force_meas) and np.isfinite(m.body_acc)
     cfgs = [SimulationConfig.build(controller="skyhook", road=ISO, duration=1.0, seed=1)]
     (b,) = simulate_batch(cfgs, sensors=car)

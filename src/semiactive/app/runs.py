@@ -72,7 +72,7 @@ def parse_request(data: Any, results: Path) -> tuple[Any, Path, str]:
         The CLI's one-line message for the first invalid field.
     """
     from semiactive.simulation import SimulationConfig
-    from semiactive.simulation.closed_loop import resolve
+    from semiactive.simulation.plant import resolve
 
     if not isinstance(data, dict):
         raise ConfigError("request", type(data).__name__, "a JSON object")

@@ -111,7 +111,7 @@ def _run_with_snapshots(spec: str, duration: float, seed: int, starts: np.ndarra
 
     sim = QuarterCarSim(vehicle="paper-sim", damper="paper", road=_ROAD, duration=duration,
                         seed=seed)  # fmt: skip
-    m = sim.reset(seed=seed)
+    m, _ = sim.reset(seed=seed)
     ctrl = parse_controller(spec)
     ctrl.setup(ControlContext(sim.plant.vehicle, sim.plant.damper, sim.period, sim.v_max, seed,
                               sim.zr, sim.h, parallel_damping=sim.plant.parallel_damping))  # fmt: skip
@@ -128,7 +128,7 @@ def _run_with_snapshots(spec: str, duration: float, seed: int, starts: np.ndarra
             snaps[k] = (m.to_array().copy(), st[DeState.est : DeState.est + 3].copy())
         rec["body_disp"][k] = sim.state[0]
         rec["force"][k] = sim.force
-        m = sim.step(v)
+        m = sim.step(v)[0]
         rec["voltage"][k] = sim.last_voltage  # saturated, as the plant received it
         k += 1
     data = ctrl.rollout_data(ctrl._packed[2])

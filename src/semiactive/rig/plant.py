@@ -29,8 +29,9 @@ import numpy as np
 
 from semiactive._layout import layout, pack
 from semiactive.control import measurements as M
-from semiactive.models.kernels import KT, N_STATE, ZU, U, ros2_step
+from semiactive.models.kernels import KT, N_STATE, VS, VU, ZS, ZU, U, ros2_step
 from semiactive.models.vehicle import G_STANDARD
+from semiactive.rig.protocol import Truth
 from semiactive.rig.sensing_adapter import Ch
 from semiactive.simulation import kernels as K
 
@@ -153,18 +154,18 @@ def rig_sample(s, sh, t, dt, vp, dp, der, meas, phys, truth):
     force = K.measure(s, t, sh[ShakerState.x], dt, vp, dp, der, meas)
     phys[Q_BODY_ACC] = meas[M.AS]
     phys[Q_WHEEL_ACC] = meas[M.AU]
-    phys[Q_TRAVEL] = s[0] - s[1]
+    phys[Q_TRAVEL] = s[ZS] - s[ZU]
     phys[Q_FORCE] = force
     phys[Q_PLATE] = sh[ShakerState.x]
     phys[Q_COMMAND] = s[U]
-    truth[0] = s[0]
-    truth[1] = s[1]
-    truth[2] = s[2]
-    truth[3] = s[3]
-    truth[4] = sh[ShakerState.x]
-    truth[5] = force
-    truth[6] = s[U]
-    truth[7] = sh[ShakerState.p]
+    truth[Truth.body_disp] = s[ZS]
+    truth[Truth.wheel_disp] = s[ZU]
+    truth[Truth.body_vel] = s[VS]
+    truth[Truth.wheel_vel] = s[VU]
+    truth[Truth.plate_pos] = sh[ShakerState.x]
+    truth[Truth.damper_force] = force
+    truth[Truth.voltage_eff] = s[U]
+    truth[Truth.pressure] = sh[ShakerState.p]
     return force
 
 

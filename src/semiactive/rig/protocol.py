@@ -22,18 +22,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semiactive._layout import layout, names
+
 MAGIC = 0x5341  # "SA" read as a little-endian u16 (bytes 0x41 0x53)
 VERSION = 1
 TYPE_SENSOR = 1
 TYPE_COMMAND = 2
 N_CHANNELS = 8  # analog inputs AI0..AI7 [V]
-N_TRUTH = 8  # virtual rig only: true states (NaN on hardware)
 
-#: Names of the truth block (virtual rig), SI.
-TRUTH_NAMES = (
-    "body_disp", "wheel_disp", "body_vel", "wheel_vel", "plate_pos", "damper_force",
-    "voltage_eff", "pressure",
+#: The truth block of a sensor packet (virtual rig only; NaN on hardware), SI: the car's
+#: states [m, m, m/s, m/s], the plate position (the car's road) [m], the damper force [N],
+#: the damper's effective voltage [V] and the shaker's gauge pressure [Pa].  The virtual
+#: rig writes it (:func:`semiactive.rig.plant.rig_outputs`) and the runtime reads it
+#: (``estimator.kind = "ideal"``) by these names only.
+Truth = layout(
+    "Truth", body_disp=1, wheel_disp=1, body_vel=1, wheel_vel=1, plate_pos=1, damper_force=1,
+    voltage_eff=1, pressure=1,
 )  # fmt: skip
+#: Names of the truth block, in packet order.
+TRUTH_NAMES = names(Truth)
+N_TRUTH = Truth.size
 
 # Command flags (bit masks).
 CMD_ARM = 0x01  # the host is armed: the rig may apply non-zero outputs

@@ -64,8 +64,9 @@ from semiactive.control.dispatch import controller_step
 from semiactive.errors import ConfigError
 from semiactive.rig import protocol as W
 from semiactive.rig.plant import Q_BODY_ACC, Q_FORCE, Q_PLATE, Q_TRAVEL
+from semiactive.rig.protocol import Truth
 from semiactive.rig.sensing_adapter import N_CHANNELS, estimator_step
-from semiactive.simulation.kernels import write_estimates
+from semiactive.simulation.kernels import write_estimates, write_true_state
 
 
 class State(enum.IntEnum):
@@ -139,9 +140,14 @@ F_SEVERE = F_TRAVEL | F_ACC  # straight to FAULT
 #: A tick with one of these sends no new command (the safe-output rule holds the last one).
 F_HOLD = F_INPUT | F_NONFINITE | F_OVERRUN
 
-#: Runtime state of the safe-output rule and the stuck detector.
+#: Analog inputs of a sensor packet (AI0..AI7).
+N_AI = W.N_CHANNELS
+#: Runtime state of the safe-output rule and the stuck detector (per analog input: the
+#: previous raw value and how many ticks it stayed the same; per sensing channel: the
+#: calibrated value of the tick).
 RtState = layout(
-    "RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=8, same=8, cal=N_CHANNELS
+    "RtState", last_valid=1, hold=1, bad_run=1, v_prev=1, prev_raw=N_AI, same=N_AI,
+    cal=N_CHANNELS,
 )  # fmt: skip
 #: Limits packed for :func:`control_tick`.
 RtLimits = layout(
@@ -151,9 +157,9 @@ RtLimits = layout(
 #: Fixed part of a record row; the controller's log columns follow at ``RecRow.size``.
 RecRow = layout(
     "RecRow", t=1, seq=1, lost=1, faults=1, state=1, period_error_us=1, step_us=1,
-    late_commands=1, ai=8, body_acc=1, wheel_acc=1, susp_travel=1, damper_force=1,
+    late_commands=1, ai=N_AI, body_acc=1, wheel_acc=1, susp_travel=1, damper_force=1,
     plate_pos=1, body_disp=1, wheel_disp=1, body_vel=1, wheel_vel=1, susp_vel=1, road=1,
-    voltage_eff=1, voltage=1, command=1, valve=1, controller_us=1, true=8,
+    voltage_eff=1, voltage=1, command=1, valve=1, controller_us=1, true=Truth.size,
 )  # fmt: skip
 _CAL_OFFSET = (RecRow.body_acc, RecRow.wheel_acc, RecRow.susp_travel, RecRow.damper_force,
                RecRow.plate_pos)  # fmt: skip
@@ -172,7 +178,7 @@ def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str
         else:
             cols.append(name)
     units = {c: "-" for c in cols}
-    units.update({f"ai{i}": "V" for i in range(8)})
+    units.update({f"ai{i}": "V" for i in range(N_AI)})
     units.update({"t": "s", "period_error_us": "us", "step_us": "us", "controller_us": "us",
                   "command": "V", "voltage": "V", "voltage_eff": "V", "body_acc": "m/s^2",
                   "wheel_acc": "m/s^2", "susp_travel": "m", "damper_force": "N",
@@ -198,11 +204,12 @@ def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, 
     ----------
     have : bool
         A sample arrived for this tick (``raw``/``truth`` are fresh).
-    raw, truth : ndarray (8,)
-        Analog inputs [V] and the virtual rig's truth block (NaN on hardware).
+    raw, truth : ndarray
+        Analog inputs [V] (:data:`N_AI`) and the virtual rig's truth block
+        (:data:`semiactive.rig.protocol.Truth`; NaN on hardware).
     t : float
         Tick time [s].
-    qcode, scale, offset, vmin, vmax : ndarray (8,)
+    qcode, scale, offset, vmin, vmax : ndarray (N_AI,)
         Channel map and calibration (:func:`semiactive.rig.plant.channel_map`).
     lim : ndarray
         :data:`RtLimits`.
@@ -227,10 +234,11 @@ def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, 
     cal = rs[RtState.cal : RtState.cal + N_CHANNELS]  # a view: nothing allocated per tick
     for c in range(N_CHANNELS):
         cal[c] = np.nan
-    for i in range(8):
+    for i in range(N_AI):
         row[RecRow.ai + i] = raw[i]
+    for i in range(Truth.size):
         row[RecRow.true + i] = truth[i]
-    for i in range(8):
+    for i in range(N_AI):
         q = qcode[i]
         if q < 0:
             continue
@@ -256,7 +264,7 @@ def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, 
         # the plate LVDT legitimately rests on an end stop, so it is not checked.
         n_same = 0
         n_car = 0
-        for i in range(8):
+        for i in range(N_AI):
             if qcode[i] >= 0 and qcode[i] != Q_PLATE:
                 n_car += 1
                 if rs[RtState.same + i] >= n_stuck:
@@ -275,14 +283,12 @@ def control_compute(have, raw, truth, t, qcode, scale, offset, vmin, vmax, lim, 
     for c in range(N_CHANNELS):
         meas[M.CHANNEL_SLOTS[c]] = cal[c]
     if lim[RtLimits.ideal] != 0.0:
-        meas[M.ZS] = truth[0]
-        meas[M.ZU] = truth[1]
-        meas[M.VS] = truth[2]
-        meas[M.VU] = truth[3]
-        meas[M.TRAVEL_VEL] = truth[2] - truth[3]
-        meas[M.ROAD] = truth[4]
-        meas[M.FORCE] = truth[5] if not np.isfinite(cal[Q_FORCE]) else cal[Q_FORCE]
-        meas[M.U_EFF] = truth[6]
+        # the load cell where fitted (the simulation's ideal set reads the true force)
+        f = truth[Truth.damper_force] if not np.isfinite(cal[Q_FORCE]) else cal[Q_FORCE]
+        write_true_state(meas, truth[Truth.body_disp], truth[Truth.wheel_disp],
+                         truth[Truth.body_vel], truth[Truth.wheel_vel],
+                         truth[Truth.plate_pos], f)  # fmt: skip
+        meas[M.U_EFF] = truth[Truth.voltage_eff]
     elif (faults & (F_LOST | F_NAN)) == 0:
         estimator_step(efp, est, cal, rs[RtState.v_prev], eo, like)
         write_estimates(eo, meas)  # the simulation loop's own mapping
@@ -534,7 +540,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     from pathlib import Path
 
     from semiactive._layout import pack
-    from semiactive.control.base import CompiledController, ControlContext
+    from semiactive.control.base import CompiledController
     from semiactive.control.registry import parse_controller
     from semiactive.errors import check_range
     from semiactive.io.results import versions, write_table
@@ -549,6 +555,7 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     )
     from semiactive.rig.sensing_adapter import estimator_arrays
     from semiactive.rig.timing import percentiles, tune_process
+    from semiactive.simulation.assembly import configure_controller
 
     check_range("duration", duration, 2 * cfg.period, cfg.safety.max_duration, "s")
     if record is not None:
@@ -567,17 +574,15 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     n_ticks = int(round(duration / period))
     pattern = valve_pattern(disturbance, n_ticks, period, cfg.shaker, seed)
     v_max = cfg.damper.v_max
-    ctx = ControlContext(cfg.vehicle, cfg.damper, period, v_max, seed)
-    ctrl.setup(ctx)
-    ctrl.reset(seed)
-    fp, ip, cst = ctrl.packed_arrays()
+    # The simulation's own set-up (a rig has no road preview, no parallel damping).
+    fp, ip, cst = configure_controller(ctrl, cfg.vehicle, cfg.damper, period, v_max, seed)
     log = np.zeros(max(len(ctrl.log_names), 1))
     lim = pack(RtLimits, travel_limit=cfg.safety.travel_limit, acc_limit=cfg.safety.acc_limit,
                hold_ticks=cfg.safety.hold_ticks, stuck_ticks=cfg.safety.stuck_ticks,
                v_max=v_max, cmd_min=cfg.driver.command_min, cmd_max=cfg.driver.command_max,
                period=period, ideal=1.0 if estimator is None else 0.0)  # fmt: skip
     rs = np.zeros(RtState.size)
-    rs[RtState.prev_raw : RtState.prev_raw + 8] = np.nan
+    rs[RtState.prev_raw : RtState.prev_raw + N_AI] = np.nan
     qcode, scale, offset, vmin, vmax = channel_map(cfg)
     meas = np.full(M.N_MEAS, np.nan)
     chan = np.full(W.N_CHANNELS, np.nan)

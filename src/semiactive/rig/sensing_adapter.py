@@ -20,8 +20,9 @@ import numpy as np
 from semiactive.control.rng import rng_new
 from semiactive.models.kernels import N_DP_VH
 from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
-from semiactive.sensing.estimator import N_EST_OUT, EstFp, Estimator, EstOut, design_estimator
+from semiactive.sensing.estimator import N_EST_OUT, EstFp, Estimator, EstOut
 from semiactive.sensing.estimator import estimator_step as estimator_step
+from semiactive.simulation.assembly import design_estimator_once
 
 __all__ = [
     "EST_OUT",
@@ -116,4 +117,6 @@ def estimator_arrays(cfg: Any) -> EstimatorArrays:
     """The runtime's estimator for ``estimator.kind`` (``ideal``: none, the truth block)."""
     if cfg.estimator == "ideal":
         return EstimatorArrays(None)
-    return EstimatorArrays(design_estimator(cfg.vehicle, cfg.damper, sensor_set(cfg), cfg.period))
+    # The simulation's memoised design: a session of runs designs the estimator once.
+    return EstimatorArrays(design_estimator_once(cfg.vehicle, cfg.damper, sensor_set(cfg),
+                                                 cfg.period))  # fmt: skip

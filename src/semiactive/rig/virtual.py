@@ -68,7 +68,7 @@ class VirtualRig:
                  faults: FaultSpec | None = None, once: bool = False, linger: float = 0.3,
                  idle_timeout: float | None = None, out: TextIO | None = None,
                  realtime: bool = False) -> None:  # fmt: skip
-        from semiactive.simulation.closed_loop import Plant
+        from semiactive.simulation.plant import Plant
         from semiactive.simulation.integrators import choose_step
 
         self.cfg = cfg

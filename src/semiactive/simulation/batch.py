@@ -21,21 +21,14 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import dp_row
-from semiactive.roads.profiles import elevation_on_grid
 from semiactive.simulation import kernels as K
+from semiactive.simulation.assembly import plan, prepare
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
-from semiactive.simulation.integrators import choose_step
-from semiactive.simulation.plant import (
-    STATE_NAMES,
-    equilibrium_state,
-    resolve,
-    resolve_sensing,
-)
+from semiactive.simulation.plant import STATE_NAMES
 from semiactive.simulation.result import SimulationResult
 
 
@@ -89,44 +82,33 @@ def simulate_batch(
     if sensors is not None:
         configs = [c.model_copy(update={"sensors": sensors}) for c in configs]  # checked at resolve
     c0 = configs[0]
-    setups, sensing = [], []
+    plans = []
     for i, c in enumerate(configs):
         if (c.duration, c.control_rate) != (c0.duration, c0.control_rate):
             raise ConfigError(f"configs[{i}]", "duration/control_rate", "the same as configs[0]")
-        plant, ctrl, road = resolve(c)
-        if not isinstance(ctrl, CompiledController):
+        p = plan(c)
+        if not p.compiled:
             raise ConfigError(
-                f"configs[{i}].controller", ctrl.name, "a built-in (compiled) controller"
+                f"configs[{i}].controller", p.controller.name, "a built-in (compiled) controller"
             )
-        setups.append((plant, ctrl, road))
-        sensing.append(resolve_sensing(c, plant, ctrl))
-    period = 1.0 / c0.control_rate
-    n_ctrl = int(round(c0.duration * c0.control_rate))
-    steps = [
-        choose_step(period, p.vehicle, p.damper, c.dt)
-        for (p, _, _), c in zip(setups, configs, strict=True)
-    ]
+        plans.append(p)
+    period = plans[0].period
+    n_ctrl = plans[0].n_ctrl
     # One step for the batch: the smallest any run needs.
-    h, n_sub = min(steps, key=lambda x: x[0])
+    h, n_sub = min(((p.h, p.n_sub) for p in plans), key=lambda x: x[0])
+    plans = [p.with_step(h, n_sub) for p in plans]
     n_threads = max(1, int(jobs) if jobs is not None else numba.config.NUMBA_NUM_THREADS)
     # Road synthesis (FFTs, which release the GIL) dominates short runs: spread it on threads.
     with ThreadPoolExecutor(max_workers=n_threads) as pool:
-        roads = list(pool.map(lambda sc: elevation_on_grid(sc[0][2], n_ctrl * n_sub + 1, h,
-                                                           seed=sc[1].seed),
-                              zip(setups, configs, strict=True)))  # fmt: skip
-    fps, ips, sts, logs = [], [], [], []
-    for (plant, ctrl, _road), c, zr in zip(setups, configs, roads, strict=True):
-        ctrl.setup(ControlContext(plant.vehicle, plant.damper, period, plant.v_max, c.seed, zr, h,
-                                  parallel_damping=plant.parallel_damping))  # fmt: skip
-        ctrl.reset(c.seed)
-        fp, ip, st = ctrl.packed_arrays()
-        fps.append(fp)
-        ips.append(ip)
-        sts.append(st)
-        logs.append(len(ctrl.log_names))
+        roads = list(pool.map(lambda p: p.road_samples(), plans))
+    runs = [prepare(p, road_samples=zr) for p, zr in zip(plans, roads, strict=True)]
+    setups = [(r.plant, r.controller, r.road) for r in runs]
+    sensing = [r.sensing for r in runs]
+    fps, ips, sts = zip(*(r.controller_arrays for r in runs), strict=True)
+    logs = [len(r.controller.log_names) for r in runs]
     n = len(configs)
-    s = np.stack([equilibrium_state(zr[0]) for zr in roads])
-    sense = [sn.arrays(c.seed) for sn, c in zip(sensing, configs, strict=True)]
+    s = np.stack([r.state for r in runs])
+    sense = [r.sensing_arrays for r in runs]
     ideal, sfp, sst, srng, efp, est = (np.stack(a) for a in zip(*sense, strict=True))
     ideal = ideal.astype(np.int64)
     vp = np.stack([p.vp for p, _, _ in setups])
@@ -135,9 +117,13 @@ def simulate_batch(
     # passive car (no MR damper code, as in single runs: the same bits), a DamperVh tuple.
     likes = [p.loop_dp for p, _, _ in setups]
     v_max = np.array([p.v_max for p, _, _ in setups])
-    lim = np.stack([p.limits(zr) for (p, _, _), zr in zip(setups, roads, strict=True)])
+    lim = np.stack([r.limits for r in runs])
     counts = np.zeros((len(configs), K.RunCount.size), dtype=np.int64)
-    fp, ip, cst = _pad(fps, np.float64), _pad(ips, np.int64), _pad(sts, np.float64)
+    fp, ip, cst = (
+        _pad(list(fps), np.float64),
+        _pad(list(ips), np.int64),
+        _pad(list(sts), np.float64),
+    )
     groups: dict[tuple[int, str], list[int]] = {}
     for i, (_, c, _) in enumerate(setups):
         layout = "none" if likes[i] is None else "vh" if isinstance(likes[i], tuple) else "dp"
@@ -182,7 +168,7 @@ def simulate_batch(
         return SimulationResult.from_run(
             config=c, plant=plant, controller=ctrl, road=road, out=out[i],
             log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,
-            n_sub=n_sub, stride=1, wall_time=wall / n, sensing=sensing[i],
+            n_sub=n_sub, stride=runs[i].stride, wall_time=wall / n, sensing=sensing[i],
             capped_steps=int(counts[i, K.RunCount.capped_steps]),
         )  # fmt: skip
 

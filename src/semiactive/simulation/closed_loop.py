@@ -10,22 +10,12 @@ from typing import Any
 import numpy as np
 
 from semiactive import _compile_ahead as compile_ahead
-from semiactive.control.base import CompiledController, ControlContext
 from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
-from semiactive.roads.profiles import elevation_on_grid
 from semiactive.simulation import kernels as K
+from semiactive.simulation.assembly import prepare
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
-from semiactive.simulation.integrators import choose_step
-from semiactive.simulation.plant import (  # noqa: F401 - re-exported (batch, older imports)
-    DISP_LIMIT,
-    STATE_NAMES,
-    Plant,
-    Sensing,
-    equilibrium_state,
-    resolve,
-    resolve_sensing,
-)
+from semiactive.simulation.plant import STATE_NAMES
 from semiactive.simulation.result import SimulationResult
 from semiactive.simulation.stepper import QuarterCarSim, saturate
 
@@ -98,28 +88,9 @@ def run(
     """
     if progress is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
         raise ConfigError("chunk", chunk, "an integer >= 1 [control steps]")
-    plant, controller, road = resolve(config)
-    sensing = resolve_sensing(config, plant, controller)
-    period = 1.0 / config.control_rate
-    n_ctrl = int(round(config.duration * config.control_rate))
-    if n_ctrl < 2:
-        raise ConfigError("duration", config.duration, f">= 2 control periods ({2 * period:g} s)")
-    h, n_sub = choose_step(period, plant.vehicle, plant.damper, config.dt)
-    stride = 1
-    if config.sample_rate is not None:
-        ratio = config.control_rate / config.sample_rate
-        stride = int(round(ratio))
-        if stride < 1 or abs(ratio - stride) > 1e-9:
-            raise ConfigError(
-                "sample_rate",
-                config.sample_rate,
-                f"control_rate/k for an integer k >= 1 [Hz] (control_rate = {config.control_rate:g})",
-            )
-    zr = elevation_on_grid(road, n_ctrl * n_sub + 1, h, seed=config.seed)
-    ctx = ControlContext(plant.vehicle, plant.damper, period, plant.v_max, config.seed, zr, h,
-                         parallel_damping=plant.parallel_damping)  # fmt: skip
-    controller.setup(ctx)
-    controller.reset(config.seed)
+    setup = prepare(config)
+    plant, controller, zr = setup.plant, setup.controller, setup.zr
+    n_ctrl, n_sub, h, period = setup.n_ctrl, setup.n_sub, setup.h, setup.period
 
     # Columns contiguous (results are views).  Not zeroed: the loop writes every row up to
     # the step it stops at, and nothing reads past it (np.zeros would hand the kernel fresh
@@ -127,14 +98,14 @@ def run(
     out = np.empty((n_ctrl, K.N_OUT), order="F")
     n_log = len(controller.log_names)
     log_out = np.zeros((n_ctrl, n_log))
-    s = equilibrium_state(zr[0])
-    lim = plant.limits(zr)
+    s = setup.state
+    lim = setup.limits
     counts = np.zeros(K.RunCount.size, dtype=np.int64)
     wall0 = time.perf_counter()
-    if isinstance(controller, CompiledController):
-        fp, ip, st = controller.packed_arrays()
+    if setup.compiled:
+        fp, ip, st = setup.controller_arrays
         lat = np.zeros(n_ctrl, dtype=np.int64)
-        sens = sensing.arrays(config.seed)
+        sens = setup.sensing_arrays
         # A cold cache only: a helper process compiles part of the loop on another core.
         compile_ahead.loop(s, plant.loop_dp, zr, n_sub, h, controller.kind, fp, ip, st, sens,
                            np.zeros(1))  # fmt: skip
@@ -153,9 +124,9 @@ def run(
                             counts)  # fmt: skip
         lat_s = lat * tick_seconds()
     else:
-        sim = QuarterCarSim.from_plant(config, plant, road, h, n_sub, sensing)
+        sim = QuarterCarSim.from_setup(setup)
         s = sim.state
-        status, lat_s = _python_loop(sim, zr, controller, out, log_out, progress, int(chunk))
+        status, lat_s = _python_loop(sim, controller, out, log_out, progress, int(chunk))
         counts[K.RunCount.capped_steps] = sim.capped_steps
     wall = time.perf_counter() - wall0
     if status != K.STATUS_OK:
@@ -168,15 +139,15 @@ def run(
         config=config,
         plant=plant,
         controller=controller,
-        road=road,
+        road=setup.road,
         out=out,
         log_out=log_out,
         latency_s=lat_s,
         step=h,
         n_sub=n_sub,
-        stride=stride,
+        stride=setup.stride,
         wall_time=wall,
-        sensing=sensing,
+        sensing=setup.sensing,
         capped_steps=int(counts[K.RunCount.capped_steps]),
     )
 
@@ -201,7 +172,7 @@ def _spans(s, plant, zr, n_ctrl, n_sub, h, controller, fp, ip, st, out, log_out,
     return K.STATUS_OK
 
 
-def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
+def _python_loop(sim, controller, out, log_out, progress=None, chunk=100):
     """The Python path: the stepper's compiled plant, the controller called from Python."""
     lat = np.zeros(sim.n_ctrl)
     n_log = log_out.shape[1]
@@ -210,7 +181,7 @@ def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
     def span(i0, i1):
         return Span(i0, i1, sim.n_ctrl, out, log_out, names, lat[i0:i1], sim.period)
 
-    m = sim.reset(road_samples=zr)
+    m = sim.start()
     for i in range(sim.n_ctrl):
         if progress is not None and i > 0 and i % chunk == 0:
             if progress(span(i - chunk, i)) is False:
@@ -222,9 +193,8 @@ def _python_loop(sim, zr, controller, out, log_out, progress=None, chunk=100):
         sim.record(out[i], v)
         if n_log:
             log_out[i, :] = controller.log()
-        try:
-            m = sim.step(v)
-        except SimulationDiverged:
+        m, _, terminated, _, _ = sim.step(v)
+        if terminated:
             return i, lat
     i0 = (sim.n_ctrl - 1) // chunk * chunk
     if progress is not None and progress(span(i0, sim.n_ctrl)) is False:

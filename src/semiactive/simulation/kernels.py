@@ -123,17 +123,29 @@ def observe(s, t, zr, dt, vp, dp, der, ideal, sfp, sst, srng, efp, est, v_prev, 
 
 
 @numba.njit(cache=True, inline="always")
+def write_true_state(meas, zs, zu, vs, vu, road, force):
+    """Fill the state slots of the measurement vector ``meas`` with true values.
+
+    The one mapping from a true state to what an ``ideal`` controller reads: the
+    simulation's ``ideal`` sensor set (the plant's state) and the rig runtime's
+    ``estimator.kind = "ideal"`` (the virtual rig's truth block) both call it.  Displacements
+    [m], velocities [m/s], road [m], damper force [N].
+    """
+    meas[M.ZS] = zs
+    meas[M.ZU] = zu
+    meas[M.VS] = vs
+    meas[M.VU] = vu
+    meas[M.TRAVEL_VEL] = vs - vu
+    meas[M.FORCE] = force
+    meas[M.ROAD] = road
+
+
+@numba.njit(cache=True, inline="always")
 def _full_state(s, zr, force, truth, y, meas):
     """The ``ideal`` set: sensor outputs are the true channels, the state slots the true state."""
     for c in range(N_CHANNELS):
         y[c] = truth[c]
-    meas[M.ZS] = s[ZS]
-    meas[M.ZU] = s[ZU]
-    meas[M.VS] = s[VS]
-    meas[M.VU] = s[VU]
-    meas[M.TRAVEL_VEL] = s[VS] - s[VU]
-    meas[M.FORCE] = force
-    meas[M.ROAD] = zr
+    write_true_state(meas, s[ZS], s[ZU], s[VS], s[VU], zr, force)
 
 
 @numba.njit(cache=True, inline="always")

@@ -1,8 +1,8 @@
 """Resolved models of one run: plant, controller, road and sensing (no run logic).
 
-Both the compiled closed loop (:mod:`semiactive.simulation.closed_loop`) and the step-by-step
-:class:`~semiactive.simulation.stepper.QuarterCarSim` build on this module, which imports
-neither of them (it used to live in ``closed_loop``, which imported ``stepper`` back).
+The run assembly (:mod:`semiactive.simulation.assembly`) builds every run from these; the
+loops (:mod:`~semiactive.simulation.closed_loop`, :mod:`~semiactive.simulation.batch`, the
+stepper) import neither this module's resolution nor each other.
 """
 
 from __future__ import annotations
@@ -17,13 +17,12 @@ from semiactive._layout import pack
 from semiactive.control.base import Controller
 from semiactive.control.registry import parse_controller
 from semiactive.control.rng import rng_new
-from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import N_STATE, N_VP, ZS, ZU, pack_vehicle
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads import parse_road
 from semiactive.sensing.channels import SensorSet, new_sensor_state
-from semiactive.sensing.estimator import EstFp, Estimator, design_estimator
+from semiactive.sensing.estimator import EstFp, Estimator
 from semiactive.sensing.mode import SensingMode
 from semiactive.simulation.config import SimulationConfig
 
@@ -199,51 +198,3 @@ def resolve(config: SimulationConfig) -> tuple[Plant, Controller, Any]:
         damper = None
     road = parse_road(config.road) if isinstance(config.road, str) else config.road
     return Plant(vehicle, damper, config.parallel_damping), controller, road
-
-
-def resolve_sensing(
-    config: SimulationConfig, plant: Plant, controller: Controller | None
-) -> Sensing:
-    """Sensor set of ``config`` with its estimator, checked against what the controller needs.
-
-    Raises
-    ------
-    ConfigError
-        Unknown preset or bad sensor table; or the controller ``requires`` a channel the set
-        lacks (one line naming both).
-    """
-    sensors = SensorSet.parse(config.sensors)
-    if controller is not None:
-        missing = [c for c in getattr(controller, "requires", ()) if not sensors.has(c)]
-        if missing:
-            raise ConfigError(
-                "sensors", sensors.name,
-                f"a sensor set with {', '.join(missing)} (controller {controller.name} requires "
-                f"{', '.join(controller.requires)})",
-            )  # fmt: skip
-    period = 1.0 / config.control_rate
-    est = None
-    if not sensors.is_ideal:
-        est = _design(plant, sensors, period)
-    return Sensing(sensors, est, period)
-
-
-_DESIGNS: dict[str, Estimator] = {}
-
-
-def _design(plant: Plant, sensors: SensorSet, period: float) -> Estimator:
-    """:func:`design_estimator` memoised on its inputs (a study or batch designs each set once;
-    the design, a matrix exponential and a Riccati solution, is a pure function of them)."""
-    import json
-
-    key = json.dumps([plant.vehicle.to_dict(), plant.damper.to_dict() if plant.damper else None,
-                      plant.parallel_damping, sensors.to_dict(), period], sort_keys=True,
-                     default=str)  # fmt: skip
-    est = _DESIGNS.get(key)
-    if est is None:
-        est = design_estimator(plant.vehicle, plant.damper, sensors, period,
-                               parallel_damping=plant.parallel_damping)  # fmt: skip
-        if len(_DESIGNS) >= 64:
-            _DESIGNS.clear()
-        _DESIGNS[key] = est
-    return est

@@ -453,7 +453,7 @@ def _validate_runs(study: Study) -> None:
         if key in seen:
             continue
         seen.add(key)
-        from semiactive.simulation.closed_loop import resolve
+        from semiactive.simulation.plant import resolve
 
         resolve(build_config(run.fields))  # plant, controller and road objects
 
@@ -490,7 +490,7 @@ def _row(run_id: str, fields: dict[str, Any], source: str) -> dict[str, Any]:
 
 
 def _step_key(cfg: Any) -> tuple:
-    from semiactive.simulation.closed_loop import resolve
+    from semiactive.simulation.plant import resolve
     from semiactive.simulation.integrators import choose_step
 
     plant, ctrl, _ = resolve(cfg)

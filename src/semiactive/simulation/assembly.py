@@ -1,0 +1,333 @@
+"""The run assembly: one configuration turned into everything a loop needs, in one place.
+
+Every face of the toolkit builds its runs here: :func:`semiactive.simulation.run` (the
+compiled loop and the Python path), :func:`semiactive.simulation.batch.simulate_batch`,
+the stepper (:class:`semiactive.simulation.stepper.QuarterCarSim`), the sweeps (through the
+batch), the panel (through ``run``) and the rig runtime (:func:`configure_controller` and
+:func:`design_estimator_once`, the parts of a run a rig shares with a simulation).  A change
+of how a run is set up is one edit here.
+
+Two stages, because a batch chooses one integration step for all its runs before any road
+is synthesised:
+
+* :func:`plan` resolves the specs (plant, controller, road, sensing with its estimator,
+  designed once and memoised) and the step sizes; it allocates nothing per step.
+* :func:`prepare` synthesises the road on the integration grid, sets the controller up and
+  resets it, and packs the arrays of the compiled loop (controller, sensing, limits, the
+  initial state).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from semiactive.control.base import CompiledController, ControlContext, Controller
+from semiactive.errors import ConfigError
+from semiactive.roads.profiles import elevation_on_grid
+from semiactive.sensing.channels import SensorSet
+from semiactive.sensing.estimator import Estimator, design_estimator
+from semiactive.simulation.config import SimulationConfig
+from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.plant import Plant, Sensing, equilibrium_state, resolve
+
+__all__ = [
+    "RunPlan",
+    "RunSetup",
+    "configure_controller",
+    "design_estimator_once",
+    "plan",
+    "prepare",
+]
+
+#: Controller the stepper resolves with: the caller supplies the voltages, the damper stays.
+_CALLER_DRIVEN = "constant:voltage=0"
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    """A configuration resolved into models and step sizes (no road, no per-step arrays).
+
+    Attributes
+    ----------
+    config : SimulationConfig
+        The run.
+    plant : Plant
+        Vehicle, damper (None for the passive car) and parallel damping.
+    controller : Controller or None
+        The configured controller; None when the caller supplies the voltages (the stepper).
+    road : Road
+        The road object.
+    sensing : Sensing
+        Sensor set and its estimator (designed once per distinct set, plant and period).
+    period : float
+        Control period [s].
+    n_ctrl : int
+        Control steps of the run.
+    h : float
+        Integration step [s].
+    n_sub : int
+        Integration steps per control period.
+    stride : int
+        Control steps per stored sample (``sample_rate``).
+    """
+
+    config: SimulationConfig
+    plant: Plant
+    controller: Controller | None
+    road: Any
+    sensing: Sensing
+    period: float
+    n_ctrl: int
+    h: float
+    n_sub: int
+    stride: int
+
+    @property
+    def compiled(self) -> bool:
+        """True when the controller runs inside the compiled loop."""
+        return isinstance(self.controller, CompiledController)
+
+    @property
+    def n_grid(self) -> int:
+        """Road samples on the integration grid: ``n_ctrl * n_sub + 1``."""
+        return self.n_ctrl * self.n_sub + 1
+
+    def road_samples(self, seed: int | None = None) -> np.ndarray:
+        """The road on the integration grid [m] for ``seed`` (default: the run's)."""
+        s = self.config.seed if seed is None else int(seed)
+        return elevation_on_grid(self.road, self.n_grid, self.h, seed=s)
+
+    def with_step(self, h: float, n_sub: int) -> RunPlan:
+        """The same plan on another integration step (a batch's common step)."""
+        return replace(self, h=float(h), n_sub=int(n_sub))
+
+
+def plan(config: SimulationConfig, *, caller_driven: bool = False) -> RunPlan:
+    """Resolve ``config`` into a :class:`RunPlan`.
+
+    Parameters
+    ----------
+    config : SimulationConfig
+        The run.
+    caller_driven : bool
+        The caller supplies the voltages (the stepper): the configuration's controller is
+        ignored, the MR damper kept, and no controller is configured.
+
+    Raises
+    ------
+    ConfigError, SpecError
+        A bad spec; a sensor set lacking a channel the controller requires; a duration of
+        fewer than two control periods; a ``sample_rate`` that does not divide the control
+        rate.
+    """
+    if caller_driven:
+        plant, _, road = resolve(config.model_copy(update={"controller": _CALLER_DRIVEN}))
+        controller = None
+    else:
+        plant, controller, road = resolve(config)
+    sensing = _sensing(config, plant, controller)
+    period = 1.0 / config.control_rate
+    n_ctrl = int(round(config.duration * config.control_rate))
+    if n_ctrl < 2:
+        raise ConfigError("duration", config.duration, f">= 2 control periods ({2 * period:g} s)")
+    h, n_sub = choose_step(period, plant.vehicle, plant.damper, config.dt)
+    return RunPlan(config, plant, controller, road, sensing, period, n_ctrl, h, n_sub,
+                   _stride(config))  # fmt: skip
+
+
+def _stride(config: SimulationConfig) -> int:
+    if config.sample_rate is None:
+        return 1
+    ratio = config.control_rate / config.sample_rate
+    stride = int(round(ratio))
+    if stride < 1 or abs(ratio - stride) > 1e-9:
+        raise ConfigError(
+            "sample_rate",
+            config.sample_rate,
+            f"control_rate/k for an integer k >= 1 [Hz] (control_rate = {config.control_rate:g})",
+        )
+    return stride
+
+
+@dataclass(frozen=True, eq=False)
+class RunSetup:
+    """A prepared run: its :class:`RunPlan` and the arrays of the compiled loop.
+
+    The arrays are fresh: a loop advances ``state``, the controller and the sensing state
+    in place, so a setup serves one run.
+
+    Attributes
+    ----------
+    plan : RunPlan
+        Models and step sizes.
+    zr : ndarray (n_grid,)
+        Road elevation on the integration grid [m].
+    limits : ndarray
+        Divergence bounds (:data:`semiactive.simulation.kernels.Limits`).
+    state : ndarray (N_STATE,)
+        Initial state: static equilibrium over ``zr[0]``.
+    controller_arrays : tuple of ndarray or None
+        ``(fp, ip, state)`` of a compiled controller, None otherwise.
+    sensing_arrays : tuple
+        ``(ideal, sensor params, sensor state, rng, estimator params, estimator state)``
+        (:meth:`semiactive.simulation.plant.Sensing.arrays`).
+    """
+
+    plan: RunPlan
+    zr: np.ndarray
+    limits: np.ndarray
+    state: np.ndarray
+    controller_arrays: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    sensing_arrays: tuple
+
+    # The plan's fields, read through (a setup is what the loops receive).
+    config = property(lambda self: self.plan.config)
+    plant = property(lambda self: self.plan.plant)
+    controller = property(lambda self: self.plan.controller)
+    road = property(lambda self: self.plan.road)
+    sensing = property(lambda self: self.plan.sensing)
+    period = property(lambda self: self.plan.period)
+    n_ctrl = property(lambda self: self.plan.n_ctrl)
+    h = property(lambda self: self.plan.h)
+    n_sub = property(lambda self: self.plan.n_sub)
+    stride = property(lambda self: self.plan.stride)
+    compiled = property(lambda self: self.plan.compiled)
+
+
+def prepare(
+    run: SimulationConfig | RunPlan,
+    *,
+    road_samples: np.ndarray | None = None,
+    seed: int | None = None,
+) -> RunSetup:
+    """Prepare one run: road, controller set up and reset, the loop's packed arrays.
+
+    Parameters
+    ----------
+    run : SimulationConfig or RunPlan
+        The run (a configuration is planned first, :func:`plan`).
+    road_samples : ndarray, optional
+        The road on the integration grid [m], when the caller has synthesised it already
+        (a batch does so on threads).
+    seed : int, optional
+        Seed of the road, the controller and the sensor noise (default: the configuration's).
+
+    Returns
+    -------
+    RunSetup
+    """
+    p = run if isinstance(run, RunPlan) else plan(run)
+    s = p.config.seed if seed is None else int(seed)
+    zr = p.road_samples(s) if road_samples is None else road_samples
+    arrays = None
+    if p.controller is not None:
+        arrays = configure_controller(
+            p.controller, p.plant.vehicle, p.plant.damper, p.period, p.plant.v_max, s,
+            road_preview=zr, road_dt=p.h, parallel_damping=p.plant.parallel_damping,
+        )  # fmt: skip
+    return RunSetup(p, zr, p.plant.limits(zr), equilibrium_state(zr[0]), arrays,
+                    p.sensing.arrays(s))  # fmt: skip
+
+
+def configure_controller(
+    controller: Controller,
+    vehicle: Any,
+    damper: Any,
+    period: float,
+    v_max: float,
+    seed: int,
+    *,
+    road_preview: np.ndarray | None = None,
+    road_dt: float = 0.0,
+    parallel_damping: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Set ``controller`` up for a plant and reset it with ``seed``; the simulation and the rig
+    both configure their controllers here.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller.
+    vehicle, damper : QuarterCar, SpencerDamper or None
+        The plant the controller is told about (:class:`ControlContext`).
+    period : float
+        Control period [s].
+    v_max : float
+        Voltage saturation [V].
+    seed : int
+        Seed of the controller's randomness.
+    road_preview : ndarray, optional
+        The road on the integration grid [m] (simulation only; a rig has none).
+    road_dt : float
+        Grid step of ``road_preview`` [s].
+    parallel_damping : float
+        Viscous damping in parallel with the MR damper [N s/m].
+
+    Returns
+    -------
+    tuple of ndarray or None
+        ``(fp, ip, state)`` of a compiled controller (:meth:`CompiledController.packed_arrays`),
+        None for a Python controller.
+    """
+    ctx = ControlContext(vehicle, damper, period, v_max, seed, road_preview, road_dt,
+                         parallel_damping=parallel_damping)  # fmt: skip
+    controller.setup(ctx)
+    controller.reset(seed)
+    if isinstance(controller, CompiledController):
+        return controller.packed_arrays()
+    return None
+
+
+def _sensing(config: SimulationConfig, plant: Plant, controller: Controller | None) -> Sensing:
+    """Sensor set of ``config`` with its estimator, checked against what the controller needs.
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset or bad sensor table; or the controller ``requires`` a channel the set
+        lacks (one line naming both).
+    """
+    sensors = SensorSet.parse(config.sensors)
+    if controller is not None:
+        missing = [c for c in getattr(controller, "requires", ()) if not sensors.has(c)]
+        if missing:
+            raise ConfigError(
+                "sensors", sensors.name,
+                f"a sensor set with {', '.join(missing)} (controller {controller.name} requires "
+                f"{', '.join(controller.requires)})",
+            )  # fmt: skip
+    period = 1.0 / config.control_rate
+    est = None
+    if not sensors.is_ideal:
+        est = design_estimator_once(plant.vehicle, plant.damper, sensors, period,
+                                    parallel_damping=plant.parallel_damping)  # fmt: skip
+    return Sensing(sensors, est, period)
+
+
+_DESIGNS: dict[str, Estimator] = {}
+
+
+def design_estimator_once(
+    vehicle: Any, damper: Any, sensors: SensorSet, period: float, *, parallel_damping: float = 0.0
+) -> Estimator:
+    """:func:`semiactive.sensing.estimator.design_estimator`, memoised on its inputs.
+
+    A study, a batch or a rig session designs each estimator once: the design (a matrix
+    exponential and a Riccati solution) is a pure function of the models, the sensor set
+    and the period.
+    """
+    key = json.dumps([vehicle.to_dict(), damper.to_dict() if damper is not None else None,
+                      parallel_damping, sensors.to_dict(), period], sort_keys=True,
+                     default=str)  # fmt: skip
+    est = _DESIGNS.get(key)
+    if est is None:
+        est = design_estimator(vehicle, damper, sensors, period,
+                               parallel_damping=parallel_damping)  # fmt: skip
+        if len(_DESIGNS) >= 64:
+            _DESIGNS.clear()
+        _DESIGNS[key] = est
+    return est
