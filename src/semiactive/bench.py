@@ -222,8 +222,8 @@ def bench_internal_model(n_starts: int = 200, horizon: float = 0.05) -> dict[str
     from semiactive.models.kernels import N_STATE, ros2_step
     from semiactive.roads import parse_road
     from semiactive.simulation import simulate
-    from semiactive.simulation.plant import STATE_NAMES, Plant, resolve
     from semiactive.simulation.config import SimulationConfig
+    from semiactive.simulation.plant import STATE_NAMES, Plant, resolve
 
     cfg = SimulationConfig.build(vehicle="paper-sim", damper="paper", controller="fuzzy-pid",
                                  road="iso8608:class=C,speed=20", duration=12.0, seed=4)  # fmt: skip

@@ -10,8 +10,8 @@ from semiactive.models.vehicle import G_STANDARD
 from semiactive.rig import plant as P
 from semiactive.rig.config import RigConfig
 from semiactive.simulation import kernels as K
-from semiactive.simulation.plant import Plant
 from semiactive.simulation.integrators import choose_step
+from semiactive.simulation.plant import Plant
 
 CFG = RigConfig.load("paper-rig")
 PL = Plant(CFG.vehicle, CFG.damper, 0.0)

@@ -68,8 +68,8 @@ class VirtualRig:
                  faults: FaultSpec | None = None, once: bool = False, linger: float = 0.3,
                  idle_timeout: float | None = None, out: TextIO | None = None,
                  realtime: bool = False) -> None:  # fmt: skip
-        from semiactive.simulation.plant import Plant
         from semiactive.simulation.integrators import choose_step
+        from semiactive.simulation.plant import Plant
 
         self.cfg = cfg
         self.faults = faults or FaultSpec()

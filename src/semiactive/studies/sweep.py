@@ -490,8 +490,8 @@ def _row(run_id: str, fields: dict[str, Any], source: str) -> dict[str, Any]:
 
 
 def _step_key(cfg: Any) -> tuple:
-    from semiactive.simulation.plant import resolve
     from semiactive.simulation.integrators import choose_step
+    from semiactive.simulation.plant import resolve
 
     plant, ctrl, _ = resolve(cfg)
     h, n_sub = choose_step(1.0 / cfg.control_rate, plant.vehicle, plant.damper, cfg.dt)
