@@ -1,5 +1,5 @@
-"""A spencer-vh damper (and a Spencer one) gives the same bits compiled in the process and
-loaded from the cache.
+"""A spencer-vh damper (and a Spencer one, and the model-based laws) give the same bits
+compiled in the process and loaded from the cache.
 
 The kernels select the voltage-dependent hysteresis shape when they are compiled, from the
 type of the packed damper (:mod:`semiactive.models.kernels`).  An earlier formulation (the vh
@@ -50,6 +50,12 @@ r = simulate(damper="paper", controller="skyhook", road="iso8608:class=C,speed=2
              duration=1.0, seed=1, sensors="car")
 out["simulate_paper"] = h(*(r[c] for c in ("body_acc", "damper_force", "voltage", "damper_z",
                                             "est_body_vel")))
+# The model-based laws (inverse damper model, damper observer, the LQ design's linear car):
+# with fast-math they gave other last bits cold than cached (models.kernels.FASTMATH).
+for spec in ("clipped-lq", "skyhook:mode=continuous"):
+    r = simulate(damper="paper", controller=spec, road="iso8608:class=C,speed=20",
+                 duration=1.0, seed=1, sensors="car")
+    out[spec] = h(*(r[c] for c in ("body_acc", "damper_force", "voltage", "est_body_vel")))
 print("RESULT " + json.dumps(out))
 """
 

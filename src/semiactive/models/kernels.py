@@ -41,8 +41,16 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 from semiactive._layout import layout
 from semiactive.models.damper import DamperDp, DamperVh
 
-# Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# No fast-math.  The flags once used here ({"nsz", "arcp", "contract", "afn", "reassoc"})
+# let LLVM reassociate and fuse operations differently depending on where a kernel is
+# inlined, and a kernel compiled in a process is inlined otherwise than the same kernel
+# loaded from numba's on-disk cache: the model-based laws (clipped-lq, the force-tracking
+# skyhook: the inverse damper model and the damper observer) gave other last bits cold
+# than cached (1e-15 in the voltage, then a different on/off decision), so a result
+# depended on the state of the cache.  Measured without them (20 s ISO C runs, best of 5,
+# same machine): passive, skyhook and fuzzy-pid within 5 %, fuzzy-de-pid about 10 %
+# slower; tests/models/test_vh_cold_cached.py checks that cold and cached runs agree.
+FASTMATH = False
 # The kernels of control/, sensing/, metrics/, identification/ and rig/ are compiled with
 # error_model="numpy" (a float division by zero gives inf/NaN, which the divergence checks
 # catch, instead of raising).  This module's and the simulation loop's keep Python's, except
