@@ -72,7 +72,7 @@ def parse_request(data: Any, results: Path) -> tuple[Any, Path, str]:
         The CLI's one-line message for the first invalid field.
     """
     from semiactive.simulation import SimulationConfig
-    from semiactive.simulation.plant import resolve
+    from semiactive.simulation.assembly import plan
 
     if not isinstance(data, dict):
         raise ConfigError("request", type(data).__name__, "a JSON object")
@@ -98,7 +98,7 @@ def parse_request(data: Any, results: Path) -> tuple[Any, Path, str]:
         if v is not None:
             kwargs["seed"] = v
     cfg = SimulationConfig.build(**kwargs)
-    resolve(cfg)  # models, controller and road specs: errors now, not in the worker
+    plan(cfg)  # models, controller, road, sensing, step: errors now, not in the worker
     backend = str(data.get("backend", "simulation"))
     out = data.get("out")
     if out is None or (isinstance(out, str) and not out.strip()):

@@ -25,7 +25,7 @@ from semiactive.control.kinds import Kind
 from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import dp_row
 from semiactive.simulation import kernels as K
-from semiactive.simulation.assembly import plan, prepare
+from semiactive.simulation.assembly import RunPlan, plan, prepare
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.plant import STATE_NAMES
@@ -58,15 +58,17 @@ def _pad(arrays: list[np.ndarray], dtype) -> np.ndarray:
 
 
 def simulate_batch(
-    configs: list[SimulationConfig], *, jobs: int | None = None, sensors: Any = None
+    configs: list[SimulationConfig | RunPlan], *, jobs: int | None = None, sensors: Any = None
 ) -> list[SimulationResult]:
     """Run many configurations in one compiled, multi-threaded call.
 
     Parameters
     ----------
-    configs : list of SimulationConfig
-        Runs; they must share ``duration``, ``control_rate`` and the integration step, and
-        use built-in (compiled) controllers.
+    configs : list of SimulationConfig or RunPlan
+        Runs (configurations, or plans a caller has made already with
+        :func:`semiactive.simulation.assembly.plan`); they must share ``duration`` and
+        ``control_rate``, and use built-in (compiled) controllers.  The batch integrates
+        with the smallest step any run needs.
     jobs : int, optional
         Threads (default: numba's default, all cores).
     sensors : str or SensorSet, optional
@@ -80,13 +82,17 @@ def simulate_batch(
     if not configs:
         return []
     if sensors is not None:
+        if any(isinstance(c, RunPlan) for c in configs):
+            raise ConfigError("sensors", "with plans", "None (a RunPlan has its sensing)")
         configs = [c.model_copy(update={"sensors": sensors}) for c in configs]  # checked at resolve
-    c0 = configs[0]
+    c0 = configs[0].config if isinstance(configs[0], RunPlan) else configs[0]
     plans = []
     for i, c in enumerate(configs):
+        p = c if isinstance(c, RunPlan) else None
+        c = p.config if p is not None else c
         if (c.duration, c.control_rate) != (c0.duration, c0.control_rate):
             raise ConfigError(f"configs[{i}]", "duration/control_rate", "the same as configs[0]")
-        p = plan(c)
+        p = p if p is not None else plan(c)
         if not p.compiled:
             raise ConfigError(
                 f"configs[{i}].controller", p.controller.name, "a built-in (compiled) controller"
@@ -164,7 +170,7 @@ def simulate_batch(
             )  # fmt: skip
 
     def assemble(i: int) -> SimulationResult:
-        (plant, ctrl, road), c = setups[i], configs[i]
+        (plant, ctrl, road), c = setups[i], runs[i].config
         return SimulationResult.from_run(
             config=c, plant=plant, controller=ctrl, road=road, out=out[i],
             log_out=log_out[i, :, : len(ctrl.log_names)], latency_s=lat[i] * tick, step=h,

@@ -12,7 +12,7 @@ import numpy as np
 from semiactive import _compile_ahead as compile_ahead
 from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.simulation import kernels as K
-from semiactive.simulation.assembly import prepare
+from semiactive.simulation.assembly import RunPlan, prepare
 from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.plant import STATE_NAMES
@@ -56,7 +56,7 @@ Progress = Callable[[Span], "bool | None"]
 
 
 def run(
-    config: SimulationConfig, *, progress: Progress | None = None, chunk: int = 100
+    config: SimulationConfig | RunPlan, *, progress: Progress | None = None, chunk: int = 100
 ) -> SimulationResult:
     """Run one closed-loop simulation described by ``config``.
 
@@ -65,8 +65,9 @@ def run(
 
     Parameters
     ----------
-    config : SimulationConfig
-        The run.
+    config : SimulationConfig or RunPlan
+        The run (or its plan, :func:`semiactive.simulation.assembly.plan`, when the caller
+        has resolved it already).
     progress : callable, optional
         ``progress(span)`` called after every ``chunk`` control steps with a :class:`Span`
         (steps done, output rows and controller log filled so far, the span's controller
@@ -89,6 +90,7 @@ def run(
     if progress is not None and (isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1):
         raise ConfigError("chunk", chunk, "an integer >= 1 [control steps]")
     setup = prepare(config)
+    config = setup.config
     plant, controller, zr = setup.plant, setup.controller, setup.zr
     n_ctrl, n_sub, h, period = setup.n_ctrl, setup.n_sub, setup.h, setup.period
 

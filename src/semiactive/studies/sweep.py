@@ -453,9 +453,9 @@ def _validate_runs(study: Study) -> None:
         if key in seen:
             continue
         seen.add(key)
-        from semiactive.simulation.plant import resolve
+        from semiactive.simulation.assembly import plan
 
-        resolve(build_config(run.fields))  # plant, controller and road objects
+        plan(build_config(run.fields))  # models, controller, road, sensing and step sizes
 
 
 def load_study(path: str | os.PathLike[str]) -> Study:
@@ -489,15 +489,9 @@ def _row(run_id: str, fields: dict[str, Any], source: str) -> dict[str, Any]:
     return {"run_id": run_id, **fields, "source_hash": source, "error": None}
 
 
-def _step_key(cfg: Any) -> tuple:
-    from semiactive.simulation.integrators import choose_step
-    from semiactive.simulation.plant import resolve
-
-    plant, ctrl, _ = resolve(cfg)
-    h, n_sub = choose_step(1.0 / cfg.control_rate, plant.vehicle, plant.damper, cfg.dt)
-    from semiactive.control.base import CompiledController
-
-    return (cfg.duration, cfg.control_rate, h, n_sub, isinstance(ctrl, CompiledController))
+def _step_key(p: Any) -> tuple:
+    """Runs of one key share one batch call: duration, rate, step, compiled controller."""
+    return (p.config.duration, p.config.control_rate, p.h, p.n_sub, p.compiled)
 
 
 def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str) -> list[dict]:
@@ -520,6 +514,7 @@ def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str)
         its ``error`` and no metrics.
     """
     from semiactive.simulation import run
+    from semiactive.simulation.assembly import plan
     from semiactive.simulation.batch import simulate_batch
 
     worker = _worker_name()
@@ -531,8 +526,8 @@ def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str)
     groups: dict[tuple, list[tuple[str, Any]]] = {}
     for rid, f in items:
         try:
-            cfg = build_config(f)
-            groups.setdefault(_step_key(cfg), []).append((rid, cfg))
+            p = plan(build_config(f))  # parsed once: the batch and run() take the plan
+            groups.setdefault(_step_key(p), []).append((rid, p))
         except Exception as exc:  # noqa: BLE001 - a bad run is a row with its error
             rows[rid]["error"] = f"{type(exc).__name__}: {exc}"
     for key, members in groups.items():
@@ -540,7 +535,7 @@ def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str)
         t0 = time.perf_counter()
         if key[-1] and len(members) > 1:
             try:
-                results = simulate_batch([c for _, c in members], jobs=1)
+                results = simulate_batch([p for _, p in members], jobs=1)
             except Exception:  # noqa: BLE001 - one diverged run: rerun them one by one
                 results = None
         if results is not None:
@@ -548,10 +543,10 @@ def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str)
             for (rid, _), res in zip(members, results, strict=True):
                 rows[rid].update(_flatten_metrics(res.metrics), wall_s=wall, worker=worker)
             continue
-        for rid, cfg in members:
+        for rid, p in members:
             t1 = time.perf_counter()
             try:
-                res = run(cfg)
+                res = run(p)
                 rows[rid].update(_flatten_metrics(res.metrics))
             except Exception as exc:  # noqa: BLE001 - a failed run is a row with its error
                 rows[rid]["error"] = f"{type(exc).__name__}: {exc}"
