@@ -574,7 +574,11 @@ class FuzzyDEPID(FuzzyPID):
                 "controller", self.name, "a controller for the MR damper (not passive)"
             )
         if self.preview and ctx.road_preview is None:
-            raise ConfigError("controller.preview", True, "false (no road preview on this system)")
+            raise ConfigError(
+                "controller.preview", True,
+                "false: the preview is the true road ahead, given only with sensors = ideal "
+                "(an upper bound) and never on a rig",
+            )  # fmt: skip
         veh = self.model_vehicle or ctx.vehicle
         dmp = self.model_damper or ctx.damper
         c_par = (

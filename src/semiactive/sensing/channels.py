@@ -325,6 +325,9 @@ class SensorSet:
                 )
             if spec is False:
                 chans.pop(n, None)
+                # A set without a channel is no longer the full state: the removed sensor
+                # reads NaN, and the states come from the estimator.
+                full_state = False
                 continue
             if not isinstance(spec, dict):
                 raise ConfigError(f"sensors.{n}", spec, "a table of channel fields or false")

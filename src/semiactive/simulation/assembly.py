@@ -225,9 +225,13 @@ def prepare(
     zr = p.road_samples(s) if road_samples is None else road_samples
     arrays = None
     if p.controller is not None:
+        # The road ahead is the true road: only an ``ideal`` run (an upper bound) may see it.
+        # With a real sensor set no controller gets it (no preview sensor is modelled).
+        preview = zr if p.sensing.sensors.is_ideal else None
         arrays = configure_controller(
             p.controller, p.plant.vehicle, p.plant.damper, p.period, p.plant.v_max, s,
-            road_preview=zr, road_dt=p.h, parallel_damping=p.plant.parallel_damping,
+            road_preview=preview, road_dt=p.h if preview is not None else 0.0,
+            parallel_damping=p.plant.parallel_damping,
         )  # fmt: skip
     return RunSetup(p, zr, p.plant.limits(zr), equilibrium_state(zr[0]), arrays,
                     p.sensing.arrays(s))  # fmt: skip
