@@ -27,6 +27,8 @@ import numpy as np
 
 from semiactive.control.base import CompiledController, ControlContext, Controller
 from semiactive.errors import ConfigError
+from semiactive.models.damper import SpencerDamper
+from semiactive.models.vehicle import QuarterCar
 from semiactive.roads.profiles import elevation_on_grid
 from semiactive.sensing.channels import SensorSet
 from semiactive.sensing.estimator import Estimator, design_estimator
@@ -305,11 +307,29 @@ def _sensing(config: SimulationConfig, plant: Plant, controller: Controller | No
                 f"{', '.join(controller.requires)})",
             )  # fmt: skip
     period = 1.0 / config.control_rate
-    est = None
-    if not sensors.is_ideal:
-        est = design_estimator_once(plant.vehicle, plant.damper, sensors, period,
-                                    parallel_damping=plant.parallel_damping)  # fmt: skip
-    return Sensing(sensors, est, period)
+    if sensors.is_ideal:
+        return Sensing(sensors, None, period)
+    vehicle, damper = _estimator_models(config, plant)
+    est = design_estimator_once(vehicle, damper, sensors, period,
+                                parallel_damping=plant.parallel_damping)  # fmt: skip
+    models = {"model_vehicle": vehicle.to_dict(),
+              "model_damper": damper.to_dict() if damper is not None else None}  # fmt: skip
+    return Sensing(sensors, est, period, models)
+
+
+def _estimator_models(config: SimulationConfig, plant: Plant) -> tuple[Any, Any]:
+    """The estimator's vehicle and damper: the configuration's ``estimator_*`` models, else
+    the plant's (no MR damper model for the passive car)."""
+    vehicle, damper = plant.vehicle, plant.damper
+    try:
+        if config.estimator_vehicle is not None:
+            vehicle = QuarterCar.resolve(config.estimator_vehicle)
+        if config.estimator_damper is not None and plant.damper is not None:
+            damper = SpencerDamper.resolve(config.estimator_damper)
+    except ConfigError as e:  # name the field the user set, not the preset's own
+        field = "estimator_" + e.field.split(".")[0]
+        raise ConfigError(field, e.value, e.valid) from None
+    return vehicle, damper
 
 
 _DESIGNS: dict[str, Estimator] = {}

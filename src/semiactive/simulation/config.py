@@ -66,6 +66,12 @@ class SimulationConfig(BaseModel):
         ``[sensors]`` table) or a :class:`~semiactive.sensing.SensorSet`.  With a real set
         the controller reads sensor outputs and Kalman estimates only
         (:mod:`semiactive.sensing`).
+    estimator_vehicle, estimator_damper : str, QuarterCar, SpencerDamper or None
+        The models the Kalman estimator is designed on (presets or TOML paths, as
+        ``vehicle`` and ``damper``).  None (the default) designs it on the plant's own
+        models, the nominal case; a mismatched model (``estimator_damper = "paper"`` for a
+        ``dyke-fit`` plant, a heavier body) is what a filter on a real car faces.  Unused
+        with ``sensors = "ideal"``.
     """
 
     model_config = ConfigDict(arbitrary_types_allowed=True, frozen=True, extra="forbid")
@@ -83,6 +89,8 @@ class SimulationConfig(BaseModel):
     sample_rate: float | None = None
     stroke: float | None = None
     sensors: Any = "ideal"
+    estimator_vehicle: Any = None
+    estimator_damper: Any = None
 
     @field_validator("duration", "control_rate")
     @classmethod

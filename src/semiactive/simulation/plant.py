@@ -7,7 +7,7 @@ stepper) import neither this module's resolution nor each other.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
@@ -162,6 +162,9 @@ class Sensing:
     sensors: SensorSet
     estimator: Estimator | None
     period: float
+    #: The models the estimator was designed on (``vehicle``, ``damper``: their
+    #: descriptions; empty for ``ideal``), stored with the result.
+    models: dict[str, Any] = field(default_factory=dict)
 
     def arrays(
         self, seed: int
@@ -185,7 +188,7 @@ class Sensing:
         """Description stored in result files."""
         d: dict[str, Any] = {"sensors": self.sensors.to_dict()}
         if self.estimator is not None:
-            d["estimator"] = self.estimator.to_dict()
+            d["estimator"] = {**self.estimator.to_dict(), **self.models}
         return d
 
 
