@@ -30,7 +30,7 @@ def test_paper_rig_loads_with_table5_values():
     ("ai = 1\n", "ai = 9\n", "channels.wheel_acc.ai"),
     ("hold_ticks = 5", "hold_ticks = 2.5", "safety.hold_ticks"),
     ("watchdog = 0.02", "watchdog = 5.0", "safety.watchdog"),
-    ('kind = "ideal"', 'kind = "magic"', "estimator.kind"),
+    ('kind = "kalman"', 'kind = "magic"', "estimator.kind"),
     ("tau_fill = 0.03", "tau_fill = 0", "shaker.tau_fill"),
     ("command_max = 5.0", "command_max = -1.0", "driver.command_max"),
     ("[daq]", "[daq]\nbogus = 1", "daq.bogus"),

@@ -150,7 +150,7 @@ def test_rig_and_simulate_agree_without_noise_and_delay(tmp_path):
 def test_noisy_virtual_rig_with_the_kalman_estimator(tmp_path):
     # The sensing package's sensor model on the rig side and its Kalman filter in the runtime
     # (through semiactive.rig.sensing_adapter): the estimate follows the rig's true state.
-    text = rig_toml(noise=True, watchdog=0.2).replace('kind = "ideal"', 'kind = "kalman"')
+    text = rig_toml(noise=True, watchdog=0.2)  # kalman: the default
     cfg = RigConfig.from_toml_text(text)
     res = run_rig(cfg, UdpBackend(spawn=True, rig_toml=text), controller="skyhook",
                   duration=2.5, settle=1.0, rig_text=text)  # fmt: skip

@@ -24,7 +24,7 @@ from semiactive.rig.nidaqmx_backend import (  # noqa: E402
     NidaqmxBackend,
 )
 
-CFG = RigConfig.from_toml_text(PAPER_RIG_TOML.replace('kind = "ideal"', 'kind = "kalman"'))
+CFG = RigConfig.from_toml_text(PAPER_RIG_TOML)  # kalman: the default, as on hardware
 ARM = W.CMD_ARM | W.CMD_RUN_SHAKER
 
 

@@ -47,6 +47,8 @@ def test_replay_records_the_original_command_beside_the_new_one(recorded, source
     # the new controller (a quarter of the skyhook damping) commands less: a real comparison
     ok = (orig["faults"] == 0) & (rep["faults"] == 0)
     assert ok.sum() > 0.8 * n
+    ok &= orig["command"] > 0  # ticks where the original commanded something
+    assert ok.sum() > 0.5 * n
     ratio = rep["command"][ok] / orig["command"][ok]
     assert np.all(ratio < 0.9)
 

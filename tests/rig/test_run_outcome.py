@@ -137,7 +137,7 @@ def test_nothing_compiles_after_the_reset(estimator, controller):
     from semiactive.rig.config import PAPER_RIG_TOML, RigConfig
 
     cfg = RigConfig.from_toml_text(
-        PAPER_RIG_TOML.replace('kind = "ideal"', f'kind = "{estimator}"')
+        PAPER_RIG_TOML.replace('kind = "kalman"', f'kind = "{estimator}"')
     )
     seen = {}
 

@@ -119,7 +119,8 @@ overrun_fraction = 0.8      # a control step longer than this fraction of the pe
 watchdog = 0.02             # rig side: no command for this long -> damper 0, valve exhaust [s]
 
 [estimator]
-kind = "ideal"              # ideal (virtual rig's true states: an upper bound) | kalman
+kind = "kalman"             # kalman (from the sensors, as on hardware) | ideal (the virtual
+                            # rig's true states: an upper bound no hardware backend gives)
 
 [sensors]                   # sensor models (semiactive.sensing): the virtual rig's noise and
 preset = "paper-rig"        # the Kalman estimator's sensor description; or channel tables
@@ -323,7 +324,7 @@ class RigConfig:
     shaker: Shaker = field(default_factory=Shaker)
     driver: Driver = field(default_factory=Driver)
     safety: Safety = field(default_factory=Safety)
-    estimator: str = "ideal"
+    estimator: str = "kalman"
     virtual: Virtual = field(default_factory=Virtual)
     daq: Daq = field(default_factory=Daq)
     sensors: dict[str, Any] = field(default_factory=lambda: {"preset": "paper-rig"})
@@ -412,7 +413,7 @@ class RigConfig:
             shaker=Shaker(**_table(data, "shaker", set(Shaker.__dataclass_fields__))),
             driver=Driver(**_table(data, "driver", set(Driver.__dataclass_fields__))),
             safety=Safety(**_table(data, "safety", set(Safety.__dataclass_fields__))),
-            estimator=str(est.get("kind", "ideal")),
+            estimator=str(est.get("kind", "kalman")),
             virtual=Virtual(**_table(data, "virtual", set(Virtual.__dataclass_fields__))),
             daq=Daq(**_table(data, "daq", set(Daq.__dataclass_fields__))),
             sensors=dict(data.get("sensors", {"preset": "paper-rig"})),
