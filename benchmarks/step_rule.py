@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from semiactive.errors import SimulationDiverged
+from semiactive.base.errors import SimulationDiverged
 from semiactive.simulation import simulate
 
 CASES = [

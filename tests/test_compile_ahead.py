@@ -106,7 +106,8 @@ def test_off_switch_and_single_core(monkeypatch):
 
 
 def test_warm_cache_starts_no_helper(monkeypatch):
-    from semiactive import _numba_cache, simulate
+    from semiactive import simulate
+    from semiactive.base import numba_cache as _numba_cache
 
     if _numba_cache.CACHE_DIR is None:
         pytest.skip("numba caching is off (NUMBA_CACHE_DIR unusable): no helper ever starts")

@@ -2,7 +2,7 @@ import numba
 import numpy as np
 import pytest
 
-from semiactive._layout import block, layout, names, pack, unpack, widths
+from semiactive.base.layout import block, layout, names, pack, unpack, widths
 
 Demo = layout("Demo", a=1, b=3, c=1)
 

@@ -3,9 +3,9 @@
 import shutil
 from pathlib import Path
 
-from semiactive import _numba_cache
+from semiactive.base import numba_cache as _numba_cache
 
-PKG = Path(_numba_cache.__file__).resolve().parent
+PKG = Path(_numba_cache.__file__).resolve().parents[1]  # the package folder
 
 
 def _copy(tmp_path):
@@ -17,7 +17,7 @@ def _copy(tmp_path):
 def test_closure_holds_layout_modules_and_skips_front_ends():
     files = {p.relative_to(PKG).as_posix() for p in _numba_cache.kernel_sources()}
     # Modules without compiled code of their own that kernels read constants from.
-    for f in ("control/measurements.py", "_layout.py", "errors.py", "control/kinds.py",
+    for f in ("control/measurements.py", "base/layout.py", "base/errors.py", "control/kinds.py",
               "models/kernels.py", "simulation/kernels.py", "control/fuzzy_de_pid.py"):  # fmt: skip
         assert f in files, f
     for f in ("cli/main.py", "studies/report.py"):
@@ -31,9 +31,9 @@ def test_editing_a_layout_module_changes_the_key_and_a_front_end_does_not(tmp_pa
     cli = root / "cli" / "main.py"
     cli.write_text(cli.read_text() + "\n# a front-end edit\n")
     assert _numba_cache.source_hash(root) == h0
-    # errors.py holds exception classes frozen into compiled code; the old rule ("files that
+    # base/errors.py holds exception classes frozen into compiled code; the old rule ("files that
     # mention numba") skipped it.
-    err = root / "errors.py"
+    err = root / "base" / "errors.py"
     assert b"numba" not in err.read_bytes()
     err.write_text(err.read_text() + "\n# an edit of compiled code's dependency\n")
     assert _numba_cache.source_hash(root) != h0

@@ -8,7 +8,7 @@ import matplotlib
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.io.results import ResultTable, write_table
 from semiactive.plotting import COLORS, DEFAULT_COLUMNS, plot_psd, plot_result_file, plot_timeseries
 

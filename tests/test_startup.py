@@ -1,4 +1,4 @@
-"""Start-up: what the first simulation of a process imports (semiactive._numba_start)."""
+"""Start-up: what the first simulation of a process imports (semiactive.base.numba_start)."""
 
 import subprocess
 import sys

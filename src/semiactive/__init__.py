@@ -12,13 +12,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+# First, before numba is imported: key numba's cache by source (base.numba_cache), then keep
+# scipy.linalg out of numba's start-up (base.numba_start).
+from semiactive.base import __version__, numba_cache, numba_start  # noqa: F401
 
-# First, before numba is imported: key numba's cache by source (_numba_cache), then keep
-# scipy.linalg out of numba's start-up (_numba_start).
-from semiactive import _numba_cache, _numba_start  # noqa: E402,F401
-
-_numba_start.install()  # numba's first kernel without importing scipy.linalg
+numba_start.install()  # numba's first kernel without importing scipy.linalg
 
 if TYPE_CHECKING:  # pragma: no cover
     from semiactive.models import QuarterCar, SpencerDamper

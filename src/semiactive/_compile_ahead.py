@@ -58,7 +58,7 @@ def enabled() -> bool:
         return False
     if usable_cores() < 2:
         return False
-    from semiactive import _numba_cache
+    from semiactive.base import numba_cache as _numba_cache
 
     if _numba_cache.CACHE_DIR is None:
         return False

@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy.signal import welch
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.io.atomic import atomic_path
 from semiactive.io.results import ResultTable, read_table
 

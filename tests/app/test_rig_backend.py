@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from semiactive.app.runs import RecTail, RunManager, RunRecord, parse_request, rig_disturbance
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 pytest.importorskip("semiactive.rig.runtime", reason="the rig runtime is not in this build")
 

@@ -12,8 +12,8 @@ from semiactive.app.options import controller_options, controller_spec, road_spe
 from semiactive.app.paths import MAX_UPLOAD_BYTES, output_stem, save_upload
 from semiactive.app.runs import RunManager, decimate, json_safe, parse_request
 from semiactive.app.security import TokenMiddleware, choose_token, is_loopback
+from semiactive.base.errors import ConfigError, SpecError
 from semiactive.control.registry import CONTROLLERS, parse_controller
-from semiactive.errors import ConfigError, SpecError
 from semiactive.simulation import SimulationConfig, run
 
 

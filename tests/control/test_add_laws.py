@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError, SpecError
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.damper_observer import (
@@ -16,7 +17,6 @@ from semiactive.control.damper_observer import (
 from semiactive.control.force_tracking import damper_block
 from semiactive.control.registry import parse_controller
 from semiactive.control.sh_add import ALPHA_DEFAULT
-from semiactive.errors import ConfigError, SpecError
 from semiactive.models import QuarterCar, SpencerDamper
 from semiactive.models.inverse import command_for, effective_voltage_for
 from semiactive.simulation import simulate

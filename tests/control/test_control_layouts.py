@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semiactive._layout import names, unpack, widths
+from semiactive.base.layout import names, unpack, widths
 from semiactive.control import parse_controller
 from semiactive.control.base import ControlContext
 from semiactive.control.classical import ConstantFp

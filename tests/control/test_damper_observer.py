@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control import measurements as M
 from semiactive.control.damper_observer import (
     ObsState,
@@ -14,7 +15,6 @@ from semiactive.control.damper_observer import (
     observer_set_voltage,
     observer_update,
 )
-from semiactive.errors import ConfigError
 from semiactive.models import SpencerDamper
 from semiactive.simulation import simulate
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control import parse_controller
 from semiactive.control.base import ControlContext
 from semiactive.control.dispatch import controller_step
 from semiactive.control.measurements import N_MEAS
-from semiactive.errors import ConfigError
 from semiactive.models import QuarterCar, SpencerDamper
 from semiactive.simulation import simulate
 

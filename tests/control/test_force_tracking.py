@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError, SpecError
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.damper_observer import ObsState, new_observer, observer_measure
@@ -10,7 +11,6 @@ from semiactive.control.force_tracking import TrackingHybrid, damper_block
 from semiactive.control.kinds import Kind
 from semiactive.control.laws import Hybrid
 from semiactive.control.registry import parse_controller
-from semiactive.errors import ConfigError, SpecError
 from semiactive.models import QuarterCar, SpencerDamper
 from semiactive.models.inverse import command_for, effective_voltage_for, force_range
 from semiactive.simulation import simulate

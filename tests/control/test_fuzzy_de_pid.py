@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control import parse_controller
 from semiactive.control.fuzzy_de_pid import FuzzyDEPID, rollout_iae
-from semiactive.errors import ConfigError
 from semiactive.simulation import simulate
 
 ROAD = "sine:amplitude=0.04,frequency=2"

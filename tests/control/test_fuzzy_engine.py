@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 import skfuzzy as fuzz
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.fuzzy import (
     RULE_TABLE,
     FuzzySystem,
@@ -21,7 +22,6 @@ from semiactive.control.fuzzy import (
 )
 from semiactive.control.fuzzy.bench import skfuzzy_eval, skfuzzy_simulation
 from semiactive.control.fuzzy.engine import _grid_weights, _mf, membership
-from semiactive.errors import ConfigError
 
 KINDS = ("tri", "trap", "gauss")
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.fuzzy import paper_fuzzy_pid
 from semiactive.control.fuzzy_pid import FuzzyPID, fis_eval_flat, flatten_fis, fuzzy_pid_step
-from semiactive.errors import ConfigError
 from semiactive.models import QuarterCar, SpencerDamper
 
 CTX = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)

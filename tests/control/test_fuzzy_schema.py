@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.fuzzy import FuzzySystem, paper_fuzzy_pid, validate_fis
-from semiactive.errors import ConfigError
 
 
 def base() -> dict:

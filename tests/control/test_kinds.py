@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import semiactive.control as control_pkg
+from semiactive.base.errors import ConfigError
 from semiactive.control import CONTROLLERS, parse_controller
 from semiactive.control.base import CompiledController
 from semiactive.control.dispatch import controller_step
 from semiactive.control.kinds import Kind, step_function
 from semiactive.control.measurements import N_MEAS
-from semiactive.errors import ConfigError
 
 
 @numba.njit(cache=True)
@@ -83,7 +83,7 @@ def test_unknown_kind_raises_from_the_disk_cache_too():
         controller_step(99, fp, ip, st, np.zeros(N_MEAS), np.zeros(1))  # compile and save
     code = (
         "import numpy as np; from semiactive.control.dispatch import controller_step;"
-        "from semiactive.errors import ConfigError\n"
+        "from semiactive.base.errors import ConfigError\n"
         "try:\n controller_step(99, np.zeros(1), np.zeros(1, np.int64), np.zeros(1),"
         " np.zeros(32), np.zeros(1))\nexcept ConfigError as e:\n print('ConfigError', e)"
     )
@@ -109,4 +109,4 @@ def test_dispatch_and_kinds_import_no_controller_module():
         imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
         imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         package = {m for m in imported if m and m.startswith("semiactive")}
-        assert package <= {"semiactive.control.kinds", "semiactive.errors"}, (mod, package)
+        assert package <= {"semiactive.control.kinds", "semiactive.base.errors"}, (mod, package)

@@ -5,11 +5,11 @@ import itertools
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError, SpecError
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.laws import Hybrid, clipped_optimal, hybrid_step, yield_force_gain
 from semiactive.control.registry import parse_controller
-from semiactive.errors import ConfigError, SpecError
 from semiactive.models import QuarterCar, SpencerDamper
 
 CTX = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)

@@ -14,6 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.signal import sosfilt
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.lq import (
     LqWeights,
     augmented_model,
@@ -23,7 +24,6 @@ from semiactive.control.lq import (
     lq_design,
     wk_state_space,
 )
-from semiactive.errors import ConfigError
 from semiactive.metrics import weighting_sos
 from semiactive.models.vehicle import QuarterCar
 

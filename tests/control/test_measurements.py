@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from semiactive._layout import names
+from semiactive.base.layout import names
 from semiactive.control import measurements as M
 from semiactive.sensing import CHANNELS, MEAS_COLUMNS
 from semiactive.simulation import kernels as K

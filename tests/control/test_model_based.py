@@ -14,6 +14,7 @@ import pytest
 from scipy.optimize import lsq_linear
 
 from semiactive import simulate
+from semiactive.base.errors import ConfigError, SpecError
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.clipped_lq import ClippedLQ, ClqState, clipped_lq_step
@@ -21,7 +22,6 @@ from semiactive.control.lq import augmented_model, horizon_matrices, lq_design
 from semiactive.control.model_based import N_AUG, reachable_band
 from semiactive.control.mpc import MPC, MpcIp, MpcState, mpc_step
 from semiactive.control.registry import parse_controller
-from semiactive.errors import ConfigError, SpecError
 from semiactive.models import QuarterCar, SpencerDamper
 from semiactive.models.inverse import command_for, effective_voltage_for
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.laws import yield_force_gain
 from semiactive.control.pid import PID, pid_step
-from semiactive.errors import ConfigError
 from semiactive.models import QuarterCar, SpencerDamper
 
 CTX = ControlContext(QuarterCar.preset("paper-sim"), SpencerDamper.preset("paper"), 1e-3, 2.25)

@@ -2,8 +2,8 @@
 
 import pytest
 
+from semiactive.base.errors import SpecError
 from semiactive.control.registry import parse_controller
-from semiactive.errors import SpecError
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "2.5"])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from damper_records import FIT_FILE, HELD_OUT_FILE, needs_shared_data
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import (
     detect_saturation,
     file_sha256,

@@ -8,7 +8,7 @@ import pytest
 from damper_records import TRUE_DAMPER, synthetic_motion, synthetic_record
 from scipy.integrate import solve_ivp
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.identification.data import make_record
 from semiactive.identification.fit import (
     FitProblem,

@@ -94,7 +94,7 @@ def test_permissions_follow_umask_or_previous_target(tmp_path: Path) -> None:
 
 # -- operating-system errors: one line naming the user's path, never the temporary file ----
 def test_directory_given_as_output_names_the_path(tmp_path):
-    from semiactive.errors import OutputError
+    from semiactive.base.errors import OutputError
 
     (tmp_path / "out").mkdir()
     with pytest.raises(OutputError, match=r"cannot write .*out: is a directory") as ei:
@@ -105,7 +105,7 @@ def test_directory_given_as_output_names_the_path(tmp_path):
 def test_disk_full_inside_the_writer_names_the_target(tmp_path):
     import errno
 
-    from semiactive.errors import OutputError
+    from semiactive.base.errors import OutputError
 
     target = tmp_path / "run.h5"
     with pytest.raises(OutputError) as ei, atomic_path(target) as tmp:
@@ -120,7 +120,7 @@ def test_disk_full_inside_the_writer_names_the_target(tmp_path):
     not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root ignores permission bits"
 )
 def test_permission_denied_names_the_path(tmp_path):
-    from semiactive.errors import OutputError
+    from semiactive.base.errors import OutputError
 
     locked = tmp_path / "locked"
     locked.mkdir()

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from scipy.io import loadmat, savemat
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.io import matlab
 from semiactive.io.atomic import TMP_MARKER
 from semiactive.io.matlab import field_name, read_mat_tables, write_mat_tables

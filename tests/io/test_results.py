@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import semiactive
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.io import results
 from semiactive.io.atomic import TMP_MARKER
 from semiactive.io.results import (
@@ -155,7 +155,7 @@ def test_versions() -> None:
     assert set(v) == {"python", "numpy", "scipy", "numba", "semiactive", "platform",
                       "source_hash", "source_version"}  # fmt: skip
     assert v["semiactive"] == semiactive.__version__
-    from semiactive.studies.provenance import source_hash
+    from semiactive.base.provenance import source_hash
 
     assert v["source_hash"] == source_hash()
     assert v["numpy"] == np.__version__

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.metrics import (
     COMFORT_LABELS,
     apply_weighting,

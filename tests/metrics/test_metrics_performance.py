@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.metrics import (
     METRIC_UNITS,
     compute_metrics,

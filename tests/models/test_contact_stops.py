@@ -6,7 +6,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from semiactive import simulate
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.models import QuarterCar, SpencerDamper
 from semiactive.models.kernels import pack_vehicle, vehicle_rhs
 from semiactive.models.reference import vehicle_events, vehicle_ode

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.models import DAMPER_PRESETS, PARAM_NAMES, QuarterCar, SpencerDamper
 from semiactive.models.damper import CORE_NAMES, DamperDp
 

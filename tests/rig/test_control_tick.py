@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semiactive._layout import pack
+from semiactive.base.layout import pack
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.registry import parse_controller

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.rig.config import Shaker
 from semiactive.rig.disturbance import valve_pattern
 

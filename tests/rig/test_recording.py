@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.io.results import ResultFileError, read_table
 from semiactive.rig.recording import Recorder, Ring, read_recording, recover
 
@@ -50,7 +50,7 @@ def test_a_cut_file_reads_its_complete_rows(tmp_path):
 
 
 def test_recover_writes_a_result_file(tmp_path):
-    from semiactive.rig.recording import RESULT_FROM_RECORDING
+    from semiactive.io.recording import RESULT_FROM_RECORDING
 
     cols = [c for c in RESULT_FROM_RECORDING.values() if c] + ["lost"]
     ring = Ring(len(cols), capacity=4096)
@@ -74,7 +74,7 @@ def test_recover_writes_a_result_file(tmp_path):
 
 def _recording(path, n=1500):
     """A companion file of ``n`` ticks with the result columns (body_acc a 2 Hz sine)."""
-    from semiactive.rig.recording import RESULT_FROM_RECORDING
+    from semiactive.io.recording import RESULT_FROM_RECORDING
 
     cols = [c for c in RESULT_FROM_RECORDING.values() if c] + ["lost", "ai0"]
     ring = Ring(len(cols), capacity=4096)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from tests.rig.fake_rig import CFG
 
+from semiactive.io.recording import METRICS_FROM, to_result_table
 from semiactive.io.results import ResultTable
-from semiactive.rig.recording import METRICS_FROM, to_result_table
 
 N = 3000  # 3 s at 1 kHz
 T = np.arange(N) * 1e-3

@@ -2,7 +2,7 @@
 
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.rig.runtime import TRANSITIONS, State, StateMachine
 
 

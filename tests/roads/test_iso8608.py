@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.signal import welch
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.roads import (
     ISO8608_CLASSES,
     Iso8608Road,

@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import welch
 from scipy.stats import norm
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.roads import RandomRoad
 from semiactive.roads import random_road as random_module
 

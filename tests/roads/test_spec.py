@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError, SemiactiveError, SpecError
+from semiactive.base.errors import ConfigError, SemiactiveError, SpecError
 from semiactive.roads import (
     BumpRoad,
     FileRoad,

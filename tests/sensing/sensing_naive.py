@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from semiactive.control.rng import rng_new_reference, rng_normal_reference
+from semiactive.base.rng import rng_new_reference, rng_normal_reference
 from semiactive.sensing.channels import CHANNEL_NAMES, SensorSet
 
 

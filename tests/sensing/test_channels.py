@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from sensing_naive import sensor_sequence
 
-from semiactive._layout import names, unpack, widths
-from semiactive.control.rng import rng_new
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import names, unpack, widths
+from semiactive.base.rng import rng_new
 from semiactive.sensing import (
     CHANNEL_NAMES,
     CHANNELS,

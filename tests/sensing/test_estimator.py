@@ -8,8 +8,8 @@ import scipy.linalg
 from scipy.integrate import quad_vec, solve_ivp
 from sensing_naive import kalman_sequence, riccati_doubling
 
-from semiactive.control.rng import rng_new
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+from semiactive.base.rng import rng_new
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.reference import damper_ode
 from semiactive.models.vehicle import QuarterCar

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.simulation import SimulationConfig, simulate
 from semiactive.simulation.batch import simulate_batch
 

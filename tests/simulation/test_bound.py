@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.replay import Replay, load_voltage, save_voltage
-from semiactive.errors import ConfigError
 from semiactive.metrics._sos import sosfilt
 from semiactive.metrics.iso2631 import weighting_sos
 from semiactive.models.vehicle import QuarterCar

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError, SimulationDiverged, SpecError
 from semiactive.control import PythonController
-from semiactive.errors import ConfigError, SimulationDiverged, SpecError
 from semiactive.simulation import SimulationConfig, run, simulate
 
 ROAD = "sine:amplitude=0.04,frequency=2"

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from semiactive._layout import unpack
+from semiactive.base.errors import SimulationDiverged
+from semiactive.base.layout import unpack
 from semiactive.control.base import Controller
-from semiactive.errors import SimulationDiverged
 from semiactive.models.damper import SpencerDamper
 from semiactive.simulation import SimulationConfig, run, simulate
 from semiactive.simulation.batch import simulate_batch

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError, RunStopped
 from semiactive.control import PythonController
-from semiactive.errors import ConfigError, RunStopped
 from semiactive.simulation import SimulationConfig, run
 
 WALL_METRICS = {"controller_step_us", "deadline_misses", "realtime_factor"}  # wall clock

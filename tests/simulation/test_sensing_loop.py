@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control import PythonController
 from semiactive.control.registry import parse_controller
-from semiactive.errors import ConfigError
 from semiactive.sensing import MEAS_COLUMNS, Channel, SensorSet
 from semiactive.sensing.estimator import highpass
 from semiactive.simulation import SimulationConfig, simulate

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.simulation import simulate
 from semiactive.simulation.stepper import QuarterCarSim
 

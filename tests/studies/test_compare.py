@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.studies.compare import compare, holm, paired_stats, rank_biserial, write_compare
 
 

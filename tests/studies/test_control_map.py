@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.studies.control_map import Front, control_map, pair_rows
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from semiactive.errors import SemiactiveError
+from semiactive.base.errors import SemiactiveError
 from semiactive.simulation.config import SimulationConfig
 from semiactive.studies.figures import (
     CONTROLLER_COLORS,

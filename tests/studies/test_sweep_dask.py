@@ -13,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.studies import sweep as S
 
 pytest.importorskip("distributed")

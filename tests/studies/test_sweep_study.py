@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
 from semiactive.simulation import SimulationConfig, run
@@ -56,7 +56,7 @@ def study(**tables):
     ],
 )
 def test_bad_study_files_give_one_line_errors_naming_the_key(data, field):
-    from semiactive.errors import SemiactiveError
+    from semiactive.base.errors import SemiactiveError
 
     with pytest.raises(SemiactiveError) as exc:
         S.parse_study(data)

@@ -16,10 +16,10 @@ import pytest
 import tomli_w
 from typer.testing import CliRunner
 
+from semiactive.base.errors import ConfigError, SpecError
 from semiactive.cli.main import app
 from semiactive.control import parse_controller
 from semiactive.control.registry import CONTROLLERS
-from semiactive.errors import ConfigError, SpecError
 from semiactive.io import tuned as tuned_io
 from semiactive.simulation.batch import simulate_batch
 from semiactive.simulation.config import SimulationConfig

@@ -4,10 +4,10 @@ import tomllib
 
 import pytest
 
+from semiactive.base.errors import ConfigError
+from semiactive.base.provenance import source_hash
 from semiactive.control import parse_controller
-from semiactive.errors import ConfigError
 from semiactive.studies import tuning
-from semiactive.studies.provenance import source_hash
 
 SMALL = dict(road="iso8608:class=D,speed=15", seeds=(101,), duration=3.5, maxiter=1, popsize=2)
 

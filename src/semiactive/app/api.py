@@ -33,7 +33,7 @@ from fastapi.responses import FileResponse, JSONResponse
 
 from semiactive.app.paths import MAX_UPLOAD_BYTES, inside, save_upload
 from semiactive.app.runs import RunManager, json_safe
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 
 
 def _error(exc: Exception, status: int = 422) -> JSONResponse:

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from semiactive._spec import Spec
-from semiactive.errors import ConfigError, SemiactiveError, SpecError
+from semiactive.base.errors import ConfigError, SemiactiveError, SpecError
+from semiactive.base.spec import Spec
 
 _UNIT = re.compile(r"\[([^\]]+)\]\s*$")
 _PROBES = ("-1e12", "1e12", "-1")  # out-of-range values that make a validator name its range

@@ -25,7 +25,7 @@ from semiactive.app.options import (
 )
 from semiactive.app.paths import MAX_UPLOAD_BYTES, save_upload
 from semiactive.app.runs import RunManager, RunRecord, json_safe
-from semiactive.errors import SemiactiveError
+from semiactive.base.errors import SemiactiveError
 
 #: Refresh period of the live plots [s] (20 Hz: margin over the 10 Hz target on a busy machine).
 REFRESH = 0.05

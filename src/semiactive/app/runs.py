@@ -3,7 +3,7 @@
 A run request is the JSON form of a :class:`~semiactive.simulation.SimulationConfig` (its
 fields as strings and numbers) plus ``out`` (a name inside the results folder) and
 ``backend``.  :func:`parse_request` turns it into a validated configuration or raises the
-same one-line :class:`~semiactive.errors.SemiactiveError` as the CLI.  The
+same one-line :class:`~semiactive.base.errors.SemiactiveError` as the CLI.  The
 :class:`RunManager` executes one run at a time in a worker thread through the backend's
 ``execute``; the simulation backend calls :func:`semiactive.simulation.run` with a progress
 callback, so a panel run is the CLI's run, bit for bit.
@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from semiactive.app.paths import output_stem
-from semiactive.errors import ConfigError, RunStopped, SemiactiveError
+from semiactive.base.errors import ConfigError, RunStopped, SemiactiveError
 
 #: Rows per second published to the page [Hz].
 TELEMETRY_RATE = 100.0
@@ -408,7 +408,7 @@ def rig_disturbance(req: dict[str, Any]) -> str:
     if req.get("disturbance"):
         return str(req["disturbance"])
     road = str(req.get("road") or "sine:frequency=2")
-    from semiactive._spec import parse_spec
+    from semiactive.base.spec import parse_spec
 
     spec = parse_spec(road)
     if spec.name == "sine":

@@ -26,7 +26,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 
 #: Study text the page starts from (two controllers, two seeds, a short run: seconds).
 EXAMPLE_SWEEP = """\

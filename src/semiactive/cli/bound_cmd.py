@@ -72,8 +72,8 @@ def bound_command(
 ) -> None:
     """Clairvoyant bound of a run: the best semi-active command sequence found (replayed) and the
     active-suspension LQ optimum."""
+    from semiactive.base.errors import ConfigError
     from semiactive.cli.main import _check_out_suffix, _json_default, print_metrics
-    from semiactive.errors import ConfigError
     from semiactive.simulation import SimulationConfig
     from semiactive.simulation.bound import bound, bound_front
 

@@ -5,7 +5,7 @@ Plain functions with typer annotations; the application registers them::
     app.command("identify")(handle_errors(identify_command))
     app.command("validate")(handle_errors(validate_command))
 
-User errors raise :class:`semiactive.errors.SemiactiveError` subclasses.
+User errors raise :class:`semiactive.base.errors.SemiactiveError` subclasses.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Annotated, Any
 
 import typer
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 Opt = typer.Option
 

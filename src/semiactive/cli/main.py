@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from semiactive.errors import SemiactiveError
+from semiactive.base.errors import SemiactiveError
 
 app = typer.Typer(
     name="semiactive",
@@ -45,7 +45,7 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
         except FileNotFoundError as exc:
             _fail(f"file not found: {exc.filename}")
         except OSError as exc:  # the path named, never a traceback
-            from semiactive.errors import os_reason
+            from semiactive.base.errors import os_reason
 
             _fail(f"{exc.filename or 'i/o'}: {os_reason(exc)}")
         except KeyboardInterrupt:
@@ -59,7 +59,7 @@ def _check_out_suffix(out: Path | None) -> None:
     from semiactive.io.results import SUFFIXES
 
     if out is not None and out.suffix.lower() not in SUFFIXES:
-        from semiactive.errors import ConfigError
+        from semiactive.base.errors import ConfigError
 
         raise ConfigError("out", str(out), "a file ending in " + ", ".join(SUFFIXES))
 
@@ -248,7 +248,7 @@ def road_cmd(
     """Sample a road profile zr(t) [m]."""
     import numpy as np
 
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
     from semiactive.io.results import versions, write_table
     from semiactive.roads import parse_road
 
@@ -293,8 +293,8 @@ def bench_cmd(
     only: Annotated[list[str] | None, Opt(help="Run only these benchmarks (repeatable).")] = None,
 ) -> None:
     """Run the benchmark suite and print its figures (ratios measured in this process)."""
+    from semiactive.base.errors import ConfigError
     from semiactive.bench import BENCHMARKS, run_benchmarks
-    from semiactive.errors import ConfigError
 
     for name in only or []:
         if name not in BENCHMARKS:
@@ -330,7 +330,7 @@ def warmup_cmd() -> None:
 
 def _announce_compile(controller: object = "") -> None:
     """Say so on the terminal when the kernels are not in the cache yet (no silent pause)."""
-    from semiactive import _numba_cache
+    from semiactive.base import numba_cache as _numba_cache
     from semiactive.bench import (
         COMPILE_ESTIMATE_DE_S,
         COMPILE_ESTIMATE_PASSIVE_S,
@@ -374,7 +374,7 @@ def reproduce_cmd(
     Only runs whose complete result file is missing under OUT/runs are simulated, so an
     interrupted study resumes where it stopped.
     """
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
     from semiactive.studies.report import build_report
     from semiactive.studies.runner import run_study
 
@@ -393,7 +393,7 @@ def report_cmd(
     out: Annotated[Path, typer.Argument(help="Study folder written by `semiactive reproduce`.")],
 ) -> None:
     """Rebuild a study's tables, figures and report from its saved runs (no simulation)."""
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
     from semiactive.studies.report import build_report
 
     if not (out / "runs").is_dir():

@@ -27,7 +27,7 @@ def panel_command(
     ] = "paper-rig",
 ) -> None:
     """Serve the control panel: run simulations, watch live plots, compare runs, run studies."""
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
 
     if not 0 < port < 65536:
         raise ConfigError("port", port, "1..65535")

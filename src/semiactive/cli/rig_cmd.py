@@ -31,7 +31,7 @@ def init_cmd(
     """Write the shipped paper-rig example as a TOML file to edit."""
 
     def body() -> None:
-        from semiactive.errors import ConfigError
+        from semiactive.base.errors import ConfigError
         from semiactive.io.atomic import atomic_write_text
         from semiactive.rig.config import PAPER_RIG_TOML
 

@@ -35,7 +35,7 @@ def sweep_command(
     json_: Annotated[bool, Opt("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run a study (full factorial grid, optional Monte Carlo) on Dask; one row per run."""
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
     from semiactive.studies.sweep import load_study, make_tasks, run_sweep, slurm_job_script
 
     if workers is not None and workers < 1:
@@ -89,7 +89,7 @@ def compare_command(
 
 def _seed_list(text: str) -> list[int]:
     """``101,102`` or ``101-104`` (ranges inclusive)."""
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
 
     out: list[int] = []
     try:
@@ -162,8 +162,8 @@ def tune_command(
     json_: Annotated[bool, Opt("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Tune a controller's options offline on roads in no table (semiactive.studies.tuning)."""
-    from semiactive._spec import parse_spec
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
+    from semiactive.base.spec import parse_spec
     from semiactive.studies.tuning import TUNING_ROAD, TUNING_SEEDS, WEIGHTINGS, save_tuned, tune
 
     if maxiter < 1:
@@ -219,7 +219,7 @@ def map_command(
     out: Annotated[Path | None, Opt(help="Output folder (default FOLDER/map).")] = None,
 ) -> None:
     """Control map: every controller against the passive front and the bound at equal travel."""
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
     from semiactive.studies.control_map import DEFAULT_TRAVEL_WEIGHTS, compute_bounds, write_map
     from semiactive.studies.sweep import load_rows
 

@@ -4,7 +4,7 @@ Adding a compiled controller takes three steps, none of them in the simulation c
 
 1. its own module, say ``control/mylaw.py``: an ``@numba.njit(cache=True, error_model="numpy")`` step function
    ``mylaw_step(fp, ip, state, meas, log) -> voltage`` reading its packed vectors through
-   named layouts (``MyFp = layout("MyFp", gain=1, ...)``, :mod:`semiactive._layout`), and
+   named layouts (``MyFp = layout("MyFp", gain=1, ...)``, :mod:`semiactive.base.layout`), and
    a :class:`CompiledController` subclass whose ``pack(ctx)`` returns ``pack(MyFp, ...)``,
    the int vector and the initial state, with ``kind = Kind.MYLAW``;
 2. one line in the kinds table :class:`semiactive.control.kinds.Kind`:

@@ -28,13 +28,13 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_positive, check_range
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.damper_observer import ObsState, new_observer, observer_measure
 from semiactive.control.force_tracking import block_dp, damper_block, track_force
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError, check_positive, check_range
 from semiactive.models.kernels import N_DP_VH
 
 __all__ = [

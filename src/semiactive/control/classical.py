@@ -7,10 +7,10 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import layout, pack
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError
 
 ConstantFp = layout("ConstantFp", voltage=1)
 """Float parameters of :class:`Constant`: the voltage [V]."""

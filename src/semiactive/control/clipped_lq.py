@@ -33,7 +33,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.damper_observer import ObsState, new_observer, observer_measure
@@ -48,7 +49,6 @@ from semiactive.control.model_based import (
     reachable_band,
     wk_observe,
 )
-from semiactive.errors import ConfigError
 from semiactive.models.inverse import command_for, effective_voltage_for
 from semiactive.models.kernels import N_DP_VH
 

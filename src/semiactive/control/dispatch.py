@@ -24,7 +24,7 @@ never compiles the Fuzzy-DE-PID code (which, with the online DE inlined, took mo
 23 s cold start), and each per-kind specialisation is cached on disk like any other
 signature (measured with numba 0.68).  A plain ``int`` kind selects the generic dispatcher,
 one branch per kind of the table, compiled once for all kinds.  In both forms a kind
-missing from the table raises :class:`~semiactive.errors.ConfigError` when the kernel
+missing from the table raises :class:`~semiactive.base.errors.ConfigError` when the kernel
 runs, never returns a silent 0 V.  (numba can pass functions as arguments, but every such
 call site recompiles per function and defeats the on-disk cache.)
 """
@@ -35,8 +35,8 @@ import numba
 from numba import types
 from numba.extending import overload
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.kinds import Kind, step_function, valid_kinds
-from semiactive.errors import ConfigError
 
 _VALID = valid_kinds()
 

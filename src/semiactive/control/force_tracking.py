@@ -42,13 +42,13 @@ import numba
 import numpy as np
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_range
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.damper_observer import ObsState, new_observer, observer_measure
 from semiactive.control.kinds import Kind
 from semiactive.control.laws import Hybrid
-from semiactive.errors import ConfigError, check_range
 from semiactive.models.damper import DamperDp, SpencerDamper
 from semiactive.models.inverse import command_for, effective_voltage_for
 from semiactive.models.kernels import N_DP_VH

@@ -24,7 +24,7 @@ At every control step (or every ``every`` steps):
      it is applied (the paper's early stop);
    * ``max_gen`` -- no improvement within ``max_gen`` generations: g_f is applied;
    * ``flat`` -- the population's objective values are all equal (the ``tol = 0`` exit of
-     :func:`~semiactive.control.de.de_minimize`): the clipped-optimal law is bang-bang, so
+     :func:`~semiactive.base.de.de_minimize`): the clipped-optimal law is bang-bang, so
      near g_f many gains give the very same voltage sequence and DE cannot improve; g_f is
      applied;
    * ``timed_out`` -- only with the opt-in ``budget``: the wall-clock budget ran out;
@@ -58,7 +58,7 @@ improved 47 % of steps on the 4 cm, 2 Hz sine), with 50 ms in 96 %.  50 ms stays
 against the body period (~0.9 s) and keeps the held-road assumption tolerable (a 2 Hz road
 turns by 36 degrees of phase); ``preview=true`` removes that assumption in simulation.
 
-Packed vectors (named layouts, :mod:`semiactive._layout`): ``fp`` is :data:`DeFp` (the
+Packed vectors (named layouts, :mod:`semiactive.base.layout`): ``fp`` is :data:`DeFp` (the
 fuzzy block, then the DE options) followed by the flattened fuzzy system; ``ip`` is
 :data:`DeIp` followed by the fuzzy system's ints; ``state`` is :data:`DeState`, the DE work
 arrays, then the rollout data block :data:`RolloutData` (and the preview road after it).
@@ -75,10 +75,13 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive._layout import layout, pack, unpack
+from semiactive.base.clock import tick_seconds, ticks
+from semiactive.base.de import STOP_MAX_GEN, STOP_MAX_TIME, STOP_TARGET, STOP_TOL, de_minimize
+from semiactive.base.errors import ConfigError, check_positive, check_range
+from semiactive.base.layout import layout, pack, unpack
+from semiactive.base.rng import rng_seed
 from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
-from semiactive.control.de import STOP_MAX_GEN, STOP_MAX_TIME, STOP_TARGET, STOP_TOL, de_minimize
 from semiactive.control.fuzzy_pid import FuzzyFp, FuzzyIp, FuzzyPID, fuzzy_gains
 from semiactive.control.kinds import Kind
 from semiactive.control.pid import (
@@ -89,8 +92,6 @@ from semiactive.control.pid import (
     pid_apply,
     pid_voltage,
 )
-from semiactive.control.rng import rng_seed
-from semiactive.errors import ConfigError, check_positive, check_range
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import (
     DZ_LIM,
@@ -116,7 +117,6 @@ from semiactive.models.kernels import (
 )
 from semiactive.models.kernels import ETA as ETA_
 from semiactive.models.vehicle import QuarterCar
-from semiactive.simulation.clock import tick_seconds, ticks
 
 # Slot of the *measured* damper force (a load cell; NaN without one).  Where the measurement
 # layout has a separate load-cell slot (``FORCE_MEAS``, sensor sets of issue 8) that is the

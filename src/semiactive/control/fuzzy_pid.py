@@ -11,7 +11,7 @@ given (``--fis FILE``); the default is :func:`semiactive.control.fuzzy.paper_fuz
 The fuzzy system's packed arrays are flattened into the controller's float and int parameter
 vectors (:func:`flatten_fis`) and viewed back inside compiled code (:func:`fis_eval_flat`).
 
-Packed vectors (named layouts, :mod:`semiactive._layout`): ``fp`` starts with
+Packed vectors (named layouts, :mod:`semiactive.base.layout`): ``fp`` starts with
 :data:`FuzzyFp` (the PID block :data:`~semiactive.control.pid.PidFp` at offset 0, then the
 gain ranges), ``ip`` with :data:`FuzzyIp`, whose ``fis_f`` and ``fis_i`` fields hold the
 offsets of the flattened fuzzy system in ``fp`` and ``ip``.  Every field is read from the
@@ -26,7 +26,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_positive
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.fuzzy import FuzzySystem, fis_eval, paper_fuzzy_pid
@@ -40,7 +41,6 @@ from semiactive.control.pid import (
     pid_fp,
     pid_voltage,
 )
-from semiactive.errors import ConfigError, check_positive
 
 FisHdr = layout("FisHdr", n_in=1, t_in=1, n_rules=1, n_out=1, t_out=1, res=1, and_mode=1, pad=1)
 """Header of a flattened fuzzy system's int vector (sizes of its blocks)."""

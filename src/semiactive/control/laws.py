@@ -28,11 +28,11 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_positive, check_range
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError, check_positive, check_range
 from semiactive.models.damper import SpencerDamper
 
 HybridFp = layout("HybridFp", alpha=1, c_sky=1, c_gnd=1, f_gain=1, v_max=1, continuous=1)

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 from semiactive.metrics.iso2631 import weighting_sos
 from semiactive.models.vehicle import QuarterCar
 

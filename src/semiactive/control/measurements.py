@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from semiactive._layout import layout, names
+from semiactive.base.layout import layout, names
 from semiactive.sensing.channels import CHANNELS
 
 #: The measurement vector (order kept from earlier versions; new slots at the end).

@@ -42,7 +42,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_range
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.clipped_lq import OBS_GAIN, design_arrays, observe_damper
@@ -57,7 +58,6 @@ from semiactive.control.model_based import (
     reachable_band,
     wk_observe,
 )
-from semiactive.errors import ConfigError, check_range
 from semiactive.models.inverse import command_for, effective_voltage_for
 from semiactive.models.kernels import N_DP_VH
 

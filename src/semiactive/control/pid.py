@@ -24,12 +24,12 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_positive
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
 from semiactive.control.laws import clipped_optimal, yield_force_gain
-from semiactive.errors import ConfigError, check_positive
 
 PidFp = layout("PidFp", kp=1, ki=1, kd=1, tf=1, i_limit=1, f_gain=1, v_max=1, direct=1, dt=1)
 """Float parameters: gains kp [N/m], ki [N/(m s)], kd [N s/m], derivative filter tf [s],

@@ -49,10 +49,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from semiactive._spec import Spec, parse_spec
+from semiactive.base.errors import SpecError
+from semiactive.base.spec import Spec, parse_spec
 from semiactive.control.base import Controller
 from semiactive.control.classical import Constant, Passive
-from semiactive.errors import SpecError
 
 # The other controllers' modules are imported by their factories: a run imports the
 # controller it uses (the fuzzy system's schema and the DE cost ~40 ms of a start-up).

@@ -20,10 +20,10 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import layout, pack
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError
 
 __all__ = ["Replay", "load_voltage", "save_voltage"]
 

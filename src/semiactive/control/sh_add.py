@@ -50,7 +50,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.errors import ConfigError, check_positive
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.control.add import (
     MinMaxFp,
@@ -64,7 +65,6 @@ from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.damper_observer import ObsState, new_observer, observer_force
 from semiactive.control.force_tracking import block_dp
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError, check_positive
 
 __all__ = ["ALPHA_DEFAULT", "SHADD", "ShAddFp", "ShAddState", "sh_add_step", "sh_add_test"]
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 __all__ = [
     "DamperRecord",

@@ -44,7 +44,7 @@ import numba
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import DamperRecord
 from semiactive.identification.models import (
     DEFAULT_MODEL,

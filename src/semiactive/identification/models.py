@@ -73,7 +73,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.models.damper import PARAM_NAMES, DamperVh, SpencerDamper
 
 __all__ = [

@@ -5,7 +5,7 @@ renamed onto the target with :func:`os.replace` (atomic on POSIX and Windows wit
 file system).  If anything fails, including ``KeyboardInterrupt``, the temporary file is
 removed and the previous target, if any, is left untouched.  Operating-system errors
 (permission denied, a directory given as output, disk full, ...) become one-line
-:class:`semiactive.errors.OutputError` messages that name the path the caller gave, never
+:class:`semiactive.base.errors.OutputError` messages that name the path the caller gave, never
 the temporary file.
 
 Example::
@@ -88,7 +88,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     pathlib.Path
         Temporary path to write to; the writer must close it before the block ends.
     """
-    from semiactive.errors import OutputError, os_reason
+    from semiactive.base.errors import OutputError, os_reason
 
     target = Path(path)
     if target.is_dir():

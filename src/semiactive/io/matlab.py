@@ -237,7 +237,7 @@ def write_mat_tables(
     pathlib.Path
         The path written.
     """
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
     from semiactive.io.atomic import atomic_path
     from semiactive.io.results import _metadata_json
 

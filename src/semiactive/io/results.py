@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.io.atomic import atomic_path, atomic_write_text
 
 __all__ = [
@@ -76,7 +76,7 @@ SUFFIXES = (".h5", ".hdf5", ".csv", ".parquet", ".mat")
 _VALID_SUFFIXES = "one of .h5, .hdf5, .csv, .parquet, .mat"
 
 #: Suffixes :func:`read_table` also reads: ``.rec`` is the rig's streamed companion file
-#: (:mod:`semiactive.rig.recording`), complete or cut short by a crash; it is never written
+#: (:mod:`semiactive.io.recording`), complete or cut short by a crash; it is never written
 #: by :func:`write_table`.
 RECORDING_SUFFIX = ".rec"
 READ_SUFFIXES = SUFFIXES + (RECORDING_SUFFIX,)
@@ -578,7 +578,7 @@ def read_table(path: str | os.PathLike[str]) -> ResultTable:
     if p.suffix.lower() == RECORDING_SUFFIX:
         # The rig's companion file (also one cut by kill -9): converted on the fly by the
         # rig's own reader, the same conversion as ``semiactive rig recover``.
-        from semiactive.rig.recording import read_as_result
+        from semiactive.io.recording import read_as_result  # a circle: it builds on ResultTable
 
         return read_as_result(p)
     if p.suffix.lower() not in SUFFIXES:
@@ -619,17 +619,17 @@ def versions() -> dict[str, str | None]:
         Keys ``python``, ``numpy``, ``scipy``, ``numba``, ``semiactive``, ``platform``,
         and the source that made the result: ``source_hash`` (identity of the package's
         files) and ``source_version`` (git commit or installed version), see
-        :mod:`semiactive.studies.provenance`; a package that is not installed maps to ``None``.
+        :mod:`semiactive.base.provenance`; a package that is not installed maps to ``None``.
     """
-    import semiactive
-    from semiactive.studies.provenance import source_hash, source_version
+    from semiactive.base import __version__
+    from semiactive.base.provenance import source_hash, source_version
 
     return {
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": _dist_version("scipy"),
         "numba": _dist_version("numba"),
-        "semiactive": semiactive.__version__,
+        "semiactive": __version__,
         "platform": platform.platform(),
         "source_hash": source_hash(),
         "source_version": source_version(),

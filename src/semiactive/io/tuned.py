@@ -53,7 +53,7 @@ def tuned_path(name_or_path: str | os.PathLike[str]) -> Path:
     ConfigError
         No such file or shipped name (the message lists the shipped names).
     """
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
 
     text = str(name_or_path)
     p = Path(text) if text.lower().endswith(".toml") else TUNED_DIR / f"{text}.toml"
@@ -82,7 +82,7 @@ def load_tuned(name_or_path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     import tomllib
 
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
 
     text = str(name_or_path)
     p = tuned_path(text)
@@ -136,7 +136,7 @@ def tuned_spec_options(controller: str, name_or_path: str) -> dict[str, str]:
     ConfigError
         The tuning is of another controller (and not one of :data:`COMPATIBLE`).
     """
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
 
     t = load_tuned(name_or_path)
     ok = (controller, *COMPATIBLE.get(controller, ()))

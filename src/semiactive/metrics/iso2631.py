@@ -26,7 +26,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 from semiactive.metrics._sos import sosfilt
 
 __all__ = [

@@ -14,8 +14,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from semiactive._layout import layout
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
+from semiactive.base.layout import layout
 from semiactive.metrics.iso2631 import (
     MIN_FS,
     _finite_array,

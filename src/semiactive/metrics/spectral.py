@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 from semiactive.metrics.iso2631 import _signal_1d
 
 __all__ = ["DEFAULT_SEGMENT", "MIN_SAMPLES", "psd"]

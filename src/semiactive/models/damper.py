@@ -34,8 +34,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from semiactive._layout import layout, names
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
+from semiactive.base.layout import layout, names
 from semiactive.models.vehicle import _read_toml, check_keys
 
 DamperDp = layout(
@@ -282,7 +282,7 @@ class SpencerDamper:
         # so that no caller can alter the memo.
         memo = self.__dict__.get("_packed_memo")
         if memo is None:
-            from semiactive._layout import pack
+            from semiactive.base.layout import pack
 
             lay = self.layout
             memo = pack(lay, **{f: getattr(self, f) for f in names(lay)})

@@ -1,7 +1,7 @@
 """Compiled right-hand sides of the MR damper and the quarter car.
 
 Packed vectors keep the kernels free of Python objects; every offset is a named layout
-(:mod:`semiactive._layout`):
+(:mod:`semiactive.base.layout`):
 
 * damper ``dp``: :data:`semiactive.models.damper.DamperDp` (SI): Spencer's 15 parameters,
   then the fluid inertia ``m_e``, the shear thinning ``v_c``, ``q`` and the falling driver
@@ -38,7 +38,7 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive._layout import layout
+from semiactive.base.layout import layout
 from semiactive.models.damper import DamperDp, DamperVh
 
 # Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
@@ -471,7 +471,7 @@ def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: 
     stroke, stop_k, stop_k3 : float
         Travel limit [m], linear [N/m] and cubic [N/m^3] stop stiffness.
     """
-    from semiactive._layout import pack
+    from semiactive.base.layout import pack
 
     m_e = float(dp[M_E]) if mr else 0.0
     return pack(

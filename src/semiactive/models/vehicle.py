@@ -31,7 +31,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 
 G_STANDARD = 9.80665
 """Standard gravity [m/s^2]."""
@@ -201,7 +201,7 @@ class QuarterCar:
         car = cls.from_toml(base) if base.lower().endswith(".toml") else cls.preset(base)
         if not sep:
             return car
-        from semiactive._spec import parse_spec
+        from semiactive.base.spec import parse_spec
 
         sp = parse_spec("v:" + opts)
         sp.check_keys({"contact", "stops", "stroke"})

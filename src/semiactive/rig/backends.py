@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.rig import protocol as W
 from semiactive.rig import timing
 

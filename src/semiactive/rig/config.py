@@ -5,7 +5,7 @@ A rig TOML has the tables ``[rig]``, ``[vehicle]``, ``[damper]``, ``[stroke]``,
 ``[shaker]``, ``[driver]``, ``[safety]``, ``[estimator]``, ``[virtual]`` and ``[daq]``.
 :data:`PAPER_RIG_TOML` is the shipped example (``semiactive rig init`` writes it;
 ``--rig paper-rig`` loads it).  Every value is checked on load and a bad one raises
-:class:`~semiactive.errors.ConfigError` naming ``table.key``, the value and the valid range.
+:class:`~semiactive.base.errors.ConfigError` naming ``table.key``, the value and the valid range.
 
 Calibration of a channel: ``physical = scale * (volts - offset)`` [unit of the quantity].
 """
@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from semiactive.errors import ConfigError, check_positive, check_range
+from semiactive.base.errors import ConfigError, check_positive, check_range
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
 

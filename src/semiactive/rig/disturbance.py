@@ -15,7 +15,7 @@ Specs (``--disturbance``):
     Valve exhausted throughout (the damper runs, the plate rests).
 
 Every pattern respects the rig's limits (``shaker.max_frequency``, ``shaker.min_dwell``);
-a spec beyond them raises :class:`~semiactive.errors.ConfigError`.  The whole pattern is
+a spec beyond them raises :class:`~semiactive.base.errors.ConfigError`.  The whole pattern is
 computed before the run, so the tick only indexes an array.
 """
 
@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from semiactive._spec import parse_spec
-from semiactive.errors import ConfigError, check_positive, check_range
+from semiactive.base.errors import ConfigError, check_positive, check_range
+from semiactive.base.spec import parse_spec
 
 NAMES = ("sine", "random", "file", "off")
 

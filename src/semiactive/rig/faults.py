@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from semiactive.errors import ConfigError, check_range
+from semiactive.base.errors import ConfigError, check_range
 
 FAULT_KEYS = ("drop", "nan", "stuck", "delay", "seed")
 

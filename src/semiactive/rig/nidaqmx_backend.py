@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.rig.backends import Backend, RigConnectionError
 
 LATE_READ, LATE_WRITE, MISSED_CLOCK = -209800, -209801, -209802

@@ -27,7 +27,7 @@ import math
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.models.kernels import KT, N_STATE, ZU, U, ros2_step
 from semiactive.models.vehicle import G_STANDARD

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 
 def _rms(t: np.ndarray, x: np.ndarray, settle: float) -> float:

@@ -58,10 +58,10 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive._layout import layout
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import layout
 from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
-from semiactive.errors import ConfigError
 from semiactive.rig import protocol as W
 from semiactive.rig.plant import Q_BODY_ACC, Q_FORCE, Q_PLATE, Q_TRAVEL
 from semiactive.rig.sensing_adapter import N_CHANNELS, estimator_step
@@ -161,7 +161,7 @@ _CAL_OFFSET = (RecRow.body_acc, RecRow.wheel_acc, RecRow.susp_travel, RecRow.dam
 
 def record_columns(log_names: tuple[str, ...]) -> tuple[list[str], dict[str, str]]:
     """Column names and units of a record row (layout :data:`RecRow` + controller logs)."""
-    from semiactive._layout import widths
+    from semiactive.base.layout import widths
 
     cols: list[str] = []
     for name, w in widths(RecRow).items():
@@ -533,10 +533,10 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     import tempfile
     from pathlib import Path
 
-    from semiactive._layout import pack
+    from semiactive.base.errors import check_range
+    from semiactive.base.layout import pack
     from semiactive.control.base import CompiledController, ControlContext
     from semiactive.control.registry import parse_controller
-    from semiactive.errors import check_range
     from semiactive.io.results import versions, write_table
     from semiactive.rig.disturbance import valve_pattern
     from semiactive.rig.plant import channel_map

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.control.rng import rng_new
+from semiactive.base.rng import rng_new
 from semiactive.models.kernels import N_DP_VH
 from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
 from semiactive.sensing.estimator import N_EST_OUT, EstFp, Estimator, EstOut, design_estimator

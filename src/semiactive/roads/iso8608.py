@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 from semiactive.roads.profiles import _as_times, _check_seed, _fmt
 
 __all__ = [

@@ -17,7 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 
 __all__ = ["BumpRoad", "FileRoad", "Road", "SineRoad", "elevation_on_grid"]
 

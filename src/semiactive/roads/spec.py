@@ -17,8 +17,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from semiactive._spec import Spec, parse_spec
-from semiactive.errors import ConfigError, SpecError
+from semiactive.base.errors import ConfigError, SpecError
+from semiactive.base.spec import Spec, parse_spec
 from semiactive.roads.iso8608 import ISO8608_N_MAX, ISO8608_N_MIN, Iso8608Road, iso8608_gd0
 from semiactive.roads.profiles import BumpRoad, FileRoad, Road, SineRoad
 from semiactive.roads.random_road import RandomRoad

@@ -12,7 +12,7 @@ Both compiled steps are plain functions of packed arrays, so a rig runtime can c
 tick outside the simulation loop::
 
     import numpy as np
-    from semiactive.control.rng import rng_new
+    from semiactive.base.rng import rng_new
     from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
 
     sensors = SensorSet.preset("car")          # or SensorSet.parse("my_rig.toml")

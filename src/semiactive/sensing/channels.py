@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from semiactive._layout import layout, pack
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import layout, pack
 
 MAX_DELAY = 16
 """Largest transport delay of a channel [samples]."""

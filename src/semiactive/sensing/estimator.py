@@ -61,8 +61,8 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive._layout import block, layout, pack
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import block, layout, pack
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import K1, N_DP, N_DP_VH, damper_ros2_step, spencer_rates
 from semiactive.models.vehicle import QuarterCar

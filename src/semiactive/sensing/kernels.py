@@ -9,7 +9,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from semiactive.control.rng import rng_normal
+from semiactive.base.rng import rng_normal
 from semiactive.sensing.channels import N_CHANNELS, ChannelFp, ChannelState, SensorFp, SensorState
 
 
@@ -24,7 +24,7 @@ def sensor_step(fp, st, rng, truth, out):
     st : ndarray (SensorState.size,)
         Sensor state, advanced in place; zeroed before the first sample.
     rng : ndarray (4,) uint64
-        Generator state (:func:`semiactive.control.rng.rng_new`), advanced in place.  One
+        Generator state (:func:`semiactive.base.rng.rng_new`), advanced in place.  One
         normal draw per channel and sample, present or not, in table order: adding a channel
         never changes the noise of another.
     truth : ndarray (N_CHANNELS,)

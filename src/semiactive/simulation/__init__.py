@@ -1,7 +1,7 @@
 """Simulation: integrators, the closed loop, the damper test bench, result objects.
 
 Names are imported on first use (PEP 562), so importing a light submodule such as
-``semiactive.simulation.clock`` (which compiled controllers do) does not pull in the closed
+``semiactive.base.clock`` (which compiled controllers do) does not pull in the closed
 loop and, through it, the controller registry (an import cycle otherwise).
 """
 

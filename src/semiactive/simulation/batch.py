@@ -21,13 +21,13 @@ from typing import Any
 import numba
 import numpy as np
 
+from semiactive.base.clock import tick_seconds
+from semiactive.base.errors import ConfigError, SimulationDiverged
 from semiactive.control.base import CompiledController, ControlContext
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import dp_row
 from semiactive.roads.profiles import elevation_on_grid
 from semiactive.simulation import kernels as K
-from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.plant import (

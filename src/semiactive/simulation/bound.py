@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError, check_positive
+from semiactive.base.errors import ConfigError, check_positive
 from semiactive.models.kernels import N_STATE, ZS, ZU
 from semiactive.simulation.config import SimulationConfig
 
@@ -176,7 +176,7 @@ def _forward(prob: _Problem, volts: np.ndarray, hold: int = 1) -> tuple[np.ndarr
     status = forward(s, prob.vp, prob.dp, prob.zr, prob.n_ctrl, prob.n_sub, prob.h, v, hold, S,
                      acc)  # fmt: skip
     if status != -1:
-        from semiactive.errors import SimulationDiverged
+        from semiactive.base.errors import SimulationDiverged
 
         raise SimulationDiverged((status + 1) * prob.period, {}, hint="bound forward model")
     return S, acc

@@ -10,11 +10,11 @@ from typing import Any
 import numpy as np
 
 from semiactive import _compile_ahead as compile_ahead
+from semiactive.base.clock import tick_seconds
+from semiactive.base.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.control.base import CompiledController, ControlContext
-from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.roads.profiles import elevation_on_grid
 from semiactive.simulation import kernels as K
-from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.integrators import choose_step
 from semiactive.simulation.plant import (  # noqa: F401 - re-exported (batch, older imports)
@@ -81,7 +81,7 @@ def run(
         ``progress(span)`` called after every ``chunk`` control steps with a :class:`Span`
         (steps done, output rows and controller log filled so far, the span's controller
         step times).  Returning ``False`` stops the run
-        (:class:`~semiactive.errors.RunStopped`).  The loop runs the same kernel in spans,
+        (:class:`~semiactive.base.errors.RunStopped`).  The loop runs the same kernel in spans,
         so the result is bit-identical to a run without ``progress``.
     chunk : int
         Control steps between two ``progress`` calls (>= 1).

@@ -13,7 +13,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 MIN_METRIC_WINDOW = 1.0  # [s]: ISO 2631-1 running RMS window (MTVV)
 

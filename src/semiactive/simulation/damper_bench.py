@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from semiactive._spec import parse_spec
-from semiactive.errors import ConfigError, SimulationDiverged, SpecError
+from semiactive.base.errors import ConfigError, SimulationDiverged, SpecError
+from semiactive.base.spec import parse_spec
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import simulate_damper_kernel
 from semiactive.simulation.integrators import max_default_step

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
 

@@ -16,7 +16,8 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive._layout import layout, names
+from semiactive.base.clock import ticks
+from semiactive.base.layout import layout, names
 from semiactive.control import measurements as M
 from semiactive.control.dispatch import controller_step
 from semiactive.models.kernels import (
@@ -38,7 +39,6 @@ from semiactive.sensing.channels import CHANNEL_NAMES, CHANNELS, MEAS_COLUMNS, N
 from semiactive.sensing.estimator import N_EST_OUT, EstOut, estimator_step
 from semiactive.sensing.kernels import sensor_step
 from semiactive.sensing.mode import SensingMode
-from semiactive.simulation.clock import ticks
 
 #: One output row per control step: true states, then the sensor outputs (``meas_<channel>``,
 #: NaN where the set lacks the channel) and the estimates the controller saw (``est_*``).

@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from semiactive._layout import pack
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import pack
+from semiactive.base.rng import rng_new
 from semiactive.control.base import Controller
 from semiactive.control.registry import parse_controller
-from semiactive.control.rng import rng_new
-from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import N_STATE, N_VP, ZS, ZU, pack_vehicle
 from semiactive.models.vehicle import QuarterCar

@@ -212,7 +212,7 @@ class SimulationResult:
         ConfigError
             If ``path`` does not end in ``.mat`` (field ``path``).
         """
-        from semiactive.errors import ConfigError
+        from semiactive.base.errors import ConfigError
 
         if Path(path).suffix.lower() != ".mat":
             raise ConfigError("path", str(path), "a file ending in .mat")

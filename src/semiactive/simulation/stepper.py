@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.base.errors import ConfigError, SimulationDiverged
 from semiactive.control.measurements import N_MEAS, Measurement
-from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import N_STATE
 from semiactive.roads.profiles import elevation_on_grid
 from semiactive.sensing.channels import N_CHANNELS

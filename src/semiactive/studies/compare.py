@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 __all__ = ["DEFAULT_METRICS", "compare", "holm", "paired_stats", "rank_biserial", "write_compare"]
 

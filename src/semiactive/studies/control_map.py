@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 __all__ = ["Front", "MapRows", "control_map", "passive_fronts", "pair_rows"]
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import pandas as pd
 
-from semiactive.errors import SemiactiveError
+from semiactive.base.errors import SemiactiveError
 from semiactive.io.atomic import atomic_write_text
 from semiactive.io.results import read_table
 from semiactive.studies import tables as T

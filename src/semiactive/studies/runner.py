@@ -1,7 +1,7 @@
 """Run a study: every run saved atomically under ``runs/``, missing runs only, in parallel.
 
 Provenance: every run file records its full spec (``study_run``, duration included) and the
-source hash (:func:`semiactive.studies.provenance.source_hash`); a saved run is reused only
+source hash (:func:`semiactive.base.provenance.source_hash`); a saved run is reused only
 when both match.  ``study.json`` is the study's manifest: its tables use only the runs it
 lists (:func:`semiactive.studies.tables.load_runs`), so a full study followed by
 ``--quick`` in the same folder reports the quick study alone.
@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.base.provenance import same_provenance, source_hash
 from semiactive.io.atomic import atomic_write_text
 from semiactive.io.results import read_metadata, versions
 from semiactive.studies.paper import RunSpec, StudySettings, figure_series, paper_study
-from semiactive.studies.provenance import same_provenance, source_hash
 
 RUNS = "runs"
 STUDY_FILE = "study.json"
@@ -102,7 +102,7 @@ def _warm_up() -> None:
     # loads them from the on-disk cache; on a cold cache the controllers compile side by
     # side in worker processes (semiactive.bench.warmup).
     # A warm cache loads in this process (worker processes would cost their start-up).
-    from semiactive import _numba_cache
+    from semiactive.base import numba_cache as _numba_cache
     from semiactive.bench import warmup
 
     specs = ("fuzzy-de-pid", "fuzzy-pid", "passive", "constant:voltage=1", "skyhook")

@@ -39,7 +39,7 @@ is a column of the row (relative offsets too, as ``KEY:rel``).  Controllers with
 internal model ignore the ``model_*`` keys (those runs are deduplicated).
 
 Each run has an id, a hash of its full specification and the source hash
-(:mod:`semiactive.studies.provenance`).  Runs are grouped into tasks of several
+(:mod:`semiactive.base.provenance`).  Runs are grouped into tasks of several
 simulations (batched with :func:`semiactive.simulation.batch.simulate_batch` where they
 share the integration step, which keeps batch results bit-identical to single runs, else a
 loop of :func:`~semiactive.simulation.run`); every task result is written as a chunk file
@@ -66,8 +66,8 @@ from typing import Any
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from semiactive.errors import ConfigError
-from semiactive.studies.provenance import canonical_json, content_hash, source_hash, spec_hash
+from semiactive.base.errors import ConfigError
+from semiactive.base.provenance import canonical_json, content_hash, source_hash, spec_hash
 
 __all__ = [
     "Study",
@@ -245,7 +245,7 @@ def _has_internal_model(controller_spec: str) -> bool:
 
 
 def _tuned_option(spec: str) -> str | None:
-    from semiactive._spec import parse_spec
+    from semiactive.base.spec import parse_spec
 
     if "tuned=" not in str(spec):
         return None
@@ -510,7 +510,7 @@ def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str)
     source : str
         The client's source hash, recorded in every row.
     content : str
-        The client's :func:`~semiactive.studies.provenance.content_hash`; a worker running
+        The client's :func:`~semiactive.base.provenance.content_hash`; a worker running
         other code refuses (every row carries the error).
 
     Returns

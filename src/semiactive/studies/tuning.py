@@ -85,7 +85,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from semiactive.errors import ConfigError, SemiactiveError, SimulationDiverged
+from semiactive.base.errors import ConfigError, SemiactiveError, SimulationDiverged
 from semiactive.io.tuned import TUNED_DIR, load_tuned  # noqa: F401  (re-exported)
 from semiactive.simulation.batch import simulate_batch
 from semiactive.simulation.config import SimulationConfig
@@ -435,7 +435,7 @@ def resolve_controller(controller: str, params: Any = None) -> tuple[str, dict[s
     ConfigError
         No parameters, a parameter twice or an option the controller rejects at a bound.
     """
-    from semiactive._spec import parse_spec
+    from semiactive.base.spec import parse_spec
     from semiactive.control.registry import CONTROLLERS, parse_controller, with_tuned
 
     spec = parse_spec(controller)
@@ -514,8 +514,8 @@ def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = 
         ``cases``, ``duration``, ``vehicle``, ``damper``, ``sensors``, ``optimizer``,
         ``source_hash``, ``wall_s``.
     """
+    from semiactive.base.provenance import source_hash
     from semiactive.control.registry import parse_controller
-    from semiactive.studies.provenance import source_hash
 
     if maxiter < 1:
         raise ConfigError("maxiter", maxiter, ">= 1")
@@ -680,9 +680,9 @@ def save_tuned(
     """
     import tomli_w
 
+    from semiactive.base.provenance import source_hash
     from semiactive.io.atomic import atomic_write_text
     from semiactive.io.results import versions
-    from semiactive.studies.provenance import source_hash
 
     p = Path(path)
     doc = {

@@ -63,7 +63,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 from .schema import FisSpec, validate_fis
 

@@ -13,7 +13,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from semiactive.errors import check_positive
+from semiactive.base.errors import check_positive
 
 from .engine import FuzzySystem
 

@@ -17,7 +17,7 @@ inputs ("don't care") and outputs, but names at least one of each.  The keys ``a
 to the values above.
 
 :func:`validate_fis` turns every failure (pydantic or semantic) into a one-line
-:class:`semiactive.errors.ConfigError` whose field is the path of the offending item, e.g.
+:class:`semiactive.base.errors.ConfigError` whose field is the path of the offending item, e.g.
 ``fis.inputs[0].terms.Low: value [0.5, 0.2, 0.9] is invalid; valid: tri [a, b, c] with
 a <= b <= c and a < c``.
 """
@@ -39,7 +39,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 __all__ = [
     "TERM_TYPES",

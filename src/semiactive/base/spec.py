@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from semiactive.errors import SpecError
+from semiactive.base.errors import SpecError
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Tests of the explicit-state xoshiro256** generator (semiactive.control.rng)."""
+"""Tests of the explicit-state xoshiro256** generator (semiactive.base.rng)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from semiactive.control.rng import (
+from semiactive.base.errors import ConfigError
+from semiactive.base.rng import (
     rng_new,
     rng_new_reference,
     rng_next,
@@ -22,7 +23,6 @@ from semiactive.control.rng import (
     rng_uniform,
     rng_uniform_reference,
 )
-from semiactive.errors import ConfigError
 
 # Published outputs of xoshiro256** from the state {1, 2, 3, 4} (reference C code by Blackman
 # and Vigna, as quoted by the rand_xoshiro test suite).

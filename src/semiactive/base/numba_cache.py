@@ -2,9 +2,9 @@
 
 numba invalidates a cached function only when *its own* file changes, not when a module it
 depends on does: a compiled function it calls in another file, or a constant it reads, such
-as a named layout (``semiactive._layout``), the measurement layout
+as a named layout (``semiactive.base.layout``), the measurement layout
 (``control/measurements.py``), the kinds table (``control/kinds.py``) or an exception class
-(``errors.py``); all of them are frozen into the machine code.  A stale cache then runs old
+(``base/errors.py``); all of them are frozen into the machine code.  A stale cache then runs old
 code silently.  The cache folder is therefore keyed by a hash over every module a kernel can
 depend on:
 
@@ -34,6 +34,8 @@ import re
 from pathlib import Path
 
 _PACKAGE = "semiactive"
+_SELF = Path(__file__).resolve()
+_ROOT = _SELF.parents[1]  # the package folder (this module is semiactive/base/numba_cache.py)
 _COMPILED = re.compile(
     rb"@(?:numba\.)?(?:njit|jit|cfunc|vectorize|guvectorize|intrinsic|overload\w*)\b"
     rb"|\bnumba\.(?:njit|jit|cfunc)\(|\btypeof_impl\b"
@@ -88,6 +90,11 @@ def _imports(root: Path, path: Path, text: bytes) -> set[str]:
     return out
 
 
+def _is_self(root: Path, path: Path) -> bool:
+    """Whether ``path`` is this module's file in the package folder ``root``."""
+    return path.relative_to(root) == _SELF.relative_to(_ROOT)
+
+
 def kernel_sources(root: Path | None = None) -> list[Path]:
     """The package's source files compiled code can depend on (see module docstring).
 
@@ -101,9 +108,9 @@ def kernel_sources(root: Path | None = None) -> list[Path]:
     list of Path
         Sorted file paths: the compiled modules and their package import closure.
     """
-    root = Path(__file__).resolve().parent if root is None else Path(root)
+    root = _ROOT if root is None else Path(root)
     texts = {p: p.read_bytes() for p in root.rglob("*.py")}
-    todo = [p for p, t in texts.items() if _COMPILED.search(t) and p.name != "_numba_cache.py"]
+    todo = [p for p, t in texts.items() if _COMPILED.search(t) and not _is_self(root, p)]
     seen: set[Path] = set()
     while todo:
         p = todo.pop()
@@ -121,7 +128,7 @@ def kernel_sources(root: Path | None = None) -> list[Path]:
             f = _module_file(root, name)
             if f is not None and f not in seen and f in texts:
                 todo.append(f)
-    seen.discard(root / "_numba_cache.py")
+    seen = {p for p in seen if not _is_self(root, p)}
     return sorted(seen)
 
 
@@ -133,7 +140,7 @@ def source_hash(root: Path | None = None) -> str:
     root : Path, optional
         Package folder (default: this package).
     """
-    root = Path(__file__).resolve().parent if root is None else Path(root)
+    root = _ROOT if root is None else Path(root)
     h = hashlib.sha256()
     for p in kernel_sources(root):
         h.update(str(p.relative_to(root)).encode())
@@ -161,7 +168,7 @@ def _memo_source_hash(base: Path) -> str:
     start); its result is reused while no ``.py`` file of the package was added, removed,
     resized or touched since (any edit changes the modification time).
     """
-    root = Path(__file__).resolve().parent
+    root = _ROOT
     sig = _file_signature(root)
     memo = base / "source-hash.txt"
     try:

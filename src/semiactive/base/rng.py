@@ -27,7 +27,7 @@ import math
 import numba
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 __all__ = [
     "STATE_SIZE",

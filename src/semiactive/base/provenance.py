@@ -25,6 +25,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from semiactive.base import __version__
+
 __all__ = [
     "content_hash", "package_root", "same_provenance", "source_hash", "source_version",
     "spec_hash",
@@ -33,9 +35,7 @@ __all__ = [
 
 def package_root() -> Path:
     """Folder of the installed or checked-out ``semiactive`` package."""
-    import semiactive
-
-    return Path(semiactive.__file__).resolve().parent
+    return Path(__file__).resolve().parents[1]  # this module is semiactive/base/provenance.py
 
 
 @functools.lru_cache(maxsize=1)
@@ -85,9 +85,7 @@ def source_version() -> str:
     # The package must be tracked by that repository (not a venv inside some other checkout).
     tracked = _git(root, "ls-files", "--", "__init__.py")
     if not commit or not tracked or not tracked.strip():
-        import semiactive
-
-        return f"installed:{getattr(semiactive, '__version__', 'unknown')}"
+        return f"installed:{__version__}"
     commit = commit.strip()[:12]
     diff = _git(root, "diff", "HEAD", "--", ".") or ""
     untracked = _git(root, "ls-files", "--others", "--exclude-standard", "--", ".") or ""

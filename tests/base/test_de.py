@@ -1,4 +1,4 @@
-"""Tests of the compiled differential evolution (semiactive.control.de).
+"""Tests of the compiled differential evolution (semiactive.base.de).
 
 Global-search tests use F = 0.5-0.8 (F = 0.7 for Rosenbrock: with F = 0.5, CR = 0.9 and 30
 members, DE/rand/1/bin stagnates on a fair share of seeds, as scipy's rand1bin does too).  The
@@ -17,8 +17,9 @@ from pathlib import Path
 import numba
 import numpy as np
 import pytest
+from de_twin import de_minimize_full_reference, de_minimize_reference
 
-from semiactive.control.de import (
+from semiactive.base.de import (
     STOP_MAX_EVAL,
     STOP_MAX_GEN,
     STOP_MAX_TIME,
@@ -28,14 +29,12 @@ from semiactive.control.de import (
     de_minimize_fp,
     de_minimize_full,
     de_minimize_full_fp,
-    de_minimize_full_reference,
-    de_minimize_reference,
     de_workspace,
     differential_evolution,
     monotonic_time,
 )
-from semiactive.control.rng import rng_new
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+from semiactive.base.rng import rng_new
 
 POP = 30
 GAINS_OPT = np.array([1.2, 0.4, 0.05])  # optimum of the gain-like test objective
@@ -425,8 +424,8 @@ def test_inlined_caller_is_cached_across_processes() -> None:
     code = (
         f"import sys, warnings; sys.path.insert(0, {here!r}); warnings.simplefilter('error');"
         "import numpy as np, test_de as t;"
-        "from semiactive.control.rng import rng_new;"
-        "from semiactive.control.de import de_workspace;"
+        "from semiactive.base.rng import rng_new;"
+        "from semiactive.base.de import de_workspace;"
         "t.online_gains_jit_defaults(t.gains_data(), t.GAINS_HI.copy(), 1.0, t.GAINS_LO,"
         " t.GAINS_HI, rng_new(0), *de_workspace(30, 3));"
         "print(sum(t.online_gains_jit_defaults.stats.cache_hits.values()))"

@@ -2,8 +2,8 @@
 
 import re
 
+from semiactive.base import provenance
 from semiactive.io.results import read_metadata
-from semiactive.studies import provenance
 from semiactive.studies.paper import ROADS, RunSpec, controllers
 from semiactive.studies.runner import is_complete, run_path, run_study
 from semiactive.studies.tables import load_runs
@@ -34,7 +34,7 @@ def test_source_hash_is_the_same_for_a_copy_of_the_package_elsewhere(tmp_path):
     dst = tmp_path / "site" / "semiactive"
     shutil.copytree(provenance.package_root(), dst,
                     ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))  # fmt: skip
-    code = "from semiactive.studies.provenance import source_hash; print(source_hash())"
+    code = "from semiactive.base.provenance import source_hash; print(source_hash())"
     env = {"PYTHONPATH": str(dst.parent), "PATH": "/usr/bin:/bin", "NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True, cwd=tmp_path).stdout.strip()  # fmt: skip
