@@ -8,7 +8,7 @@ import os
 import platform
 from pathlib import Path
 
-from semiactive.bench import BENCHMARKS, run_benchmarks
+from semiactive.benchmarks.suite import BENCHMARKS, run_benchmarks
 from semiactive.io.atomic import atomic_write_text
 from semiactive.io.results import versions
 

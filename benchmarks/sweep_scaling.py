@@ -2,7 +2,7 @@
 
     python benchmarks/sweep_scaling.py --runs 200 --workers 2 --out sweep_bench.json
 
-See :mod:`semiactive.studies.sweep_bench` for what is measured.  Nothing is asserted: the
+See :mod:`semiactive.benchmarks.sweep` for what is measured.  Nothing is asserted: the
 figures are ratios measured in this invocation, printed and saved with the machine load.
 """
 
@@ -12,9 +12,9 @@ import argparse
 import json
 from pathlib import Path
 
+from semiactive.benchmarks.sweep import run
 from semiactive.io.atomic import atomic_write_text
 from semiactive.io.results import versions
-from semiactive.studies.sweep_bench import run
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""``semiactive warmup`` (semiactive.bench.warmup) and the bench table's rows.
+"""``semiactive warmup`` (semiactive.studies.warmup.warmup) and the bench table's rows.
 
 Nothing here times anything: the benchmarks' figures are measured by ``semiactive bench``.
 """
@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import os
 
-from semiactive.bench import _warmup_steps, summary_rows, warmup
+from semiactive.benchmarks.suite import summary_rows
 from semiactive.control.registry import EXAMPLE_SPECS
+from semiactive.studies.warmup import _warmup_steps, warmup
 
 
 def test_warmup_runs_every_step_in_worker_processes():

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 # scipy.linalg out of numba's start-up (base.numba_start).
 from semiactive.base import __version__, numba_cache, numba_start  # noqa: F401
 
+# Imports inside functions here: a branch imports what only it needs.
+
 numba_start.install()  # numba's first kernel without importing scipy.linalg
 
 if TYPE_CHECKING:  # pragma: no cover

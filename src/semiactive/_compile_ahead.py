@@ -23,6 +23,7 @@ seconds), or at once if it gets none, and is stopped when this process exits.
 from __future__ import annotations
 
 import atexit
+import importlib
 import os
 import pickle
 import subprocess
@@ -30,6 +31,11 @@ import sys
 from typing import Any
 
 import numpy as np
+
+from semiactive.base import numba_cache as _numba_cache
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba).
 
 # (module, function name, argument types) of one compilation; the types are numba types,
 # pickled to the helper (they are plain, picklable objects).
@@ -58,7 +64,6 @@ def enabled() -> bool:
         return False
     if usable_cores() < 2:
         return False
-    from semiactive.base import numba_cache as _numba_cache
 
     if _numba_cache.CACHE_DIR is None:
         return False
@@ -157,8 +162,6 @@ def _stop() -> None:
 
 
 def _compile(job: Job) -> None:
-    import importlib
-
     module, name, sig = job
     if (module, name) == _METRICS[:2]:
         _metrics_pass()
@@ -181,7 +184,6 @@ def _metrics_pass() -> None:
 
 
 def _main() -> None:  # pragma: no cover - runs in the helper process
-    import importlib
 
     for module in _MODULES:
         importlib.import_module(module)

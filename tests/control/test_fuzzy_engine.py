@@ -11,16 +11,15 @@ import pytest
 import skfuzzy as fuzz
 
 from semiactive.base.errors import ConfigError
+from semiactive.benchmarks.fuzzy import bench_fuzzy, skfuzzy_eval, skfuzzy_simulation
 from semiactive.control.fuzzy import (
     RULE_TABLE,
     FuzzySystem,
-    bench_fuzzy,
     eval_csv,
     export_builtin,
     fis_eval,
     paper_fuzzy_pid,
 )
-from semiactive.control.fuzzy.bench import skfuzzy_eval, skfuzzy_simulation
 from semiactive.control.fuzzy.engine import _grid_weights, _mf, membership
 
 KINDS = ("tri", "trap", "gauss")

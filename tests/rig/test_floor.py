@@ -4,8 +4,8 @@ import time
 
 import numpy as np
 
+from semiactive.benchmarks.floor import platform_floor
 from semiactive.rig import timing
-from semiactive.rig.floor import platform_floor
 
 
 def test_platform_floor_runs_a_bounded_loopback_loop():

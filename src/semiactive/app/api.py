@@ -35,6 +35,9 @@ from semiactive.app.paths import MAX_UPLOAD_BYTES, inside, save_upload
 from semiactive.app.runs import RunManager, json_safe
 from semiactive.base.errors import ConfigError, SemiactiveError
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
+
 
 def _error(exc: Exception, status: int = 422) -> JSONResponse:
     return JSONResponse({"detail": str(exc)}, status_code=status)

@@ -18,6 +18,9 @@ from typing import Any
 from semiactive.base.errors import ConfigError, SemiactiveError, SpecError
 from semiactive.base.spec import Spec
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba).
+
 _UNIT = re.compile(r"\[([^\]]+)\]\s*$")
 _PROBES = ("-1e12", "1e12", "-1")  # out-of-range values that make a validator name its range
 

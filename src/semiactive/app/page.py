@@ -23,9 +23,12 @@ from semiactive.app.options import (
     sensor_choices,
     vehicle_choices,
 )
-from semiactive.app.paths import MAX_UPLOAD_BYTES, save_upload
+from semiactive.app.paths import MAX_UPLOAD_BYTES, inside, save_upload
 from semiactive.app.runs import RunManager, RunRecord, json_safe
 from semiactive.base.errors import SemiactiveError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba); a branch imports what only it needs.
 
 #: Refresh period of the live plots [s] (20 Hz: margin over the 10 Hz target on a busy machine).
 REFRESH = 0.05
@@ -518,7 +521,6 @@ class Panel:
         self.past.update()
 
     def _overlay(self) -> None:
-        from semiactive.app.paths import inside
         from semiactive.io.results import read_table
 
         sel = [r["path"] for r in self.past.selected]

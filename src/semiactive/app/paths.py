@@ -5,7 +5,10 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from semiactive.base.errors import ConfigError
+from semiactive.base.errors import ConfigError, SemiactiveError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
 
 #: Largest accepted road upload [bytes] (a 10 min, 1 kHz t,road CSV is about 15 MB).
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
@@ -77,7 +80,6 @@ def save_upload(results: Path, filename: str, data: bytes) -> Path:
     ConfigError
         Too large, not text, or not a valid road file.
     """
-    from semiactive.base.errors import SemiactiveError
     from semiactive.io.atomic import atomic_write_bytes
     from semiactive.roads import parse_road
 

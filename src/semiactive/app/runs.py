@@ -16,7 +16,12 @@ API read incrementally.
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import signal
+import struct
+import subprocess
+import sys
 import threading
 import time
 import traceback
@@ -29,6 +34,10 @@ import numpy as np
 
 from semiactive.app.paths import output_stem
 from semiactive.base.errors import ConfigError, RunStopped, SemiactiveError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: llvmlite, matplotlib, numba, pydantic, scipy); a branch imports what only it
+# needs; optional dependencies (nidaqmx).
 
 #: Rows per second published to the page [Hz].
 TELEMETRY_RATE = 100.0
@@ -242,9 +251,6 @@ class RecTail:
 
     def read(self) -> np.ndarray | None:
         """New rows (n, len(columns)), or None before the header has been written."""
-        import json
-        import struct
-
         try:
             with open(self.path, "rb") as fh:
                 if not self.columns:
@@ -314,8 +320,6 @@ class RigBackend(Backend):
 
     def command(self, run: RunRecord, record: Path) -> list[str]:
         """The ``semiactive rig run`` command line of ``run``."""
-        import sys
-
         req, cfg = run.request, run.config
         return [sys.executable, "-m", "semiactive", "rig", "run", "--backend", self.spec,
                 "--rig", self.rig_of(req),
@@ -324,10 +328,6 @@ class RigBackend(Backend):
                 "--seed", str(cfg.seed), "--record", str(record), "--json"]  # fmt: skip
 
     def execute(self, run: RunRecord, publish: Callable[[Any], bool]) -> Any:
-        import json
-        import signal
-        import subprocess
-
         from semiactive.io.results import read_table
 
         record = run.stem.with_name(run.stem.name + ".h5")

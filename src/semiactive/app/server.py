@@ -7,6 +7,9 @@ from pathlib import Path
 from semiactive.app.runs import RunManager, default_backends
 from semiactive.app.security import TokenMiddleware, choose_token
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: fastapi, nicegui).
+
 
 def build(results: Path, token: str | None = None, rig: str = "paper-rig") -> RunManager:
     """Register the API, the page and (when ``token``) the token check on NiceGUI's app.

@@ -28,6 +28,9 @@ from typing import Any
 
 from semiactive.base.errors import ConfigError, SemiactiveError
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: distributed, pyarrow).
+
 #: Study text the page starts from (two controllers, two seeds, a short run: seconds).
 EXAMPLE_SWEEP = """\
 # A sweep: every combination of the [grid] lists, one row per run (docs/guide/sweeps.md).

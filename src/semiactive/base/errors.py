@@ -9,6 +9,7 @@ field, the offending value and the valid range, e.g.::
 
 from __future__ import annotations
 
+import errno
 import math
 from typing import Any
 
@@ -56,8 +57,6 @@ class OutputError(SemiactiveError, OSError):
 
 def os_reason(exc: OSError) -> str:
     """Short lower-case reason of an OS error (``permission denied``, ``disk full``, ...)."""
-    import errno
-
     names = {
         errno.EACCES: "permission denied", errno.EPERM: "permission denied",
         errno.EISDIR: "is a directory", errno.ENOSPC: "disk full (no space left on device)",

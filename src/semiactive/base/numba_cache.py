@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sys
 from pathlib import Path
 
 _PACKAGE = "semiactive"
@@ -196,8 +197,6 @@ def configure() -> Path | None:
     ``NUMBA_CACHE_DIR`` is kept as the base in ``SEMIACTIVE_NUMBA_BASE`` so child processes
     resolve the same folder.
     """
-    import sys
-
     base = os.environ.get("SEMIACTIVE_NUMBA_BASE") or os.environ.get("NUMBA_CACHE_DIR")
     if not base:
         xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")

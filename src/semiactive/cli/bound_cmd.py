@@ -9,6 +9,9 @@ from typing import Annotated, Any
 
 import typer
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba, pydantic); a branch imports what only it needs.
+
 Opt = typer.Option
 
 _KEYS = ("rms_body_acc_wk", "rms_susp_travel", "rms_tyre_load")

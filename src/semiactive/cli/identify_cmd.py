@@ -19,6 +19,9 @@ import typer
 
 from semiactive.base.errors import ConfigError
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba, rich, scipy).
+
 Opt = typer.Option
 
 __all__ = ["identify_command", "validate_command"]

@@ -16,7 +16,12 @@ from typing import Annotated, Any
 
 import typer
 
-from semiactive.base.errors import SemiactiveError
+from semiactive.base import numba_cache as _numba_cache
+from semiactive.base.errors import ConfigError, SemiactiveError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: concurrent, llvmlite, matplotlib, multiprocessing, numba, pandas, pydantic,
+# pydantic_core, rich, scipy); a branch imports what only it needs.
 
 app = typer.Typer(
     name="semiactive",
@@ -248,7 +253,6 @@ def road_cmd(
     """Sample a road profile zr(t) [m]."""
     import numpy as np
 
-    from semiactive.base.errors import ConfigError
     from semiactive.io.results import versions, write_table
     from semiactive.roads import parse_road
 
@@ -293,8 +297,7 @@ def bench_cmd(
     only: Annotated[list[str] | None, Opt(help="Run only these benchmarks (repeatable).")] = None,
 ) -> None:
     """Run the benchmark suite and print its figures (ratios measured in this process)."""
-    from semiactive.base.errors import ConfigError
-    from semiactive.bench import BENCHMARKS, run_benchmarks
+    from semiactive.benchmarks.suite import BENCHMARKS, run_benchmarks
 
     for name in only or []:
         if name not in BENCHMARKS:
@@ -306,7 +309,7 @@ def bench_cmd(
         from rich.console import Console
         from rich.table import Table
 
-        from semiactive.bench import summary_rows
+        from semiactive.benchmarks.suite import summary_rows
 
         table = Table(title="semiactive bench (ratios measured in this invocation)")
         for col, justify in (("figure", "left"), ("value", "right"), ("target", "right"),
@@ -321,7 +324,7 @@ def bench_cmd(
 @handle_errors
 def warmup_cmd() -> None:
     """Compile every kernel ahead of time (once per installed source version)."""
-    from semiactive.bench import warmup
+    from semiactive.studies.warmup import warmup
 
     t0 = time.perf_counter()
     warmup(progress=True)
@@ -330,8 +333,7 @@ def warmup_cmd() -> None:
 
 def _announce_compile(controller: object = "") -> None:
     """Say so on the terminal when the kernels are not in the cache yet (no silent pause)."""
-    from semiactive.base import numba_cache as _numba_cache
-    from semiactive.bench import (
+    from semiactive.studies.warmup import (
         COMPILE_ESTIMATE_DE_S,
         COMPILE_ESTIMATE_PASSIVE_S,
         COMPILE_ESTIMATE_S,
@@ -374,7 +376,6 @@ def reproduce_cmd(
     Only runs whose complete result file is missing under OUT/runs are simulated, so an
     interrupted study resumes where it stopped.
     """
-    from semiactive.base.errors import ConfigError
     from semiactive.studies.report import build_report
     from semiactive.studies.runner import run_study
 
@@ -393,7 +394,6 @@ def report_cmd(
     out: Annotated[Path, typer.Argument(help="Study folder written by `semiactive reproduce`.")],
 ) -> None:
     """Rebuild a study's tables, figures and report from its saved runs (no simulation)."""
-    from semiactive.base.errors import ConfigError
     from semiactive.studies.report import build_report
 
     if not (out / "runs").is_dir():

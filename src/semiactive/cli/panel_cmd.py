@@ -7,6 +7,9 @@ from typing import Annotated
 
 import typer
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs); a branch imports what only it needs.
+
 Opt = typer.Option
 
 

@@ -9,6 +9,9 @@ from typing import Annotated
 
 import typer
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: llvmlite, numba); circles (importing cli.main imports this module back).
+
 rig_app = typer.Typer(
     help="Quarter-car test rig: run experiments (virtual rig, NI-DAQmx, replay), reports.",
     no_args_is_help=True,
@@ -204,7 +207,7 @@ def bench_cmd(
     """Loop timing on the virtual rig over loopback (period error, misses, lost packets)."""
 
     def body() -> None:
-        from semiactive.rig.bench import kill9_figures, rig_bench
+        from semiactive.benchmarks.rig import kill9_figures, rig_bench
 
         if kill9:
             figs = kill9_figures(kill9, controller=controller, realtime=realtime)

@@ -9,6 +9,10 @@ from typing import Annotated
 
 import typer
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: concurrent, distributed, llvmlite, numba, pandas, pydantic, scipy); a branch
+# imports what only it needs.
+
 Opt = typer.Option
 
 

@@ -31,6 +31,10 @@ import numpy as np
 from semiactive.identification.data import DamperRecord
 from semiactive.models.damper import SpencerDamper
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: matplotlib, pandas); circles (importing identification.models imports this
+# module back).
+
 __all__ = ["ValidationResult", "validate", "error_metrics", "model_force"]
 
 

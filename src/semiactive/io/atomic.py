@@ -24,6 +24,8 @@ import stat
 from collections.abc import Iterator
 from pathlib import Path
 
+from semiactive.base.errors import OutputError, os_reason
+
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "TMP_MARKER"]
 
 #: Marker in the names of temporary files, ``.<name>.tmp-<random><suffix>``.
@@ -88,8 +90,6 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     pathlib.Path
         Temporary path to write to; the writer must close it before the block ends.
     """
-    from semiactive.base.errors import OutputError, os_reason
-
     target = Path(path)
     if target.is_dir():
         raise OutputError(str(path), "is a directory (give a file name)")

@@ -35,6 +35,13 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.base.errors import ConfigError
+from semiactive.io.atomic import atomic_path
+from semiactive.io.results import ResultFileError, _metadata_json
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: pandas, scipy).
+
 __all__ = ["MAT_STRUCT", "MAT_TABLES", "read_mat_tables", "write_mat_tables"]
 
 #: Name of the struct variable of a result ``.mat`` file.
@@ -115,8 +122,6 @@ def _savemat(tmp: Path, variables: dict[str, Any]) -> None:
 def _loadmat(path: Path, simplify: bool = True) -> dict[str, Any]:
     from scipy.io import loadmat
 
-    from semiactive.io.results import ResultFileError
-
     try:
         return loadmat(path, simplify_cells=simplify)
     except Exception as exc:  # noqa: BLE001 - scipy raises ValueError, OSError, TypeError, ...
@@ -157,8 +162,6 @@ def write_result_mat(
 
 def read_result_mat(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str], dict[str, Any]]:
     """Columns (with their dtypes), units and metadata of a file of :func:`write_result_mat`."""
-    from semiactive.io.results import ResultFileError
-
     data = _loadmat(path)
     s = data.get(MAT_STRUCT)
     if not isinstance(s, dict) or "layout_json" not in s or "metadata_json" not in s:
@@ -237,10 +240,6 @@ def write_mat_tables(
     pathlib.Path
         The path written.
     """
-    from semiactive.base.errors import ConfigError
-    from semiactive.io.atomic import atomic_path
-    from semiactive.io.results import _metadata_json
-
     out = Path(path)
     if out.suffix.lower() != ".mat":
         raise ConfigError("path", str(out), "a file ending in .mat")
@@ -274,8 +273,6 @@ def read_mat_tables(path: str | os.PathLike[str]) -> dict[str, Any]:
     numeric and boolean columns with their dtype and values, exactly; other columns as object
     columns of str and float (as written: booleans and None there read as 1.0 / 0.0 / NaN)."""
     import pandas as pd
-
-    from semiactive.io.results import ResultFileError
 
     p = Path(path)
     # Unsimplified: simplify_cells would squeeze a one-row cell to its element and an empty

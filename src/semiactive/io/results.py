@@ -39,11 +39,13 @@ csv without sidecar, which would read as a complete file stripped of its metadat
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import datetime as _dt
 import functools
 import hashlib
 import importlib.metadata
+import io
 import json
 import os
 import platform
@@ -55,6 +57,10 @@ import numpy as np
 
 from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.io.atomic import atomic_path, atomic_write_text
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: h5py, pandas, pyarrow); a branch imports what only it needs; optional
+# dependencies (h5py).
 
 __all__ = [
     "FORMAT",
@@ -319,8 +325,6 @@ def _write_csv(tmp: Path, columns: dict[str, np.ndarray]) -> None:
     # like %.17g but shorter) and is 10x faster than pandas' %-formatting (0.1 s against
     # 1 s for a 10 s run's 37 columns).  The header is written here, unquoted where the
     # names allow (Arrow quotes every header name).
-    import csv
-    import io
 
     import pyarrow as pa
     import pyarrow.csv as pacsv
@@ -621,7 +625,7 @@ def versions() -> dict[str, str | None]:
         files) and ``source_version`` (git commit or installed version), see
         :mod:`semiactive.base.provenance`; a package that is not installed maps to ``None``.
     """
-    from semiactive.base import __version__
+    from semiactive.base import __version__  # noqa: I001 - beside the provenance's
     from semiactive.base.provenance import source_hash, source_version
 
     return {

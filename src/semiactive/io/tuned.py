@@ -27,8 +27,11 @@ importing the studies that make them.
 from __future__ import annotations
 
 import os
+import tomllib
 from pathlib import Path
 from typing import Any
+
+from semiactive.base.errors import ConfigError
 
 #: Folder of the shipped tuning results (``tuned=NAME``).
 TUNED_DIR = Path(__file__).resolve().parents[1] / "studies" / "tuned"
@@ -53,8 +56,6 @@ def tuned_path(name_or_path: str | os.PathLike[str]) -> Path:
     ConfigError
         No such file or shipped name (the message lists the shipped names).
     """
-    from semiactive.base.errors import ConfigError
-
     text = str(name_or_path)
     p = Path(text) if text.lower().endswith(".toml") else TUNED_DIR / f"{text}.toml"
     if not p.is_file():
@@ -80,10 +81,6 @@ def load_tuned(name_or_path: str | os.PathLike[str]) -> dict[str, Any]:
     ConfigError
         Unknown name, missing file, or a TOML without a controller and its options.
     """
-    import tomllib
-
-    from semiactive.base.errors import ConfigError
-
     text = str(name_or_path)
     p = tuned_path(text)
     try:
@@ -136,8 +133,6 @@ def tuned_spec_options(controller: str, name_or_path: str) -> dict[str, str]:
     ConfigError
         The tuning is of another controller (and not one of :data:`COMPATIBLE`).
     """
-    from semiactive.base.errors import ConfigError
-
     t = load_tuned(name_or_path)
     ok = (controller, *COMPATIBLE.get(controller, ()))
     if t["controller"] not in ok:

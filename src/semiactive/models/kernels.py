@@ -38,7 +38,7 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive.base.layout import layout
+from semiactive.base.layout import layout, pack
 from semiactive.models.damper import DamperDp, DamperVh
 
 # Fast-math without the no-NaN/no-Inf assumptions, so divergence checks stay valid.
@@ -471,8 +471,6 @@ def pack_vehicle(ms: float, mu: float, ks: float, kt: float, c_visc: float, mr: 
     stroke, stop_k, stop_k3 : float
         Travel limit [m], linear [N/m] and cubic [N/m^3] stop stiffness.
     """
-    from semiactive.base.layout import pack
-
     m_e = float(dp[M_E]) if mr else 0.0
     return pack(
         VehicleVp, ms=ms, mu=mu, ks=ks, kt=kt, c_visc=c_visc, mr=1.0 if mr else 0.0,

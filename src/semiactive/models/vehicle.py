@@ -33,6 +33,9 @@ from typing import Any, ClassVar
 
 from semiactive.base.errors import ConfigError, check_positive
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
+
 G_STANDARD = 9.80665
 """Standard gravity [m/s^2]."""
 

@@ -10,7 +10,7 @@
 * :mod:`semiactive.rig.backends`, :mod:`semiactive.rig.nidaqmx_backend` -- UDP endpoints,
   replay, NI-DAQmx.
 * :mod:`semiactive.rig.recording` -- crash-safe recording and its conversion to results.
-* :mod:`semiactive.rig.report`, :mod:`semiactive.rig.bench` -- Table 9 beside ``simulate``;
+* :mod:`semiactive.rig.report`, :mod:`semiactive.benchmarks.rig` -- Table 9 beside ``simulate``;
   loop timing.
 * :mod:`semiactive.rig.sensing_adapter` -- the one place the rig uses
   :mod:`semiactive.sensing`.

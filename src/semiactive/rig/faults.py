@@ -20,6 +20,9 @@ from dataclasses import dataclass
 
 from semiactive.base.errors import ConfigError, check_range
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
+
 FAULT_KEYS = ("drop", "nan", "stuck", "delay", "seed")
 
 

@@ -43,7 +43,10 @@ from typing import Any
 import numpy as np
 
 from semiactive.base.errors import ConfigError
+from semiactive.rig import protocol as W
 from semiactive.rig.backends import Backend, RigConnectionError
+
+# Imports inside functions here: optional dependencies (nidaqmx).
 
 LATE_READ, LATE_WRITE, MISSED_CLOCK = -209800, -209801, -209802
 
@@ -234,8 +237,6 @@ class NidaqmxBackend(Backend):
 
     def write(self, damper_cmd: float, valve: int, flags: int, host_state: int) -> None:
         """Driver command on the AO (HWTSP), valve on the DO when it changes, watchdog reset."""
-        from semiactive.rig import protocol as W
-
         if flags & (W.CMD_STOP | W.CMD_ESTOP):
             damper_cmd, valve = self.cfg.driver.command_min, 0
         try:

@@ -34,6 +34,8 @@ from semiactive.models.vehicle import G_STANDARD
 from semiactive.rig.sensing_adapter import Ch
 from semiactive.simulation import kernels as K
 
+# Imports inside functions here: a short local alias.
+
 #: Shaker and driver state: plate position [m], velocity [m/s], gauge pressure [Pa],
 #: damper model input after the driver lag [V].
 ShakerState = layout("ShakerState", x=1, v=1, p=1, u=1)

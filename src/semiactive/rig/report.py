@@ -25,6 +25,9 @@ import numpy as np
 
 from semiactive.base.errors import ConfigError
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: matplotlib, numba, pandas, scipy).
+
 
 def _rms(t: np.ndarray, x: np.ndarray, settle: float) -> float:
     sel = (t >= settle) & np.isfinite(x)

@@ -7,6 +7,8 @@ loop and, through it, the controller registry (an import cycle otherwise).
 
 from typing import Any
 
+# Imports inside functions here: a branch imports what only it needs.
+
 _LAZY = {
     "Plant": "semiactive.simulation.closed_loop",
     "resolve": "semiactive.simulation.closed_loop",

@@ -50,6 +50,9 @@ from semiactive.base.errors import ConfigError, check_positive
 from semiactive.models.kernels import N_STATE, ZS, ZU
 from semiactive.simulation.config import SimulationConfig
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: llvmlite, matplotlib, pandas, scipy); a branch imports what only it needs.
+
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
     from matplotlib.figure import Figure

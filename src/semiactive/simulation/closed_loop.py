@@ -81,7 +81,7 @@ def run(
         ``progress(span)`` called after every ``chunk`` control steps with a :class:`Span`
         (steps done, output rows and controller log filled so far, the span's controller
         step times).  Returning ``False`` stops the run
-        (:class:`~semiactive.base.errors.RunStopped`).  The loop runs the same kernel in spans,
+        (:class:`~semiactive.errors.RunStopped`).  The loop runs the same kernel in spans,
         so the result is bit-identical to a run without ``progress``.
     chunk : int
         Control steps between two ``progress`` calls (>= 1).

@@ -8,7 +8,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from semiactive.base.errors import ConfigError
+from semiactive.models.kernels import MAX_SPLIT
 from semiactive.simulation import kernels as K
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: matplotlib, pandas, scipy).
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -33,7 +38,6 @@ def capped_warning(metrics: dict[str, Any]) -> str | None:
     n = int(metrics.get("capped_steps") or 0)
     if n <= 0:
         return None
-    from semiactive.models.kernels import MAX_SPLIT
 
     return (f"warning: {n} integration steps hit the sub-step cap MAX_SPLIT = {MAX_SPLIT}: z "
             "moved further than the accuracy rule allows; use a smaller --dt")  # fmt: skip
@@ -212,8 +216,6 @@ class SimulationResult:
         ConfigError
             If ``path`` does not end in ``.mat`` (field ``path``).
         """
-        from semiactive.base.errors import ConfigError
-
         if Path(path).suffix.lower() != ".mat":
             raise ConfigError("path", str(path), "a file ending in .mat")
         return self.save(path, extra_metadata)

@@ -31,6 +31,9 @@ from scipy import stats
 
 from semiactive.base.errors import ConfigError
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: distributed, matplotlib).
+
 __all__ = ["DEFAULT_METRICS", "compare", "holm", "paired_stats", "rank_biserial", "write_compare"]
 
 DEFAULT_METRICS = ("rms_body_acc", "rms_body_acc_wk", "rms_susp_travel", "rms_tyre_load")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,9 @@ import pandas as pd
 from scipy import stats
 
 from semiactive.base.errors import ConfigError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: distributed, matplotlib, numba, pydantic).
 
 __all__ = ["Front", "MapRows", "control_map", "passive_fronts", "pair_rows"]
 
@@ -276,8 +280,6 @@ def compute_bounds(rows: pd.DataFrame, folder: Any, *,
         All bound points: the pair columns, ``kind`` (``semi-active`` / ``active-lq``),
         ``w_travel`` and the three metrics.
     """
-    from pathlib import Path
-
     from semiactive.io.atomic import atomic_path
     from semiactive.simulation.bound import DEFAULT_ITERATIONS, bound_front
 
@@ -390,8 +392,6 @@ def write_map(folder: Any, *, by: tuple[str, ...] = ("road", "damper", "sensors"
 
     Reads ``FOLDER/runs.parquet`` and, where present, ``FOLDER/bounds.parquet``.
     """
-    from pathlib import Path
-
     from semiactive.io.atomic import atomic_path, atomic_write_text
     from semiactive.studies.sweep import load_rows
 

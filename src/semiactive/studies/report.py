@@ -41,11 +41,15 @@ from semiactive.studies.paper import (
     PAPER_TABLE8,
     PHYSICAL_VEHICLE,
     ROADS,
+    SENSING_SET,
+    SENSING_SUFFIX,
     TUNED_RANGES,
     RunSpec,
     controllers,
 )
 from semiactive.studies.tuning import TUNING_ROAD, TUNING_SEEDS
+
+# Imports inside functions here: a branch imports what only it needs.
 
 __all__ = ["build_report", "simulate_command"]
 
@@ -871,8 +875,6 @@ def _acc_objective(doc: _Doc, d: _Data) -> None:
 
 def _sensing(doc: _Doc, d: _Data) -> None:
     """The sensing block: what each controller loses to realistic (``car``) sensors."""
-    from semiactive.studies.paper import SENSING_SET, SENSING_SUFFIX
-
     df = d.df[d.df.vehicle == "paper-sim"]
     if "sensors" not in df or not (df.sensors == SENSING_SET).any():
         return

@@ -24,10 +24,14 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.base import numba_cache as _numba_cache
 from semiactive.base.provenance import same_provenance, source_hash
 from semiactive.io.atomic import atomic_write_text
-from semiactive.io.results import read_metadata, versions
+from semiactive.io.results import read_metadata, versions, write_table
 from semiactive.studies.paper import RunSpec, StudySettings, figure_series, paper_study
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: llvmlite, numba, rich).
 
 RUNS = "runs"
 STUDY_FILE = "study.json"
@@ -68,8 +72,6 @@ def save_run(
     The metrics are those of ``result``, computed from the full-precision run before any
     column is dropped or rounded.
     """
-    from semiactive.io.results import write_table
-
     extra = {"study_run": spec.to_dict(), "source_hash": source}
     if keep_series:
         return result.save(path, extra_metadata={**extra, "series": SERIES_ALL})
@@ -100,10 +102,9 @@ def _run_one(
 def _warm_up() -> None:
     # Compile (or load) the kernels once before the workers start, so each worker only
     # loads them from the on-disk cache; on a cold cache the controllers compile side by
-    # side in worker processes (semiactive.bench.warmup).
+    # side in worker processes (semiactive.studies.warmup.warmup).
     # A warm cache loads in this process (worker processes would cost their start-up).
-    from semiactive.base import numba_cache as _numba_cache
-    from semiactive.bench import warmup
+    from semiactive.studies.warmup import warmup
 
     specs = ("fuzzy-de-pid", "fuzzy-pid", "passive", "constant:voltage=1", "skyhook")
     warmup(progress=False, steps=[f"simulate --controller {c}" for c in specs],

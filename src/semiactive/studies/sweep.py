@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import itertools
+import json
 import math
 import os
 import time
@@ -64,10 +65,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from semiactive.base.errors import ConfigError
 from semiactive.base.provenance import canonical_json, content_hash, source_hash, spec_hash
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: concurrent, llvmlite, numba, pandas, pyarrow, pydantic, rich); a branch
+# imports what only it needs; optional dependencies (dask_jobqueue).
 
 __all__ = [
     "Study",
@@ -672,8 +678,6 @@ def _write_chunk(out: Path, key: str, rows: list[dict[str, Any]]) -> Path:
 
 
 def _manifest(out: Path) -> dict[str, Any] | None:
-    import json
-
     p = out / MANIFEST
     if not p.is_file():
         return None
@@ -746,8 +750,6 @@ def _slurm_kwargs(study: Study) -> dict[str, Any]:
 
 @contextmanager
 def _client(scheduler: str, workers: int | None, study: Study) -> Iterator[Any]:
-    from distributed import Client, LocalCluster
-
     if scheduler == "local":
         n = max(1, int(workers or os.cpu_count() or 1))
         # Processes with one thread each: the kernels hold the GIL; loopback only.
@@ -810,8 +812,6 @@ def run_sweep(
         ``total``, ``simulated``, ``reused``, ``failed`` (rows with an error), ``tasks``,
         ``wall_s``, ``source_hash`` and ``runs_file``.
     """
-    import json
-
     from semiactive.io.atomic import atomic_write_text
     from semiactive.io.results import versions
 
@@ -850,7 +850,6 @@ def run_sweep(
 
 def _execute(client: Any, out: Path, tasks: list[list[SweepRun]], specs: list[str], src: str,
              retries: int, progress: bool) -> None:  # fmt: skip
-    from distributed import as_completed
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,

@@ -9,6 +9,7 @@ differences" claim has to be tested.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -16,8 +17,12 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from semiactive.io.atomic import atomic_write_text
 from semiactive.io.results import read_metadata
 from semiactive.studies.paper import PAPER_TABLE7, PAPER_TABLE8, PHYSICAL_VEHICLE, RunSpec
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
 
 METRIC_COLUMNS = ("rms_body_acc", "rms_body_acc_wk", "vdv_wk", "rms_susp_travel",
                   "peak_susp_travel", "rms_tyre_load", "tyre_load_ratio", "max_tyre_load_ratio")  # fmt: skip
@@ -25,7 +30,6 @@ METRIC_COLUMNS = ("rms_body_acc", "rms_body_acc_wk", "vdv_wk", "rms_susp_travel"
 
 def _manifest_runs(out: Path) -> list[dict] | None:
     # study.json lists the runs of the study last started in this folder (its manifest).
-    import json
 
     p = out / "study.json"
     if not p.is_file():
@@ -67,8 +71,6 @@ def load_runs(out: str | Path) -> pd.DataFrame:
 
 def json_key(spec: dict) -> str:
     """Canonical text of a run spec (dict equality as a hashable key)."""
-    import json
-
     return json.dumps(spec, sort_keys=True)
 
 
@@ -237,7 +239,6 @@ def write_tables(out: str | Path, df: pd.DataFrame | None = None) -> dict[str, P
     all of them to ``tables.mat`` for MATLAB (:func:`write_mat`)."""
     out = Path(out)
     df = load_runs(out) if df is None else df
-    from semiactive.io.atomic import atomic_write_text
 
     tables = {
         "table7.csv": table7(df, "paper-sim"),

@@ -86,9 +86,16 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from semiactive.base.errors import ConfigError, SemiactiveError, SimulationDiverged
+from semiactive.base.spec import parse_spec
+from semiactive.control.registry import CONTROLLERS, parse_controller, with_tuned
+from semiactive.io.atomic import atomic_write_text
+from semiactive.io.results import versions
 from semiactive.io.tuned import TUNED_DIR, load_tuned  # noqa: F401  (re-exported)
 from semiactive.simulation.batch import simulate_batch
 from semiactive.simulation.config import SimulationConfig
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: tomli_w).
 
 TUNING_ROAD = "iso8608:class=D,speed=15"
 TUNING_SEEDS = (101, 102)
@@ -435,9 +442,6 @@ def resolve_controller(controller: str, params: Any = None) -> tuple[str, dict[s
     ConfigError
         No parameters, a parameter twice or an option the controller rejects at a bound.
     """
-    from semiactive.base.spec import parse_spec
-    from semiactive.control.registry import CONTROLLERS, parse_controller, with_tuned
-
     spec = parse_spec(controller)
     if spec.name not in CONTROLLERS:
         parse_controller(controller)  # the registry's one-line error
@@ -515,7 +519,6 @@ def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = 
         ``source_hash``, ``wall_s``.
     """
     from semiactive.base.provenance import source_hash
-    from semiactive.control.registry import parse_controller
 
     if maxiter < 1:
         raise ConfigError("maxiter", maxiter, ">= 1")
@@ -614,8 +617,6 @@ def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = 
 
 def _default_x0(spec: str, opts: dict[str, str], ps: tuple[TuneParam, ...]) -> list[float]:
     """Optimiser coordinates of the default options (``start_default``)."""
-    from semiactive.control.registry import parse_controller
-
     cfg = parse_controller(spec).config()
     x0 = []
     for p in ps:
@@ -681,8 +682,6 @@ def save_tuned(
     import tomli_w
 
     from semiactive.base.provenance import source_hash
-    from semiactive.io.atomic import atomic_write_text
-    from semiactive.io.results import versions
 
     p = Path(path)
     doc = {

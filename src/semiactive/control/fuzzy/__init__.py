@@ -3,13 +3,13 @@
 A fuzzy system is JSON data (:mod:`.schema`), evaluated by a numba kernel with a plain numpy
 reference (:mod:`.engine`); the paper's gain scheduler is :func:`paper_fuzzy_pid`.
 
-CLI helpers: :func:`export_builtin` (write the built-in system as JSON), :func:`eval_csv`
-(evaluate a JSON system on a CSV of points) and :func:`bench_fuzzy` (kernel vs scikit-fuzzy).
+CLI helpers: :func:`export_builtin` (write the built-in system as JSON) and :func:`eval_csv`
+(evaluate a JSON system on a CSV of points); the kernel against scikit-fuzzy:
+:func:`semiactive.benchmarks.fuzzy.bench_fuzzy`.
 """
 
 from __future__ import annotations
 
-from .bench import bench_fuzzy
 from .engine import FuzzySystem, eval_csv, fis_eval, fis_eval_batch
 from .paper import RULE_TABLE, export_builtin, paper_fuzzy_pid
 from .schema import FisSpec, validate_fis
@@ -18,7 +18,6 @@ __all__ = [
     "RULE_TABLE",
     "FisSpec",
     "FuzzySystem",
-    "bench_fuzzy",
     "eval_csv",
     "export_builtin",
     "fis_eval",

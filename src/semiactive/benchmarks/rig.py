@@ -9,16 +9,26 @@ ratio to the period, deadline misses (count and fraction), lost packets, the con
 step time, the ratio of the controller's p99 period error to the reference's, and the RMS
 body-acceleration ratio rig/simulate.  The machine's load average is printed as context
 (it feeds no figure).  First of all it measures the machine's own floor for a loop of
-this shape (:func:`semiactive.rig.floor.platform_floor`) and reports each loop's p99 period
+this shape (:func:`semiactive.benchmarks.floor.platform_floor`) and reports each loop's p99 period
 error over that floor.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: llvmlite, numba).
 
 
 def _loop_figures(res: Any, period: float) -> dict[str, Any]:
@@ -59,9 +69,9 @@ def rig_bench(duration: float = 60.0, controller: str = "fuzzy-de-pid",
     cfg = RigConfig.from_toml_text(PAPER_RIG_TOML)
     out: dict[str, Any] = {"duration_s": duration, "controller": controller, "realtime": realtime,
                            "machine": {"cpus": os.cpu_count(), "loadavg_start": load0}}  # fmt: skip
-    from semiactive.rig.floor import platform_floor
+    from semiactive.benchmarks.floor import platform_floor
 
-    # The machine's own floor for a loop of this shape (rig.floor): what the OS costs alone.
+    # The machine's own floor for a loop of this shape (benchmarks.floor): what the OS costs alone.
     out["platform_floor"] = platform_floor(min(duration, 10.0), cfg.period)
     for name, ctrl in (("reference_passive", "passive"), ("controller", controller)):
         res = run_rig(cfg, UdpBackend(spawn=True, rig_toml=PAPER_RIG_TOML, realtime=realtime),
@@ -105,14 +115,6 @@ def kill9_figures(trials: int = 3, controller: str = "fuzzy-de-pid", realtime: b
     ``safe_state`` event (``since_last_command_ms``) and the ticks the runtime answered
     that its recording lacks.  Loopback only; every process is ended.
     """
-    import json
-    import signal
-    import subprocess
-    import sys
-    import tempfile
-    import time
-    from pathlib import Path
-
     from semiactive.rig.config import PAPER_RIG_TOML
     from semiactive.rig.recording import companion_path, read_recording
 

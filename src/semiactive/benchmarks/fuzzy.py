@@ -1,4 +1,5 @@
-"""Speed of the compiled fuzzy kernel against scikit-fuzzy, and the scikit-fuzzy translation.
+"""Fuzzy benchmark of ``semiactive bench`` (``fuzzy``): the compiled fuzzy kernel against
+scikit-fuzzy, and the scikit-fuzzy translation of a system (also the tests' reference).
 
 scikit-fuzzy is a test dependency only; it is imported when a function here needs it.
 """
@@ -12,7 +13,11 @@ from typing import Any
 import numba
 import numpy as np
 
-from .engine import FuzzySystem, fis_eval
+from semiactive.control.fuzzy.engine import FuzzySystem, fis_eval
+from semiactive.control.fuzzy.paper import paper_fuzzy_pid
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: skfuzzy).
 
 __all__ = ["bench_fuzzy", "skfuzzy_eval", "skfuzzy_simulation"]
 
@@ -112,7 +117,7 @@ def bench_fuzzy(
     n_skfuzzy : int
         Evaluations with ``ControlSystemSimulation.compute()``.
     system : FuzzySystem, optional
-        System to time; default the paper's (:func:`.paper.paper_fuzzy_pid`).
+        System to time; default the paper's (:func:`~semiactive.control.fuzzy.paper_fuzzy_pid`).
     seed : int
         Seed of the uniform random points over the input ranges.
 
@@ -123,8 +128,6 @@ def bench_fuzzy(
         (skfuzzy_s / kernel_s), ``n``, ``n_skfuzzy``.
     """
     if system is None:
-        from .paper import paper_fuzzy_pid
-
         system = paper_fuzzy_pid()
     rng = np.random.default_rng(seed)
     rg = system.input_ranges
@@ -147,3 +150,11 @@ def bench_fuzzy(
         "n": float(n),
         "n_skfuzzy": float(n_skfuzzy),
     }
+
+
+def bench_fuzzy_engine(quick: bool) -> dict[str, Any]:
+    """Compiled fuzzy inference against scikit-fuzzy's ControlSystemSimulation.compute()."""
+    try:
+        return bench_fuzzy(n=50_000 if quick else 200_000, n_skfuzzy=50 if quick else 300)
+    except ImportError as exc:
+        return {"skipped": f"scikit-fuzzy not installed ({exc})"}

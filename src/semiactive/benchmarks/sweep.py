@@ -19,8 +19,11 @@ Measured as ratios within one invocation (``benchmarks/sweep_scaling.py``):
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
+
+from distributed import Client, LocalCluster, wait
 
 from semiactive.studies import sweep as S
 
@@ -52,8 +55,6 @@ def _noop(i: int) -> int:
 
 
 def _measure(n_workers: int, tasks: list, src: str, specs: list[str]) -> dict[str, float]:
-    from distributed import Client, LocalCluster, wait
-
     loop = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
     with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                       host="127.0.0.1", dashboard_address=None, scheduler_kwargs=loop,
@@ -94,8 +95,6 @@ def _measure(n_workers: int, tasks: list, src: str, specs: list[str]) -> dict[st
 def run(n_runs: int = 200, duration: float = 10.0, workers: int = 2,
         task_seconds: float = S.DEFAULT_TASK_SECONDS) -> dict[str, Any]:  # fmt: skip
     """Measure 1 and ``workers`` local workers on the same sweep; returns the figures."""
-    import os
-
     st = bench_study(n_runs, duration)
     src = S.source_hash()
     runs = st.runs(src)

@@ -11,6 +11,9 @@ from typing import Any
 
 import numpy as np
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: concurrent, llvmlite, numba, pydantic).
+
 ROAD = "iso8608:class=C,speed=20"
 TARGETS = {"body_vel": 0.10, "body_disp": 0.15, "wheel_vel": 0.15}
 STUDY_CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook", "groundhook")
