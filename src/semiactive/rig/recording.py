@@ -39,13 +39,14 @@ from typing import Any
 import numpy as np
 
 # The format and its readers live in the io layer (read_table reads .rec files without the
-# rig); companion_path and read_recording stay importable from here for the rig's modules.
+# rig); the readers the rig's modules use stay importable from here.
 from semiactive.io.recording import (  # noqa: F401
     FORMAT,
     MAGIC,
     companion_path,
     read_as_result,
     read_recording,
+    to_result_table,
 )
 from semiactive.io.results import write_table
 
