@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from semiactive import simulate
+from semiactive.base.errors import ConfigError
 from semiactive.control.base import Controller
-from semiactive.errors import ConfigError
 from semiactive.sensing.channels import SensorSet
 
 ROAD = "iso8608:class=C,speed=20"

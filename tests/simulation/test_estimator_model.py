@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from semiactive import simulate
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 from semiactive.models import QuarterCar
 
 KW = dict(controller="skyhook", road="iso8608:class=C,speed=20", duration=3.0, seed=1,

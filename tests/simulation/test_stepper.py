@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.base import Controller
-from semiactive.errors import ConfigError
 from semiactive.simulation import simulate
 from semiactive.simulation.assembly import plan, prepare
 from semiactive.simulation.config import SimulationConfig

@@ -33,7 +33,10 @@ from fastapi.responses import FileResponse, JSONResponse
 
 from semiactive.app.paths import MAX_UPLOAD_BYTES, inside, save_upload
 from semiactive.app.runs import RunManager, json_safe
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
 
 
 def _error(exc: Exception, status: int = 422) -> JSONResponse:

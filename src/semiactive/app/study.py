@@ -26,7 +26,10 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: distributed, pyarrow).
 
 #: Study text the page starts from (two controllers, two seeds, a short run: seconds).
 EXAMPLE_SWEEP = """\

@@ -9,6 +9,9 @@ from typing import Annotated, Any
 
 import typer
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba, pydantic); a branch imports what only it needs.
+
 Opt = typer.Option
 
 _KEYS = ("rms_body_acc_wk", "rms_susp_travel", "rms_tyre_load")
@@ -72,8 +75,8 @@ def bound_command(
 ) -> None:
     """Clairvoyant bound of a run: the best semi-active command sequence found (replayed) and the
     active-suspension LQ optimum."""
+    from semiactive.base.errors import ConfigError
     from semiactive.cli.main import _check_out_suffix, _json_default, print_metrics
-    from semiactive.errors import ConfigError
     from semiactive.simulation import SimulationConfig
     from semiactive.simulation.bound import bound, bound_front
 

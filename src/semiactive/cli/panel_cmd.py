@@ -7,6 +7,9 @@ from typing import Annotated
 
 import typer
 
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs); a branch imports what only it needs.
+
 Opt = typer.Option
 
 
@@ -27,7 +30,7 @@ def panel_command(
     ] = "paper-rig",
 ) -> None:
     """Serve the control panel: run simulations, watch live plots, compare runs, run studies."""
-    from semiactive.errors import ConfigError
+    from semiactive.base.errors import ConfigError
 
     if not 0 < port < 65536:
         raise ConfigError("port", port, "1..65535")

@@ -26,7 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: pandas).
 
 __all__ = [
     "DamperRecord",

@@ -44,7 +44,7 @@ import numba
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.identification.data import DamperRecord
 from semiactive.identification.models import (
     DEFAULT_MODEL,
@@ -57,6 +57,10 @@ from semiactive.identification.models import (
 from semiactive.models.damper import PARAM_NAMES, DamperDp, SpencerDamper
 from semiactive.models.kernels import advance_inputs, dp_row, simulate_damper_kernel
 from semiactive.simulation.integrators import max_default_step
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: tomli_w); circles (importing identification.validate imports this module
+# back).
 
 __all__ = [
     "FitSettings",

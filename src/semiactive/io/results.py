@@ -39,11 +39,13 @@ csv without sidecar, which would read as a complete file stripped of its metadat
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import datetime as _dt
 import functools
 import hashlib
 import importlib.metadata
+import io
 import json
 import os
 import platform
@@ -53,8 +55,12 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.io.atomic import atomic_path, atomic_write_text
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: h5py, pandas, pyarrow); a branch imports what only it needs; optional
+# dependencies (h5py).
 
 __all__ = [
     "FORMAT",
@@ -76,7 +82,7 @@ SUFFIXES = (".h5", ".hdf5", ".csv", ".parquet", ".mat")
 _VALID_SUFFIXES = "one of .h5, .hdf5, .csv, .parquet, .mat"
 
 #: Suffixes :func:`read_table` also reads: ``.rec`` is the rig's streamed companion file
-#: (:mod:`semiactive.rig.recording`), complete or cut short by a crash; it is never written
+#: (:mod:`semiactive.io.recording`), complete or cut short by a crash; it is never written
 #: by :func:`write_table`.
 RECORDING_SUFFIX = ".rec"
 READ_SUFFIXES = SUFFIXES + (RECORDING_SUFFIX,)
@@ -319,8 +325,6 @@ def _write_csv(tmp: Path, columns: dict[str, np.ndarray]) -> None:
     # like %.17g but shorter) and is 10x faster than pandas' %-formatting (0.1 s against
     # 1 s for a 10 s run's 37 columns).  The header is written here, unquoted where the
     # names allow (Arrow quotes every header name).
-    import csv
-    import io
 
     import pyarrow as pa
     import pyarrow.csv as pacsv
@@ -578,7 +582,7 @@ def read_table(path: str | os.PathLike[str]) -> ResultTable:
     if p.suffix.lower() == RECORDING_SUFFIX:
         # The rig's companion file (also one cut by kill -9): converted on the fly by the
         # rig's own reader, the same conversion as ``semiactive rig recover``.
-        from semiactive.rig.recording import read_as_result
+        from semiactive.io.recording import read_as_result  # a circle: it builds on ResultTable
 
         return read_as_result(p)
     if p.suffix.lower() not in SUFFIXES:
@@ -619,17 +623,17 @@ def versions() -> dict[str, str | None]:
         Keys ``python``, ``numpy``, ``scipy``, ``numba``, ``semiactive``, ``platform``,
         and the source that made the result: ``source_hash`` (identity of the package's
         files) and ``source_version`` (git commit or installed version), see
-        :mod:`semiactive.studies.provenance`; a package that is not installed maps to ``None``.
+        :mod:`semiactive.base.provenance`; a package that is not installed maps to ``None``.
     """
-    import semiactive
-    from semiactive.studies.provenance import source_hash, source_version
+    from semiactive.base import __version__  # noqa: I001 - beside the provenance's
+    from semiactive.base.provenance import source_hash, source_version
 
     return {
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": _dist_version("scipy"),
         "numba": _dist_version("numba"),
-        "semiactive": semiactive.__version__,
+        "semiactive": __version__,
         "platform": platform.platform(),
         "source_hash": source_hash(),
         "source_version": source_version(),

@@ -29,9 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError, SemiactiveError
+from semiactive.base.errors import ConfigError, SemiactiveError
 from semiactive.rig import protocol as W
 from semiactive.rig import timing
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: numba); a branch imports what only it needs.
 
 
 class RigConnectionError(SemiactiveError):

@@ -18,7 +18,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from semiactive.errors import ConfigError, check_range
+from semiactive.base.errors import ConfigError, check_range
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs).
 
 FAULT_KEYS = ("drop", "nan", "stuck", "delay", "seed")
 

@@ -27,13 +27,15 @@ import math
 import numba
 import numpy as np
 
-from semiactive._layout import layout, pack
+from semiactive.base.layout import layout, pack
 from semiactive.control import measurements as M
 from semiactive.models.kernels import KT, N_STATE, VS, VU, ZS, ZU, U, ros2_step
 from semiactive.models.vehicle import G_STANDARD
 from semiactive.rig.protocol import Truth
 from semiactive.rig.sensing_adapter import Ch
 from semiactive.simulation import kernels as K
+
+# Imports inside functions here: a short local alias.
 
 #: Shaker and driver state: plate position [m], velocity [m/s], gauge pressure [Pa],
 #: damper model input after the driver lag [V].

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semiactive._layout import layout, names
+from semiactive.base.layout import layout, names
 
 MAGIC = 0x5341  # "SA" read as a little-endian u16 (bytes 0x41 0x53)
 VERSION = 1

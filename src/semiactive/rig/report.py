@@ -23,7 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: matplotlib, numba, pandas, scipy).
 
 
 def _rms(t: np.ndarray, x: np.ndarray, settle: float) -> float:

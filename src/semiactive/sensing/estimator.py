@@ -61,13 +61,16 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from semiactive._layout import block, layout, pack
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+from semiactive.base.layout import block, layout, pack
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import K1, N_DP, N_DP_VH, damper_ros2_step, spencer_rates
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads.iso8608 import iso8608_gd0
 from semiactive.sensing.channels import Ch, SensorSet
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: scipy); a branch imports what only it needs.
 
 N00 = 0.011  # [cycles/m] corner of the ISO 8608 filter form (REFERENCE section 4)
 N0 = 0.1  # [cycles/m] reference spatial frequency

@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.base.errors import ConfigError
 from semiactive.control.base import CompiledController, ControlContext, Controller
-from semiactive.errors import ConfigError
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads.profiles import elevation_on_grid

@@ -21,12 +21,12 @@ from typing import Any
 import numba
 import numpy as np
 
+from semiactive.base.clock import tick_seconds
+from semiactive.base.errors import ConfigError, SimulationDiverged
 from semiactive.control.kinds import Kind
-from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import dp_row
 from semiactive.simulation import kernels as K
 from semiactive.simulation.assembly import RunPlan, plan, prepare
-from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.plant import STATE_NAMES
 from semiactive.simulation.result import SimulationResult

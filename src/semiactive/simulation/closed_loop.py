@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 
 from semiactive import _compile_ahead as compile_ahead
-from semiactive.errors import ConfigError, RunStopped, SimulationDiverged
+from semiactive.base.clock import tick_seconds
+from semiactive.base.errors import ConfigError, RunStopped, SimulationDiverged
 from semiactive.simulation import kernels as K
 from semiactive.simulation.assembly import RunPlan, prepare
-from semiactive.simulation.clock import tick_seconds
 from semiactive.simulation.config import SimulationConfig
 from semiactive.simulation.plant import STATE_NAMES
 from semiactive.simulation.result import SimulationResult

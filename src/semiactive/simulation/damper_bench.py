@@ -14,11 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from semiactive._spec import parse_spec
-from semiactive.errors import ConfigError, SimulationDiverged, SpecError
+from semiactive.base.errors import ConfigError, SimulationDiverged, SpecError
+from semiactive.base.spec import parse_spec
 from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import simulate_damper_kernel
 from semiactive.simulation.integrators import max_default_step
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: pandas); a branch imports what only it needs.
 
 DAMPER_COLUMNS = ("t", "displacement", "velocity", "voltage", "force")
 DAMPER_UNITS = {"t": "s", "displacement": "m", "velocity": "m/s", "voltage": "V", "force": "N"}

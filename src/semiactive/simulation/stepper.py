@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from semiactive.base.errors import ConfigError, SimulationDiverged
 from semiactive.control.measurements import N_MEAS, Measurement
-from semiactive.errors import ConfigError, SimulationDiverged
 from semiactive.models.kernels import N_STATE
 from semiactive.sensing.channels import N_CHANNELS
 from semiactive.sensing.estimator import N_EST_OUT

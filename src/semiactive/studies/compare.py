@@ -29,7 +29,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: distributed, matplotlib).
 
 __all__ = ["DEFAULT_METRICS", "compare", "holm", "paired_stats", "rank_biserial", "write_compare"]
 

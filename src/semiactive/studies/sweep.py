@@ -39,7 +39,7 @@ is a column of the row (relative offsets too, as ``KEY:rel``).  Controllers with
 internal model ignore the ``model_*`` keys (those runs are deduplicated).
 
 Each run has an id, a hash of its full specification and the source hash
-(:mod:`semiactive.studies.provenance`).  Runs are grouped into tasks of several
+(:mod:`semiactive.base.provenance`).  Runs are grouped into tasks of several
 simulations (batched with :func:`semiactive.simulation.batch.simulate_batch` where they
 share the integration step, which keeps batch results bit-identical to single runs, else a
 loop of :func:`~semiactive.simulation.run`); every task result is written as a chunk file
@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import itertools
+import json
 import math
 import os
 import time
@@ -64,10 +65,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from semiactive.errors import ConfigError
-from semiactive.studies.provenance import canonical_json, content_hash, source_hash, spec_hash
+from semiactive.base.errors import ConfigError
+from semiactive.base.provenance import canonical_json, content_hash, source_hash, spec_hash
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: concurrent, llvmlite, numba, pandas, pyarrow, pydantic, rich); a branch
+# imports what only it needs; optional dependencies (dask_jobqueue).
 
 __all__ = [
     "Study",
@@ -245,7 +251,7 @@ def _has_internal_model(controller_spec: str) -> bool:
 
 
 def _tuned_option(spec: str) -> str | None:
-    from semiactive._spec import parse_spec
+    from semiactive.base.spec import parse_spec
 
     if "tuned=" not in str(spec):
         return None
@@ -504,7 +510,7 @@ def run_task(items: list[tuple[str, dict[str, Any]]], source: str, content: str)
     source : str
         The client's source hash, recorded in every row.
     content : str
-        The client's :func:`~semiactive.studies.provenance.content_hash`; a worker running
+        The client's :func:`~semiactive.base.provenance.content_hash`; a worker running
         other code refuses (every row carries the error).
 
     Returns
@@ -667,8 +673,6 @@ def _write_chunk(out: Path, key: str, rows: list[dict[str, Any]]) -> Path:
 
 
 def _manifest(out: Path) -> dict[str, Any] | None:
-    import json
-
     p = out / MANIFEST
     if not p.is_file():
         return None
@@ -741,8 +745,6 @@ def _slurm_kwargs(study: Study) -> dict[str, Any]:
 
 @contextmanager
 def _client(scheduler: str, workers: int | None, study: Study) -> Iterator[Any]:
-    from distributed import Client, LocalCluster
-
     if scheduler == "local":
         n = max(1, int(workers or os.cpu_count() or 1))
         # Processes with one thread each: the kernels hold the GIL; loopback only.
@@ -805,8 +807,6 @@ def run_sweep(
         ``total``, ``simulated``, ``reused``, ``failed`` (rows with an error), ``tasks``,
         ``wall_s``, ``source_hash`` and ``runs_file``.
     """
-    import json
-
     from semiactive.io.atomic import atomic_write_text
     from semiactive.io.results import versions
 
@@ -845,7 +845,6 @@ def run_sweep(
 
 def _execute(client: Any, out: Path, tasks: list[list[SweepRun]], specs: list[str], src: str,
              retries: int, progress: bool) -> None:  # fmt: skip
-    from distributed import as_completed
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,

@@ -63,9 +63,12 @@ from typing import Any
 import numba
 import numpy as np
 
-from semiactive.errors import ConfigError
+from semiactive.base.errors import ConfigError
 
 from .schema import FisSpec, validate_fis
+
+# Imports inside functions here: start-up (importing this module stays light; a function imports
+# what only it needs: pandas).
 
 __all__ = [
     "AND_MODES",
