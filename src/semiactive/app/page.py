@@ -389,12 +389,11 @@ class Panel:
                     f"'{req['controller']}' --disturbance '{rig_disturbance(req)}' --duration "
                     f"'{req['duration']}' --settle '{req['settle']}' --seed '{req['seed']}' "
                     f"--record '{req['out']}.h5'")  # fmt: skip
-        args = " ".join(f"--{k.replace('_', '-')} '{req[k]}'" for k in
-                        ("vehicle", "damper", "sensors", "controller", "road", "duration",
-                         "settle", "seed", "control_rate"))  # fmt: skip
-        if req["sensors"] == "ideal":  # the default; keeps the line valid for CLIs without it
-            args = args.replace(" --sensors 'ideal'", "")
-        return f"semiactive simulate {args} --out '{req['out']}.h5'"
+        from semiactive.simulation.config import cli_line
+
+        keys = ("vehicle", "damper", "sensors", "controller", "road", "duration", "settle",
+                "seed", "control_rate")  # fmt: skip
+        return cli_line({k: req[k] for k in keys}, out=f"{req['out']}.h5")
 
     async def tick(self) -> None:
         """Every :data:`REFRESH`: new telemetry rows to the plots, state; results when done.

@@ -50,10 +50,8 @@ CHANNELS: dict[str, str] = {
     "t": "s", "body_acc": "m/s^2", "wheel_acc": "m/s^2", "susp_travel": "m", "voltage": "V",
     "kp": "N/m", "ki": "N/(m s)", "kd": "N s/m", "de_improved": "-", "step_us": "us",
 }  # fmt: skip
-_CONFIG_FIELDS = ("vehicle", "damper", "controller", "road", "duration", "settle", "seed",
-                  "control_rate", "dt", "parallel_damping", "sample_rate", "stroke",
-                  "sensors")  # fmt: skip
-_REQUEST_FIELDS = (*_CONFIG_FIELDS, "out", "backend", "rig", "disturbance")
+#: Request fields besides those of SimulationConfig (semiactive.simulation.config.field_kinds).
+_RUN_FIELDS = ("out", "backend", "rig", "disturbance")
 
 
 def _number(field: str, value: Any, kind: type) -> Any:
@@ -82,30 +80,27 @@ def parse_request(data: Any, results: Path) -> tuple[Any, Path, str]:
     """
     from semiactive.simulation import SimulationConfig
     from semiactive.simulation.assembly import plan
+    from semiactive.simulation.config import field_kinds
 
     if not isinstance(data, dict):
         raise ConfigError("request", type(data).__name__, "a JSON object")
-    unknown = sorted(set(data) - set(_REQUEST_FIELDS))
+    kinds = field_kinds()  # the configuration's own fields: one definition
+    fields = (*kinds, *_RUN_FIELDS)
+    unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(
-            unknown[0], data[unknown[0]], "known fields: " + ", ".join(_REQUEST_FIELDS)
-        )
+        raise ConfigError(unknown[0], data[unknown[0]], "known fields: " + ", ".join(fields))
     kwargs: dict[str, Any] = {}
-    for f in ("vehicle", "damper", "controller", "road", "sensors"):
-        if f in data:
+    for f, kind in kinds.items():
+        if f not in data:
+            continue
+        if kind == "spec":
             if not isinstance(data[f], str) or not data[f].strip():
                 raise ConfigError(f, data[f], "a spec string (preset, TOML path or name:key=value)")
             kwargs[f] = data[f].strip()
-    for f in ("duration", "settle", "control_rate", "dt", "parallel_damping", "sample_rate",
-              "stroke"):  # fmt: skip
-        if f in data:
-            v = _number(f, data[f], float)
-            if v is not None or f in ("dt", "sample_rate"):
-                kwargs[f] = v
-    if "seed" in data:
-        v = _number("seed", data["seed"], int)
-        if v is not None:
-            kwargs["seed"] = v
+            continue
+        v = _number(f, data[f], int if kind == "int" else float)
+        if v is not None or kind == "optional float":  # an empty box unsets it
+            kwargs[f] = v
     cfg = SimulationConfig.build(**kwargs)
     plan(cfg)  # models, controller, road, sensing, step: errors now, not in the worker
     backend = str(data.get("backend", "simulation"))

@@ -168,6 +168,14 @@ def simulate(
             help="Sensor set: ideal (true state, an upper bound), car, car+force, paper-rig, or a TOML file with a [sensors] table (semiactive.sensing)."
         ),
     ] = "ideal",
+    estimator_vehicle: Annotated[
+        str | None,
+        Opt(help="Vehicle the Kalman estimator is designed on (default: the plant's)."),
+    ] = None,
+    estimator_damper: Annotated[
+        str | None,
+        Opt(help="MR damper the Kalman estimator is designed on (default: the plant's)."),
+    ] = None,
     fis: Annotated[
         Path | None,
         Opt(help="Fuzzy system JSON for fuzzy-pid / fuzzy-de-pid (default: the paper's)."),
@@ -191,7 +199,7 @@ def simulate(
         vehicle=vehicle, damper=damper, controller=ctrl, road=road, duration=duration,
         settle=settle, seed=seed, control_rate=control_rate, dt=dt,
         parallel_damping=parallel_damping, sample_rate=sample_rate, stroke=stroke,
-        sensors=sensors,
+        sensors=sensors, estimator_vehicle=estimator_vehicle, estimator_damper=estimator_damper,
     )  # fmt: skip
     result = run(cfg)
     if out is not None:

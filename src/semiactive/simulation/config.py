@@ -148,3 +148,65 @@ class SimulationConfig(BaseModel):
                 "(the metrics need 1 s of record, e.g. for the 1 s running RMS)",
             )
         return cfg
+
+
+#: Fields a command line names even at their default (what a reader needs to see).
+_ALWAYS = ("vehicle", "damper", "controller", "road", "duration", "settle", "seed")
+
+
+def cli_args(fields: dict[str, Any], *, out: str | None = None) -> list[str]:
+    """The ``semiactive simulate`` arguments of a run: the one command-line builder.
+
+    The panel's "command" box, the study report's reproduction lines and any other face
+    that shows how to rerun something from a shell build it here, from the configuration's
+    own field names (``control_rate`` -> ``--control-rate``).
+
+    Parameters
+    ----------
+    fields : dict
+        Field values of :class:`SimulationConfig` (strings or numbers; objects are not
+        representable on a command line).  The fields of :data:`_ALWAYS` are written
+        always, the others only when set and different from the default.
+    out : str, optional
+        Result file (``--out``).
+
+    Returns
+    -------
+    list of str
+        ``["semiactive", "simulate", "--vehicle", ...]``.
+
+    Raises
+    ------
+    ConfigError
+        An unknown field.
+    """
+    known = SimulationConfig.model_fields
+    args = ["semiactive", "simulate"]
+    for k, v in fields.items():
+        if k not in known:
+            raise ConfigError(k, v, "a field of SimulationConfig: " + ", ".join(known))
+        if v is None or (k not in _ALWAYS and v == known[k].default):
+            continue
+        args += ["--" + k.replace("_", "-"), f"{v:g}" if isinstance(v, float) else str(v)]
+    if out is not None:
+        args += ["--out", out]
+    return args
+
+
+def cli_line(fields: dict[str, Any], *, out: str | None = None) -> str:
+    """:func:`cli_args` as one POSIX shell line (arguments quoted where needed)."""
+    import shlex
+
+    return " ".join(shlex.quote(a) for a in cli_args(fields, out=out))
+
+
+def field_kinds() -> dict[str, str]:
+    """Kind of every :class:`SimulationConfig` field, for forms and requests built from the
+    one definition: ``spec`` (a preset, a TOML path or ``name:key=value``), ``float``,
+    ``optional float`` (unset: None) or ``int``."""
+    kinds = {}
+    for k, f in SimulationConfig.model_fields.items():
+        a = f.annotation
+        kinds[k] = ("float" if a is float else "int" if a is int else
+                    "optional float" if a == (float | None) else "spec")  # fmt: skip
+    return kinds

@@ -288,15 +288,12 @@ def simulate_command(spec: RunSpec, out: str | None = None) -> str:
     str
         A POSIX shell command line (arguments quoted as needed).
     """
-    args = ["semiactive", "simulate", "--vehicle", spec.vehicle, "--damper", "paper",
-            "--controller", spec.controller, "--road", spec.road,
-            "--duration", f"{spec.duration:g}", "--settle", f"{spec.settle:g}",
-            "--seed", str(spec.seed)]  # fmt: skip
-    if getattr(spec, "sensors", "ideal") != "ideal":
-        args += ["--sensors", spec.sensors]
-    if out is not None:
-        args += ["--out", out]
-    return " ".join(shlex.quote(a) for a in args)
+    from semiactive.simulation.config import cli_line
+
+    fields = {"vehicle": spec.vehicle, "damper": "paper", "controller": spec.controller,
+              "road": spec.road, "duration": float(spec.duration), "settle": float(spec.settle),
+              "seed": spec.seed, "sensors": getattr(spec, "sensors", "ideal")}  # fmt: skip
+    return cli_line(fields, out=out)
 
 
 @dataclass
