@@ -84,6 +84,7 @@ from semiactive.control import measurements as M
 from semiactive.control.base import ControlContext
 from semiactive.control.fuzzy_pid import FuzzyFp, FuzzyIp, FuzzyPID, fuzzy_gains
 from semiactive.control.kinds import Kind
+from semiactive.control.model_based import N_WK, wk_advance
 from semiactive.control.pid import (
     PidFp,
     PidState,
@@ -96,6 +97,7 @@ from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import (
     DZ_LIM,
     K1,
+    KT,
     N_DP,
     N_DP_VH,
     N_STATE,
@@ -104,7 +106,9 @@ from semiactive.models.kernels import (
     VU,
     ZMAX,
     ZS,
+    ZU,
     U,
+    Y,
     Z,
     _ros2_vehicle_from_k1,
     clip_z,
@@ -128,15 +132,29 @@ RolloutData = layout(
     s0=N_STATE, zr=1, t0=1, de0=1, pid=PidState.size, vp=N_VP, dp=N_DP_VH, dt=1, h=1, nh=1,
     msub=1, tf=1, i_limit=1, f_gain=1, v_max=1, direct=1, preview=1, road_dt=1, road_len=1,
     objective=1, scr_s=N_STATE, scr_k1=N_STATE, scr_k2=N_STATE, scr_tmp=N_STATE,
-    scr_pid=PidState.size, vh=1,
+    scr_pid=PidState.size, vh=1, wk0=N_WK, wk_a=N_WK * N_WK, wk_b=N_WK, wk_c=N_WK, wk_d=1,
+    q_travel=1, q_tyre=1, scr_wk=N_WK, scr_wk2=N_WK,
 )  # fmt: skip
 """The rollout's data block (the ``data`` of the DE objective): start state [SI], held road
 [m], time [s], filtered de [m/s], PID state, model vehicle and damper (a DamperDp, zero-padded,
 or a DamperVh; ``vh`` 1 records which, the compiled step is chosen by the controller's kind),
 control period and
 model step [s], horizon [control steps], model steps per control step, the PID law's
-parameters, preview flag, road grid step [s] and length, objective (0: IAE of the body
-displacement, 1: of the body acceleration), then scratch.  The preview road follows it."""
+parameters, preview flag, road grid step [s] and length, objective (:data:`OBJECTIVES`), then
+scratch; then the ISO 2631 Wk filter of the ``wk`` and ``weighted`` objectives: its state at
+the start of the horizon (the measured body acceleration filtered up to the previous step),
+its matrices (``xw' = Aw xw + Bw a``, ``a_w = Cw xw + Dw a`` at the control rate,
+:func:`semiactive.control.lq.wk_state_space`), the travel and tyre-load weights
+[(m/s^2)^2/m^2, (m/s^2)^2/N^2] and scratch.  The preview road follows it."""
+
+#: DE objectives over the horizon: code in the data block, what is integrated [unit].
+OBJECTIVES = {
+    "iae": (0, "|body displacement| [m s] (the paper's)"),
+    "acc": (1, "|body acceleration| [m/s]"),
+    "wk": (2, "squared ISO 2631 Wk-weighted body acceleration [m^2/s^3] (the metric's weighting)"),
+    "weighted": (3, "a_w^2 + q_travel*travel^2 + q_tyre*(dynamic tyre load)^2, the clipped-lq "
+                    "cost without its force term"),
+}  # fmt: skip
 
 DeState = layout(
     "DeState",
@@ -227,7 +245,16 @@ def _rollout_iae(x, data, dp):
     msub = int(data[D.msub])
     t0 = data[D.t0]
     kp, ki, kd = x[0], x[1], x[2]
-    on_acc = data[D.objective] != 0.0
+    obj = data[D.objective]
+    on_acc = obj == 1.0
+    on_wk = obj >= 2.0  # wk or weighted: the ISO-weighted acceleration
+    on_iae = obj == 0.0
+    q_travel = data[D.q_travel] if obj == 3.0 else 0.0
+    q_tyre = data[D.q_tyre] if obj == 3.0 else 0.0
+    xw = data[D.scr_wk : D.scr_wk + N_WK]
+    if on_wk:
+        for i in range(N_WK):
+            xw[i] = data[D.wk0 + i]
     iae = 0.0
     for n in range(nh):
         t = t0 + n * dt
@@ -245,6 +272,15 @@ def _rollout_iae(x, data, dp):
         k1[U] = -dp[ETA_] * (s[U] - v)
         if on_acc:
             iae += abs(k1[VS]) * dt  # body acceleration at the start of the interval
+        elif on_wk:
+            a = k1[VS]
+            aw = data[D.wk_d] * a
+            for i in range(N_WK):
+                aw += data[D.wk_c + i] * xw[i]
+            tyre = vp[KT] * (s[ZU] - zr)
+            trav = s[ZS] - s[ZU]
+            iae += (aw * aw + q_travel * trav * trav + q_tyre * tyre * tyre) * dt
+            wk_advance(xw, a, data, D.wk_a, D.wk_b, data[D.scr_wk2 : D.scr_wk2 + N_WK])
         if msub == 1 and n_split(h, jzz, k1[Z], vp[DZ_LIM]) == 1:
             _ros2_vehicle_from_k1(s, jzz, cz, fz, _road_at(data, t + h), v, h, vp, dp, k1, k2, tmp)
             s[Z] = clip_z(s[Z], vp[ZMAX])  # as ros2_step does after an unsplit step
@@ -253,7 +289,7 @@ def _rollout_iae(x, data, dp):
                 za = _road_at(data, t + k * h)
                 zb = _road_at(data, t + (k + 1) * h)
                 ros2_select(s, za, zb, v, h, vp, dp, k1, k2, tmp)
-        if not on_acc:
+        if on_iae:
             iae += abs(s[ZS]) * dt
     if not np.isfinite(iae):
         return np.inf
@@ -402,12 +438,12 @@ def _step_impl(rollout, observe):
         if count % every == 0:
             D = RolloutData
             data[D.s0 + ZS] = meas[M.ZS]
-            data[D.s0 + 1] = meas[M.ZU]
+            data[D.s0 + ZU] = meas[M.ZU]
             data[D.s0 + VS] = meas[M.VS]
             data[D.s0 + VU] = meas[M.VU]
-            data[D.s0 + 4] = est[0]
-            data[D.s0 + 5] = est[1]
-            data[D.s0 + 6] = est[2]
+            data[D.s0 + Y] = est[0]  # the observer's (y, z, u): est is laid out in state order
+            data[D.s0 + Z] = est[1]
+            data[D.s0 + U] = est[2]
             zr = meas[M.ROAD]
             data[D.zr] = zr if np.isfinite(zr) else 0.0
             data[D.t0] = meas[M.T]
@@ -454,6 +490,13 @@ def _step_impl(rollout, observe):
         state[DeState.x_prev] = travel(meas)
         state[DeState.xd_prev] = meas[M.TRAVEL_VEL]
         state[DeState.v_prev] = v
+        if data[RolloutData.objective] >= 2.0:
+            # the running Wk filter of the measured body acceleration: the next horizon's start
+            a = meas[M.AS]
+            if np.isfinite(a):
+                wk_advance(data[RolloutData.wk0 : RolloutData.wk0 + N_WK], a, data,
+                           RolloutData.wk_a, RolloutData.wk_b,
+                           data[RolloutData.scr_wk2 : RolloutData.scr_wk2 + N_WK])  # fmt: skip
         log[0] = gains[0]
         log[1] = gains[1]
         log[2] = gains[2]
@@ -505,9 +548,18 @@ class FuzzyDEPID(FuzzyPID):
     obs_gain : float
         Fraction of the damper-force residual the observer corrects per step, in [0, 1]
         [-] (0: open-loop observer; used only where the damper force is measured).
-    objective : {"iae", "acc"}
-        What DE minimises over the horizon: the IAE of the body displacement (the paper's)
-        or the integral of |body acceleration| (a comfort-aligned extension).
+    objective : {"iae", "acc", "wk", "weighted"}
+        What DE minimises over the horizon (:data:`OBJECTIVES`): the IAE of the body
+        displacement (the paper's), the integral of |body acceleration|, the integral of the
+        squared ISO 2631 Wk-weighted body acceleration (the comfort metric's own weighting,
+        filtered from the measured acceleration up to the horizon's start), or that plus
+        ``q_travel`` times the squared travel and ``q_tyre`` times the squared dynamic tyre
+        load (the ``clipped-lq`` cost, comfort, travel and road holding).
+    q_travel : float
+        Travel weight of ``objective=weighted`` [(m/s^2)^2/m^2], >= 0 (default 1e4, the
+        ``clipped-lq`` default).
+    q_tyre : float
+        Tyre-load weight of ``objective=weighted`` [(m/s^2)^2/N^2], >= 0 (default 0).
     **fuzzy_kwargs
         Options of :class:`~semiactive.control.fuzzy_pid.FuzzyPID`.
     """
@@ -524,15 +576,20 @@ class FuzzyDEPID(FuzzyPID):
                  budget: float | None = None, spread: float = 0.1, preview: bool = False,
                  model_vehicle: Any = None, model_damper: Any = None,
                  model_parallel_damping: float | None = None, obs_gain: float = 0.5,
-                 objective: str = "iae", **fuzzy_kwargs: Any) -> None:  # fmt: skip
+                 objective: str = "iae", q_travel: float = 1e4, q_tyre: float = 0.0,
+                 **fuzzy_kwargs: Any) -> None:  # fmt: skip
         super().__init__(**fuzzy_kwargs)
-        if objective not in ("iae", "acc"):
+        if objective not in OBJECTIVES:
             raise ConfigError(
-                "controller.objective",
-                objective,
-                "iae (body displacement, the paper's) or acc (body acceleration)",
-            )
+                "controller.objective", objective,
+                "iae (body displacement, the paper's), acc (body acceleration), wk "
+                "(ISO-weighted acceleration) or weighted (wk, travel and tyre load)",
+            )  # fmt: skip
         self.objective = objective
+        self.q_travel = check_positive("controller.q_travel", q_travel, "(m/s^2)^2/m^2",
+                                       allow_zero=True)  # fmt: skip
+        self.q_tyre = check_positive("controller.q_tyre", q_tyre, "(m/s^2)^2/N^2",
+                                     allow_zero=True)  # fmt: skip
         if int(pop) != pop or pop < 4:
             raise ConfigError("controller.pop", pop, "an integer >= 4")
         if int(max_gen) != max_gen or max_gen < 1:
@@ -613,6 +670,11 @@ class FuzzyDEPID(FuzzyPID):
         fp, ip = self._fp_ip(ctx, fp_de[FuzzyFp.size :], ip_de[FuzzyIp.size :])
         road = ctx.road_preview if self.preview else np.zeros(0)
         fz = unpack(PidFp, fp)
+        # The metric's digital Wk filter at the control rate (used by wk and weighted only);
+        # imported here: control.lq loads scipy.signal, which the paper's objectives never need.
+        from semiactive.control.lq import wk_state_space
+
+        aw, bw, cw, dw = wk_state_space(1.0 / ctx.period)
         data = pack(
             RolloutData,
             s0=np.zeros(N_STATE), zr=0.0, t0=0.0, de0=0.0, pid=np.zeros(PidState.size),
@@ -622,9 +684,11 @@ class FuzzyDEPID(FuzzyPID):
             msub=msub, tf=fz["tf"],
             i_limit=fz["i_limit"], f_gain=fz["f_gain"], v_max=fz["v_max"], direct=fz["direct"],
             preview=1.0 if self.preview else 0.0, road_dt=ctx.road_dt, road_len=road.size,
-            objective=1.0 if self.objective == "acc" else 0.0, scr_s=np.zeros(N_STATE),
+            objective=float(OBJECTIVES[self.objective][0]), scr_s=np.zeros(N_STATE),
             scr_k1=np.zeros(N_STATE), scr_k2=np.zeros(N_STATE), scr_tmp=np.zeros(N_STATE),
-            scr_pid=np.zeros(PidState.size),
+            scr_pid=np.zeros(PidState.size), wk0=np.zeros(N_WK), wk_a=aw.ravel(), wk_b=bw,
+            wk_c=cw, wk_d=dw, q_travel=self.q_travel, q_tyre=self.q_tyre,
+            scr_wk=np.zeros(N_WK), scr_wk2=np.zeros(N_WK),
         )  # fmt: skip
         state = np.zeros(d_off + RolloutData.size + road.size)
         state[d_off : d_off + RolloutData.size] = data
@@ -655,7 +719,8 @@ class FuzzyDEPID(FuzzyPID):
         d.update(type=self.name, pop=self.pop, F=self.F, CR=self.CR, max_gen=self.max_gen,
                  every=self.every, horizon=self.horizon, model_dt=self.model_dt,
                  budget=self.budget, spread=self.spread, preview=self.preview,
-                 objective=self.objective, obs_gain=self.obs_gain,
+                 objective=self.objective, q_travel=self.q_travel, q_tyre=self.q_tyre,
+                 obs_gain=self.obs_gain,
                  model_vehicle=self.model_vehicle.to_dict() if self.model_vehicle else "plant",
                  model_damper=self.model_damper.to_dict() if self.model_damper else "plant",
                  model_parallel_damping=("plant" if self.model_parallel_damping is None

@@ -25,7 +25,9 @@ fuzzy-de-pid       the fuzzy-pid options and pop, f, cr, max_gen, every, horizon
                    model_dt [s], budget [s], spread [-], preview=true|false,
                    model_vehicle, model_damper (presets or TOML files),
                    model_parallel_damping [N s/m], obs_gain [-],
-                   objective=iae|acc
+                   objective=iae|acc|wk|weighted (wk: ISO-weighted acceleration;
+                   weighted: wk + q_travel [(m/s^2)^2/m^2] travel^2 + q_tyre
+                   [(m/s^2)^2/N^2] tyre load^2)
 clipped-lq         q_travel [(m/s^2)^2/m^2], q_tyre [(m/s^2)^2/N^2], r [(m/s^2)^2/N^2]:
                    weights of the LQ cost on Wk-weighted body acceleration (weight 1)
 mpc                horizon [s] (a multiple of the control period, <= 100 periods),
@@ -140,7 +142,7 @@ FUZZY_KEYS = {"kp_min", "kp_max", "ki_min", "ki_max", "kd_min", "kd_max", "tf", 
               "f_gain", "fis"}  # fmt: skip
 DE_KEYS = {"pop", "f", "cr", "max_gen", "every", "horizon", "model_dt", "budget", "spread",
            "preview", "model_vehicle", "model_damper", "model_parallel_damping", "obs_gain",
-           "objective"}  # fmt: skip
+           "objective", "q_travel", "q_tyre"}  # fmt: skip
 
 
 def _fuzzy_kwargs(spec: Spec, fis: Any) -> dict[str, Any]:
@@ -185,6 +187,7 @@ def _fuzzy_de_pid(spec: Spec, fis: Any) -> Controller:
         model_damper=spec.options.get("model_damper"),
         model_parallel_damping=_opt_float(spec, "model_parallel_damping"),
         obs_gain=spec.float("obs_gain", 0.5), objective=spec.str("objective", "iae"),
+        q_travel=spec.float("q_travel", 1e4), q_tyre=spec.float("q_tyre", 0.0),
         **_fuzzy_kwargs(spec, fis),
     )  # fmt: skip
 
