@@ -61,6 +61,8 @@ def kalman_sequence(est, y_seq: np.ndarray, f_seq: np.ndarray) -> dict[str, np.n
     x = np.zeros(est.ad.shape[0])
     if "road" in est.rows:
         x[[KfX.zs, KfX.zu, KfX.zr]] = y_seq[0, ROW_CHANNEL["road"]]
+    for row, at, cnt, _, _ in est.lags:  # sensor states: steady on the first sample
+        x[at : at + cnt] = y_seq[0, ROW_CHANNEL[row]]
     xs = np.empty((n, x.size))
     for i in range(n):
         if i:
@@ -103,3 +105,56 @@ def riccati_doubling(a, c, q, r, n_iter: int = 60) -> np.ndarray:
         if np.max(np.abs(ak)) < 1e-300:
             break
     return 0.5 * (h + h.T)
+
+
+def sensor_augmented(ad, bd, c, d, sensors, dt):
+    """The filter's model with the sensors' low-pass and delay, built from the definition.
+
+    Per used row, in row order, the sensor states of the row are the low-passed outputs
+    ``s_{k-1} .. s_{k-m}``, ``m = max(delay, 1 if filtered)``: ``s_k = (1-a) s_{k-1} + a
+    (c x_k + d F_k)`` then a shift register (``np.eye(m, k=-1)``); the row reads ``s_{k-delay}``
+    (delay >= 1) or ``s_k`` itself (delay 0).  Written with ``np.block`` from scratch, not
+    from :func:`semiactive.sensing.estimator.augment_sensors`.
+    """
+    from semiactive.sensing.estimator import KfY
+
+    nx = ad.shape[0]
+    a_blocks, b_parts, c_new, d_new = [ad], [bd], c.copy(), d.copy()
+    couple = []  # (rows of the sensor block's dependence on x)
+    for row in KfY._fields[:-1]:
+        if not sensors.has(row):
+            continue
+        ch = sensors.channels[row]
+        a = 1.0 if ch.cutoff_hz is None else 1.0 - np.exp(-2 * np.pi * ch.cutoff_hz * dt)
+        m = max(ch.delay, 1 if ch.cutoff_hz is not None else 0)
+        if m == 0:
+            continue
+        r = getattr(KfY, row)
+        blk = np.eye(m, k=-1)
+        blk[0, 0] = 1.0 - a
+        first = np.zeros((m, 1))
+        first[0, 0] = 1.0
+        a_blocks.append(blk)
+        couple.append((first * a) @ c[r : r + 1])
+        b_parts.append(first[:, 0] * a * d[r])
+        read = np.zeros(m)
+        if ch.delay >= 1:
+            read[ch.delay - 1] = 1.0
+            c_row, d_r = np.zeros(nx), 0.0
+        else:
+            read[0] = 1.0 - a
+            c_row, d_r = a * c[r], a * d[r]
+        c_new = np.hstack([c_new, np.zeros((c_new.shape[0], m))])
+        c_new[r] = np.concatenate([c_row, np.zeros(c_new.shape[1] - nx - m), read])
+        d_new[r] = d_r
+    sizes = [b.shape[0] for b in a_blocks]
+    n = sum(sizes)
+    big = np.zeros((n, n))
+    big[:nx, :nx] = ad
+    pos = nx
+    for blk, cpl in zip(a_blocks[1:], couple, strict=True):
+        m = blk.shape[0]
+        big[pos : pos + m, pos : pos + m] = blk
+        big[pos : pos + m, :nx] = cpl
+        pos += m
+    return big, np.concatenate(b_parts), c_new, d_new

@@ -16,6 +16,7 @@ from semiactive.models.vehicle import QuarterCar
 from semiactive.sensing import N_CHANNELS, Ch, SensorSet, new_sensor_state, sensor_step
 from semiactive.sensing.estimator import (
     N00,
+    NX,
     EstOut,
     KfX,
     KfY,
@@ -39,12 +40,15 @@ def test_discretisation_against_quadrature():
     est = design("car")
     a, b, g, c, d = linear_model(CAR, est.c_lin)
     a[KfX.zr, KfX.zr] = -2 * np.pi * N00 * 20.0
-    # Ad only from the quarter-car part (fe and bias blocks as designed are checked via Ad).
-    ad = est.ad
+    # Ad only from the quarter-car part (fe and bias blocks as designed are checked via Ad);
+    # the physical block of the filter's model (the sensor states follow it, they do not
+    # feed it back).
+    assert not est.ad[:NX, NX:].any() and not est.ad[NX:, NX:].diagonal(1).any()
+    ad = est.ad[:NX, :NX]
     # Bd = int_0^dt e^{A s} ds B, by adaptive quadrature.
     a_full = scipy.linalg.logm(ad).real / DT
     bd = quad_vec(lambda s: scipy.linalg.expm(a_full * s) @ b, 0, DT, epsabs=1e-16)[0]
-    np.testing.assert_allclose(est.bd, bd, rtol=1e-6, atol=1e-14)
+    np.testing.assert_allclose(est.bd[:NX], bd, rtol=1e-6, atol=1e-14)
     np.testing.assert_allclose(a_full[:5, :5], a[:5, :5], rtol=1e-6, atol=1e-6)
 
 

@@ -67,7 +67,7 @@ from semiactive.models.damper import SpencerDamper
 from semiactive.models.kernels import K1, N_DP, N_DP_VH, damper_ros2_step, spencer_rates
 from semiactive.models.vehicle import QuarterCar
 from semiactive.roads.iso8608 import iso8608_gd0
-from semiactive.sensing.channels import Ch, SensorSet
+from semiactive.sensing.channels import MAX_DELAY, Ch, SensorSet
 
 # Imports inside functions here: start-up (importing this module stays light; a function imports
 # what only it needs: scipy); a branch imports what only it needs.
@@ -75,7 +75,7 @@ from semiactive.sensing.channels import Ch, SensorSet
 N00 = 0.011  # [cycles/m] corner of the ISO 8608 filter form (REFERENCE section 4)
 N0 = 0.1  # [cycles/m] reference spatial frequency
 
-#: Filter state.
+#: Physical filter state (the quarter car, the road, the force error and the biases).
 KfX = layout("KfX", zs=1, zu=1, vs=1, vu=1, zr=1, fe=1, b_body=1, b_wheel=1)
 NX = KfX.size
 #: Measurement rows the filter can use (a row is masked when its channel is absent).
@@ -84,15 +84,20 @@ NY = KfY.size
 #: The channel feeding each measurement row.
 ROW_CHANNEL = {"body_acc": Ch.body_acc, "wheel_acc": Ch.wheel_acc,
                "susp_travel": Ch.susp_travel, "road": Ch.road}  # fmt: skip
-#: Packed estimator parameters (row-major matrices).
+#: Filter state with room for the sensor states (anti-alias filter and delay line of every
+#: row): the physical state, then the lag states of the rows that need them, row after row
+#: (:attr:`Estimator.lags` says where; only the first :attr:`Estimator.n_z` are used).
+KfZ = layout("KfZ", x=NX, lag=NY * MAX_DELAY)
+NZ = KfZ.size
+#: Packed estimator parameters (row-major matrices of capacity NZ; ``n_z`` used).
 EstFp = layout(
-    "EstFp", ad=NX * NX, bd=NX, c=NY * NX, d=NY, k=NX * NY, mask=NY, chan=NY, hp_a=1,
-    force_measured=1, mr=1, c_lin=1, n_obs=1, dt=1, dp=N_DP_VH,
+    "EstFp", ad=NZ * NZ, bd=NZ, c=NY * NZ, d=NY, k=NZ * NY, mask=NY, chan=NY, lag_at=NY,
+    lag_n=NY, n_z=1, hp_a=1, force_measured=1, mr=1, c_lin=1, n_obs=1, dt=1, dp=N_DP_VH,
 )  # fmt: skip
 """(``dp``: the model damper, a DamperDp or a DamperVh, zero-padded.)"""
 #: Estimator state: filter state, high-pass memories, damper-model state, previous values.
 EstState = layout(
-    "EstState", x=NX, pos=1, vs_prev=1, hp_in=3, hp_mid=3, hp_out=3, damper=3, travel_prev=1, rate_prev=1, f_prev=1,
+    "EstState", x=NZ, pos=1, vs_prev=1, hp_in=3, hp_mid=3, hp_out=3, damper=3, travel_prev=1, rate_prev=1, f_prev=1,
     init=1,
 )  # fmt: skip
 #: Outputs of :func:`estimator_step` (the measurement-vector estimates).
@@ -159,15 +164,16 @@ class Estimator:
 
     Attributes
     ----------
-    ad, bd : ndarray
-        Discrete model x_{k+1} = ad x_k + bd F_k (state :data:`KfX`).
-    c, d : ndarray (NY, NX), (NY,)
-        Measurement rows y = c x + d F (rows :data:`KfY`, all rows, used or not).
+    ad, bd : ndarray (n_z, n_z), (n_z,)
+        Discrete model z_{k+1} = ad z_k + bd F_k of the filter state z: the physical state
+        :data:`KfX` (the block ``ad[:NX, :NX]``), then the sensor states of :attr:`lags`.
+    c, d : ndarray (NY, n_z), (NY,)
+        Measurement rows y = c z + d F (rows :data:`KfY`, all rows, used or not).
     qd, r : ndarray
         Process-noise covariance [SI^2] and the measurement-noise covariance of the used rows.
-    gain : ndarray (NX, NY)
+    gain : ndarray (n_z, NY)
         Steady-state Kalman gain (zero columns for unused rows).
-    p : ndarray (NX, NX) or None
+    p : ndarray (n_z, n_z) or None
         A-priori error covariance (None without measurements).
     rows : tuple of str
         Measurement rows used (channels present).
@@ -177,6 +183,10 @@ class Estimator:
         High-pass cut-off of the displacement estimates [Hz].
     force_measured : bool
         The force input is the load cell (else the damper model's prediction).
+    lags : tuple of (str, int, int, float, int)
+        Sensor states of the measurement rows that need them: (row, first index in z,
+        number of states, anti-alias coefficient a, delay [samples]); see
+        :func:`augment_sensors`.
     """
 
     ad: np.ndarray
@@ -195,16 +205,35 @@ class Estimator:
     mr: bool
     dp: np.ndarray = field(repr=False)
     info: dict[str, Any] = field(default_factory=dict, repr=False)
+    lags: tuple[tuple[str, int, int, float, int], ...] = ()
 
     n_out = N_EST_OUT
+
+    @property
+    def n_z(self) -> int:
+        """Size of the filter state z (physical state and sensor states) [-]."""
+        return int(self.ad.shape[0])
 
     def packed(self) -> np.ndarray:
         """Parameters of :func:`estimator_step` (:data:`EstFp`)."""
         mask = np.array([1.0 if r in self.rows else 0.0 for r in KfY._fields[:-1]])
         chan = np.array([float(ROW_CHANNEL[r]) for r in KfY._fields[:-1]])
         n_obs = max(1, math.ceil(self.dt / OBS_STEP - 1e-9))
+        n = self.n_z
+        ad = np.zeros((NZ, NZ))
+        ad[:n, :n] = self.ad
+        c = np.zeros((NY, NZ))
+        c[:, :n] = self.c
+        k = np.zeros((NZ, NY))
+        k[:n] = self.gain
+        lag_at = np.zeros(NY)
+        lag_n = np.zeros(NY)
+        for row, at, cnt, _, _ in self.lags:
+            lag_at[getattr(KfY, row)] = at
+            lag_n[getattr(KfY, row)] = cnt
         return pack(
-            EstFp, ad=self.ad, bd=self.bd, c=self.c, d=self.d, k=self.gain, mask=mask, chan=chan,
+            EstFp, ad=ad, bd=np.pad(self.bd, (0, NZ - n)), c=c, d=self.d, k=k, mask=mask,
+            chan=chan, lag_at=lag_at, lag_n=lag_n, n_z=float(n),
             hp_a=highpass_coefficient(self.disp_cutoff_hz, self.dt),
             force_measured=1.0 if self.force_measured else 0.0, mr=1.0 if self.mr else 0.0,
             c_lin=self.c_lin, n_obs=float(n_obs), dt=self.dt,
@@ -220,6 +249,8 @@ class Estimator:
         """Design summary stored in result files."""
         return {"rows": list(self.rows), "dt": self.dt, "disp_cutoff_hz": self.disp_cutoff_hz,
                 "force_input": "load cell" if self.force_measured else "damper model",
+                "sensor_states": {row: {"states": n, "aa_coefficient": a, "delay": dl}
+                                  for row, _, n, a, dl in self.lags},
                 **self.info}  # fmt: skip
 
 
@@ -262,6 +293,64 @@ def linear_model(vehicle: QuarterCar, c: float):
 _R_FLOOR = {"body_acc": 1e-4, "wheel_acc": 1e-4, "susp_travel": 1e-7, "road": 1e-7}
 
 
+def augment_sensors(ad, bd, qd, cm, dm, force_rms, rows, sensors, dt):
+    """Add the sensors' anti-alias filters and delays to the discrete model.
+
+    A channel (:mod:`semiactive.sensing.channels`) outputs ``y_k = s_{k-d} + noise`` with
+    ``s_k = s_{k-1} + a (c x_k + d F_k - s_{k-1})`` its first-order low-pass (coefficient
+    ``a``, 1 without a filter) and ``d`` its delay [samples].  A row with ``d >= 1`` gets
+    ``d`` states ``s_{k-1} .. s_{k-d}`` (the first is also the filter's memory) and reads the
+    last one, with no feedthrough; a row with ``d = 0`` and a filter gets the one state
+    ``s_{k-1}`` and reads ``(1 - a) s_{k-1} + a (c x_k + d F_k)``; a row with neither keeps
+    ``y = c x + d F`` and no state.  The force uncertainty ``force_rms`` [N] acts on the
+    sensor states through the same input column.  Without any filter or delay the model is
+    returned unchanged.
+
+    Returns
+    -------
+    ad, bd, qd, c, d, lags
+        The augmented model (:class:`Estimator`) and its :attr:`Estimator.lags`.
+    """
+    plan = []
+    n = NX
+    for row in rows:
+        ch = sensors.channels[row]
+        a = ch.lowpass_coefficient(dt)
+        cnt = max(ch.delay, 0 if a == 1.0 else 1)
+        if cnt:
+            plan.append((row, n, cnt, a, ch.delay))
+            n += cnt
+    qd0 = qd - force_rms**2 * np.outer(bd, bd)
+    aa = np.zeros((n, n))
+    aa[:NX, :NX] = ad
+    ba = np.zeros(n)
+    ba[:NX] = bd
+    ca = np.zeros((NY, n))
+    ca[:, :NX] = cm
+    da = dm.copy()
+    for row, at, cnt, a, delay in plan:
+        r = getattr(KfY, row)
+        aa[at, :NX] = a * cm[r]
+        aa[at, at] = 1.0 - a
+        ba[at] = a * dm[r]
+        for q in range(1, cnt):
+            aa[at + q, at + q - 1] = 1.0
+        ca[r] = 0.0
+        if delay >= 1:
+            ca[r, at + delay - 1] = 1.0
+            da[r] = 0.0
+        else:
+            ca[r, :NX] = a * cm[r]
+            ca[r, at] = 1.0 - a
+            da[r] = a * dm[r]
+    if not plan:
+        return ad, bd, qd, cm, dm, ()
+    qa = np.zeros((n, n))
+    qa[:NX, :NX] = qd0
+    qa = qa + force_rms**2 * np.outer(ba, ba)
+    return aa, ba, 0.5 * (qa + qa.T), ca, da, tuple(plan)
+
+
 def design_estimator(
     vehicle: QuarterCar,
     damper: SpencerDamper | None,
@@ -277,6 +366,7 @@ def design_estimator(
     bias_drift: float = 1e-3,
     disp_cutoff_hz: float = 0.5,
     leak_hz: float | None = None,
+    model_sensors: bool = True,
 ) -> Estimator:
     """Design the steady-state Kalman filter of the module docstring.
 
@@ -302,6 +392,10 @@ def design_estimator(
         force RMS of the paper's car on an ISO C road), 10 N for the passive car.
     disp_cutoff_hz : float
         High-pass cut-off of the displacement estimates [Hz], > 0.
+    model_sensors : bool
+        Model the channels' anti-alias filters and delays (:func:`augment_sensors`, the
+        default); False gives the filter of before that reads every row as undelayed and
+        unfiltered (for comparison).
 
     Returns
     -------
@@ -346,12 +440,20 @@ def design_estimator(
     qd = qd + force_rms**2 * np.outer(bd, bd)
     rows = tuple(r for r in KfY._fields[:-1] if sensors.has(r))
     idx = [getattr(KfY, r) for r in rows]
-    gain = np.zeros((NX, NY))
+    if model_sensors:
+        ad, bd, qd, cm, dm, lags = augment_sensors(ad, bd, qd, cm, dm, force_rms, rows,
+                                                   sensors, dt)  # fmt: skip
+    else:
+        lags = ()
+    gain = np.zeros((ad.shape[0], NY))
     p = None
     r_used = np.zeros((len(rows), len(rows)))
     for i, row in enumerate(rows):
         ch = sensors.channels[row]
-        r_used[i, i] = max(ch.noise_rms**2 + ch.lsb**2 / 12.0, _R_FLOOR[row] ** 2)
+        # the noise enters before the anti-alias filter: its variance at the output
+        a_lp = ch.lowpass_coefficient(dt) if model_sensors else 1.0
+        var = ch.noise_rms**2 * (a_lp / (2.0 - a_lp) if a_lp != 1.0 else 1.0)
+        r_used[i, i] = max(var + ch.lsb**2 / 12.0, _R_FLOOR[row] ** 2)
     if rows:
         import scipy.linalg
 
@@ -362,8 +464,10 @@ def design_estimator(
     dp = damper.packed() if mr else SpencerDamper.preset("spencer1997").packed()
     info = {"road_class": road_class, "speed": speed, "force_rms": force_rms,
             "road_intensity": q_r}  # fmt: skip
+    info["sensor_model"] = bool(model_sensors)
     return Estimator(ad, bd, cm, dm, qd, r_used, gain, p, rows, float(dt), float(disp_cutoff_hz),
-                     measured, float(c_lin), mr, np.asarray(dp, float), info)  # fmt: skip
+                     measured, float(c_lin), mr, np.asarray(dp, float), info,
+                     lags)  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -412,19 +516,26 @@ def estimator_step(fp, st, y, v_prev, out, like=None):
         compiles the voltage-dependent hysteresis of the model damper; its values are not
         read (the model damper is the one in ``fp``).  Omitted: a voltage-independent model.
     """
-    x = st[EstState.x : EstState.x + NX]
+    n = int(fp[EstFp.n_z])
+    x = st[EstState.x : EstState.x + n]
     dp = _model_dp(fp, like)
     dmp = st[EstState.damper : EstState.damper + 3]
     has_travel = fp[EstFp.mask + KfY.susp_travel] != 0.0
     first = st[EstState.init] == 0.0
     if first:
-        for i in range(NX):
+        for i in range(n):
             x[i] = 0.0
         if fp[EstFp.mask + KfY.road] != 0.0:  # equilibrium over the measured road
             zr0 = y[int(fp[EstFp.chan + KfY.road])]
             x[KfX.zs] = zr0
             x[KfX.zu] = zr0
             x[KfX.zr] = zr0
+        # sensor states: in steady state on the first sample, as the channels start
+        for r in range(NY):
+            if fp[EstFp.mask + r] != 0.0:
+                at = int(fp[EstFp.lag_at + r])
+                for q in range(int(fp[EstFp.lag_n + r])):
+                    x[at + q] = y[int(fp[EstFp.chan + r])]
         trav0 = y[int(fp[EstFp.chan + KfY.susp_travel])] if has_travel else 0.0
         dmp[0] = trav0  # static equilibrium: y = x (deviation coordinates), z = 0
         dmp[1] = 0.0
@@ -434,13 +545,13 @@ def estimator_step(fp, st, y, v_prev, out, like=None):
         st[EstState.f_prev] = 0.0
     else:
         # predict with the previous force held over the period
-        tmp = np.empty(NX)
-        for i in range(NX):
+        tmp = np.empty(n)
+        for i in range(n):
             acc = fp[EstFp.bd + i] * st[EstState.f_prev]
-            for j in range(NX):
-                acc += fp[EstFp.ad + i * NX + j] * x[j]
+            for j in range(n):
+                acc += fp[EstFp.ad + i * NZ + j] * x[j]
             tmp[i] = acc
-        for i in range(NX):
+        for i in range(n):
             x[i] = tmp[i]
     # force input of this step
     rate = x[KfX.vs] - x[KfX.vu]
@@ -471,10 +582,10 @@ def estimator_step(fp, st, y, v_prev, out, like=None):
     for r in range(NY):
         if fp[EstFp.mask + r] != 0.0:
             pred = fp[EstFp.d + r] * f
-            for j in range(NX):
-                pred += fp[EstFp.c + r * NX + j] * x[j]
+            for j in range(n):
+                pred += fp[EstFp.c + r * NZ + j] * x[j]
             nu[r] = y[int(fp[EstFp.chan + r])] - pred
-    for i in range(NX):
+    for i in range(n):
         acc = 0.0
         for r in range(NY):
             acc += fp[EstFp.k + i * NY + r] * nu[r]
