@@ -15,7 +15,7 @@ import numpy as np
 # what only it needs: concurrent, llvmlite, numba, pydantic).
 
 ROAD = "iso8608:class=C,speed=20"
-TARGETS = {"body_vel": 0.10, "body_disp": 0.15, "wheel_vel": 0.15}
+TARGETS = {"body_vel": 0.06, "body_disp": 0.06, "wheel_vel": 0.04}  # issue 24
 STUDY_CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook", "groundhook")
 SETS = ("ideal", "car", "car+force", "paper-rig")
 

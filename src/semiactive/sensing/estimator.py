@@ -31,8 +31,19 @@ acceleration (with the feedthrough of ``F``), travel, road (rigs), each with the
 variance of its channel plus the quantisation variance lsb^2/12.  The gain is the steady-state
 Kalman gain ``K = P C^T (C P C^T + R)^-1`` with ``P`` the a-priori covariance from
 :func:`scipy.linalg.solve_discrete_are`; each step predicts with the previous force and
-corrects with the current measurements (current-estimate form).  Sensor delays and
-anti-alias filters are not modelled by the filter (one sample and 200 Hz in the presets).
+corrects with the current measurements (current-estimate form).
+
+Sensors
+-------
+The channels' anti-alias low-pass and transport delay (:mod:`semiactive.sensing.channels`;
+200 Hz and one sample in the presets) are part of the filter's model
+(:func:`augment_sensors`): the filter state ``z`` is the physical state :data:`KfX` followed by
+the low-passed outputs of the last ``d`` steps of each delayed row (one state for a filtered,
+undelayed row), and the row reads the one of ``d`` steps ago.  The DARE and the gain are those
+of the augmented model; the measurement noise, white before the low-pass, enters R with its
+variance at the filter's output, ``noise_rms^2 a/(2 - a)``.  A set whose channels have neither
+a filter nor a delay gives the 8-state filter unchanged.  ``model_sensors=False`` designs the
+filter that ignores them (for comparison).
 
 Observability
 -------------
