@@ -1,4 +1,4 @@
-"""Simulation: integrators, the closed loop, the damper test bench, result objects.
+"""Simulation: the run assembly, integrators, the closed loop, the damper test bench, result objects.
 
 Names are imported on first use (PEP 562), so importing a light submodule such as
 ``semiactive.base.clock`` (which compiled controllers do) does not pull in the closed
@@ -10,15 +10,20 @@ from typing import Any
 # Imports inside functions here: a branch imports what only it needs.
 
 _LAZY = {
-    "Plant": "semiactive.simulation.closed_loop",
-    "resolve": "semiactive.simulation.closed_loop",
+    "Plant": "semiactive.simulation.plant",
+    "resolve": "semiactive.simulation.plant",
+    "RunPlan": "semiactive.simulation.assembly",
+    "RunSetup": "semiactive.simulation.assembly",
+    "plan": "semiactive.simulation.assembly",
+    "prepare": "semiactive.simulation.assembly",
     "run": "semiactive.simulation.closed_loop",
     "simulate": "semiactive.simulation.closed_loop",
     "SimulationConfig": "semiactive.simulation.config",
     "SimulationResult": "semiactive.simulation.result",
 }
 
-__all__ = ["Plant", "SimulationConfig", "SimulationResult", "resolve", "run", "simulate"]
+__all__ = ["Plant", "RunPlan", "RunSetup", "SimulationConfig", "SimulationResult", "plan",
+           "prepare", "resolve", "run", "simulate"]
 
 
 def __getattr__(name: str) -> Any:
