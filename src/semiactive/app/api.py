@@ -72,9 +72,8 @@ def options_payload(manager: RunManager) -> dict[str, Any]:
     }
 
 
-def make_router(manager: RunManager) -> APIRouter:
-    """The ``/api`` routes bound to ``manager``."""
-    router = APIRouter(prefix="/api")
+def _add_run_routes(router: APIRouter, manager: RunManager) -> None:
+    """Simulation runs: submit, list, one run's summary, stop, telemetry."""
 
     @router.post("/runs")
     async def create_run(request: Request) -> JSONResponse:
@@ -121,6 +120,10 @@ def make_router(manager: RunManager) -> APIRouter:
         return JSONResponse({"since": since, "state": run.state,
                              "rows": run.telemetry.since(since, limit=10000)})  # fmt: skip
 
+
+def _add_option_routes(router: APIRouter, manager: RunManager) -> None:
+    """The panel's choices and road uploads."""
+
     @router.get("/options")
     def options() -> JSONResponse:
         return JSONResponse(json_safe(options_payload(manager)))
@@ -142,6 +145,10 @@ def make_router(manager: RunManager) -> APIRouter:
         except SemiactiveError as exc:
             return _error(exc)
         return JSONResponse({"road": f"file:{path}"})
+
+
+def _add_study_routes(router: APIRouter, manager: RunManager) -> None:
+    """Studies: submit, list, one study's summary, stop, and the study files."""
 
     @router.post("/studies")
     async def create_study(request: Request) -> JSONResponse:
@@ -185,6 +192,10 @@ def make_router(manager: RunManager) -> APIRouter:
 
         return JSONResponse(study_choices(manager.results))
 
+
+def _add_file_routes(router: APIRouter, manager: RunManager) -> None:
+    """Files of the results folder (downloads; nothing outside it)."""
+
     @router.get("/files/{path:path}", response_model=None)
     def files(path: str) -> FileResponse | JSONResponse:
         try:
@@ -195,4 +206,14 @@ def make_router(manager: RunManager) -> APIRouter:
             return _error(ConfigError("path", path, "a file of the results folder"), 404)
         return FileResponse(p, filename=p.name)
 
+
+def make_router(manager: RunManager) -> APIRouter:
+    """The ``/api`` routes bound to ``manager``."""
+    router = APIRouter(prefix="/api")
+    # Registered in this order (runs, options and uploads, studies, files): the catch-all
+    # ``/files/{path:path}`` comes last.
+    _add_run_routes(router, manager)
+    _add_option_routes(router, manager)
+    _add_study_routes(router, manager)
+    _add_file_routes(router, manager)
     return router

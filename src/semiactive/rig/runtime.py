@@ -498,6 +498,385 @@ def _warm_up(args: tuple) -> None:
     safe_output(copies[18], faults | F_OVERRUN, copies[9], copies[10], copies[17])
 
 
+@dataclass(frozen=True)
+class _RunSetup:
+    """What :func:`run_rig` prepares before the rig starts: the compiled controller and
+    estimator arrays, the packed limits and runtime state, the channel map, the tick's
+    buffers and the record layout (all preallocated: the tick allocates nothing)."""
+
+    ctrl: Any
+    ea: Any
+    period: float
+    n_ticks: int
+    pattern: np.ndarray
+    fp: np.ndarray
+    ip: np.ndarray
+    cst: np.ndarray
+    log: np.ndarray
+    lim: np.ndarray
+    rs: np.ndarray
+    qcode: np.ndarray
+    scale: np.ndarray
+    offset: np.ndarray
+    vmin: np.ndarray
+    vmax: np.ndarray
+    meas: np.ndarray
+    chan: np.ndarray
+    truth: np.ndarray
+    cols: list[str]
+    units: dict[str, str]
+    n_log: int
+    n_extra: int
+    #: First column of the backend's own columns in a record row.
+    x0: int
+    ring: Any
+
+    def kernel_args(self, row: np.ndarray) -> tuple:
+        """The arguments of :func:`control_compute` for the warm-up (first tick's values)."""
+        ea = self.ea
+        return (True, self.chan, self.truth, 0.0, self.qcode, self.scale, self.offset,
+                self.vmin, self.vmax, self.lim, self.rs, self.meas, self.ctrl.kind, self.fp,
+                self.ip, self.cst, self.log, row, True, ea.fp, ea.state, ea.out,
+                ea.like)  # fmt: skip
+
+
+def _prepare_run(cfg: Any, backend: Any, controller: Any, disturbance: str, duration: float,
+                 record: str | None, seed: int) -> _RunSetup:  # fmt: skip
+    """Check the run's arguments and build its :class:`_RunSetup` (nothing is started).
+
+    Raises
+    ------
+    ConfigError
+        ``duration`` out of range, ``record`` without a result suffix, or a controller
+        without a compiled step.
+    """
+    from semiactive.base.errors import check_range
+    from semiactive.base.layout import pack
+    from semiactive.control.base import CompiledController
+    from semiactive.control.registry import parse_controller
+    from semiactive.rig.disturbance import valve_pattern
+    from semiactive.rig.plant import channel_map
+    from semiactive.rig.recording import Ring
+    from semiactive.rig.sensing_adapter import estimator_arrays
+    from semiactive.simulation.assembly import configure_controller
+
+    check_range("duration", duration, 2 * cfg.period, cfg.safety.max_duration, "s")
+    if record is not None:
+        from pathlib import Path
+
+        from semiactive.io.results import SUFFIXES
+
+        if Path(record).suffix.lower() not in SUFFIXES:
+            raise ConfigError("record", record, "a file ending in " + ", ".join(SUFFIXES))
+    ctrl = parse_controller(controller) if isinstance(controller, str) else controller
+    if not isinstance(ctrl, CompiledController):
+        raise ConfigError(
+            "controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)"
+        )
+    ea = estimator_arrays(cfg)
+    period = cfg.period
+    n_ticks = int(round(duration / period))
+    pattern = valve_pattern(disturbance, n_ticks, period, cfg.shaker, seed)
+    v_max = cfg.damper.v_max
+    # The simulation's own set-up (a rig has no road preview, no parallel damping).
+    fp, ip, cst = configure_controller(ctrl, cfg.vehicle, cfg.damper, period, v_max, seed)
+    lim = pack(RtLimits, travel_limit=cfg.safety.travel_limit, acc_limit=cfg.safety.acc_limit,
+               hold_ticks=cfg.safety.hold_ticks, stuck_ticks=cfg.safety.stuck_ticks,
+               v_max=v_max, cmd_min=cfg.driver.command_min, cmd_max=cfg.driver.command_max,
+               period=period, ideal=1.0 if ea.estimator is None else 0.0)  # fmt: skip
+    rs = np.zeros(RtState.size)
+    rs[RtState.prev_raw : RtState.prev_raw + N_AI] = np.nan
+    qcode, scale, offset, vmin, vmax = channel_map(cfg)
+    cols, units = record_columns(ctrl.log_names)
+    # the backend's own columns follow the controller logs (replay: the recorded commands)
+    extra = tuple(getattr(backend, "extra_columns", ()))
+    cols += [name for name, _ in extra]
+    units.update(dict(extra))
+    return _RunSetup(
+        ctrl=ctrl, ea=ea, period=period, n_ticks=n_ticks, pattern=pattern, fp=fp, ip=ip,
+        cst=cst, log=np.zeros(max(len(ctrl.log_names), 1)), lim=lim, rs=rs, qcode=qcode,
+        scale=scale, offset=offset, vmin=vmin, vmax=vmax, meas=np.full(M.N_MEAS, np.nan),
+        chan=np.full(W.N_CHANNELS, np.nan), truth=np.full(W.N_TRUTH, np.nan), cols=cols,
+        units=units, n_log=len(ctrl.log_names), n_extra=len(extra),
+        x0=RecRow.size + len(ctrl.log_names), ring=Ring(len(cols)),
+    )  # fmt: skip
+
+
+def _run_metadata(cfg: Any, backend: Any, s: _RunSetup, controller: Any, disturbance: str,
+                  duration: float, settle: float, seed: int,
+                  rig_text: str) -> dict[str, Any]:  # fmt: skip
+    """The recording's metadata: rig, calibration, run configuration, sensing, versions."""
+    from semiactive.io.results import versions
+
+    return {
+        "kind": "rig",
+        "rig_config": cfg.to_dict(),
+        "rig_toml": rig_text,
+        "calibration": {
+            c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset} for c in cfg.channels
+        },  # fmt: skip
+        "config": {
+            "controller": s.ctrl.config(),
+            "controller_spec": controller if isinstance(controller, str) else None,
+            "disturbance": disturbance,
+            "duration": duration,
+            "settle": settle,
+            "seed": seed,
+            "control_rate": cfg.loop_rate,
+            "vehicle": cfg.vehicle.to_dict(),
+            "damper": cfg.damper.to_dict(),
+        },  # fmt: skip
+        "run": {"settle": settle, "backend": backend.info()},
+        "sensing": {
+            "estimator": cfg.estimator,
+            "sensors": dict(cfg.sensors),
+            "design": s.ea.to_dict(),
+        },  # fmt: skip
+        "versions": versions(),
+    }
+
+
+def _start_rig(cfg: Any, backend: Any, s: _RunSetup, sm: StateMachine, stats: LoopStats,
+               recorder: Any) -> None:  # fmt: skip
+    """IDLE to RUNNING: arm, start the recorder and the backend (the handshake), read the
+    first sample.
+
+    Raises
+    ------
+    ConfigError
+        An ideal estimator on a backend that measures no true states.
+    """
+    sm.fire("arm")
+    # Before the rig starts (a full collection takes milliseconds): frozen objects are
+    # never scanned again, and collection stays off for the run (see run_rig).
+    gc.collect()
+    gc.freeze()
+    recorder.start()  # before the rig starts: its watchdog runs from the RESET on
+    # the safe-output rule for lost samples, enforced by the rig (hold_ticks, then 0)
+    backend.valid_ticks = min(cfg.safety.hold_ticks + 1, 255)
+    # the handshake checks that both sides use the same rate, watchdog, range, channels
+    backend.config_crc, backend.config_text = W.config_crc(cfg), W.config_text(cfg)
+    backend.start(s.period)
+    stats.warnings += list(getattr(backend, "warnings", []))
+    if s.ea.estimator is None and not backend.provides_truth:
+        raise ConfigError(
+            "estimator.kind", "ideal", "kalman (this backend measures no true states)"
+        )
+    backend.first_sample(s.chan, s.truth)
+    sm.fire("start")
+
+
+def _make_tick(cfg: Any, backend: Any, s: _RunSetup, sm: StateMachine, stats: LoopStats,
+               pe: np.ndarray, fault_counts: np.ndarray) -> tuple[Any, Any]:  # fmt: skip
+    """The per-tick body as a closure over local names (no attribute or dict look-ups on
+    the hot path), and a function giving the last sample's arrival time [ns].
+
+    Call it after ``backend.start`` and ``first_sample``: it reads the backend's first
+    sequence number, arrival time and late-command count.
+    """
+    # Everything the tick reads, bound to locals once (closure cells are the cheapest
+    # look-up Python has).
+    period, pattern, kind = s.period, s.pattern, s.ctrl.kind
+    chan, truth, qcode, scale, offset = s.chan, s.truth, s.qcode, s.scale, s.offset
+    vmin, vmax, lim, rs, meas = s.vmin, s.vmax, s.lim, s.rs, s.meas
+    fp, ip, cst, log = s.fp, s.ip, s.cst, s.log
+    efp, est, eo = s.ea.fp, s.ea.state, s.ea.out
+    like = s.ea.like  # the estimator's damper layout (a DamperVh tuple compiles the vh model)
+    n_log, n_extra, x0 = s.n_log, s.n_extra, s.x0
+    ring = s.ring
+    rows, cap = ring.rows, ring.capacity
+    budget_ns = cfg.safety.overrun_fraction * period * 1e9
+    fault_ticks = cfg.safety.fault_ticks
+    cmd_min = cfg.driver.command_min
+    seq0 = backend.seq
+    prev_arr = backend.arrival_ns
+    prev_late = backend.late_commands
+    late0 = prev_late
+
+    def tick(k: int, have: bool, send: bool) -> int:
+        """One tick (row k); returns its fault bits."""
+        nonlocal prev_late, prev_arr
+        t_arr = time.perf_counter_ns()
+        row = rows[ring.written % cap]
+        running = sm.state == State.RUNNING
+        faults = control_compute(have, chan, truth, k * period, qcode, scale, offset,
+                                 vmin, vmax, lim, rs, meas, kind, fp, ip, cst, log,
+                                 row, running, efp, est, eo, like)  # fmt: skip
+        t_ctrl = time.perf_counter_ns()
+        # An overrun is decided here, before anything is sent: a step that took longer
+        # than its budget has a late command, which the safe-output rule replaces.
+        if send and backend.paced and t_ctrl - t_arr > budget_ns:
+            faults |= F_OVERRUN
+        safe_output(running, faults, lim, rs, row)
+        row[RecRow.controller_us] = (t_ctrl - t_arr) * 1e-3
+        if have and backend.late_commands != prev_late:
+            faults |= F_LATE
+            prev_late = backend.late_commands
+        if have and backend.rig_state == W.RIG_SAFE:
+            faults |= F_RIG_SAFE  # the rig went safe on its own (its watchdog): stop too
+        if running and (faults & (F_SEVERE | F_RIG_SAFE) or rs[RtState.bad_run] >= fault_ticks):
+            sm.fire("fault")
+            stats.fault_reason = ("safety_limit" if faults & F_SEVERE else
+                                  "rig_safe" if faults & F_RIG_SAFE else "faulty_ticks")  # fmt: skip
+            stats.fault_t = k * period
+            running = False
+        if running:
+            valve = int(pattern[k])
+            cmd = row[RecRow.command]
+            flags = W.CMD_ARM | W.CMD_RUN_SHAKER
+        else:
+            valve, cmd, flags = 0, cmd_min, W.CMD_STOP
+            row[RecRow.voltage] = 0.0
+            row[RecRow.command] = cmd
+        if not math.isfinite(cmd):  # last guard before packing (control_tick is finite)
+            cmd = cmd_min
+            stats.nonfinite_commands_blocked += 1
+        if send:
+            backend.write(cmd, valve, flags, int(sm.state))
+        t_done = time.perf_counter_ns()
+        if have and k > 0 and backend.paced:
+            pe[k] = (backend.arrival_ns - prev_arr) * 1e-3 - period * 1e6
+        if have:
+            prev_arr = backend.arrival_ns
+        row[RecRow.t] = k * period
+        row[RecRow.seq] = seq0 + k
+        row[RecRow.lost] = 0.0 if have else 1.0
+        row[RecRow.faults] = faults
+        row[RecRow.state] = int(sm.state)
+        row[RecRow.period_error_us] = pe[k]
+        row[RecRow.step_us] = (t_done - t_arr) * 1e-3
+        row[RecRow.late_commands] = backend.late_commands - late0
+        row[RecRow.valve] = valve
+        if n_log:
+            row[RecRow.size : RecRow.size + n_log] = log[:n_log]
+        if n_extra:
+            backend.fill_extra(k, row[x0 : x0 + n_extra])
+        ring.written += 1
+        if faults:
+            for b in range(len(FAULT_NAMES)):
+                if faults >> b & 1:
+                    fault_counts[b] += 1
+        return faults
+
+    def last_arrival() -> int:
+        return prev_arr
+
+    return tick, last_arrival
+
+
+def _control_loop(cfg: Any, backend: Any, s: _RunSetup, sm: StateMachine, stats: LoopStats,
+                  stop: _StopFlag, tick: Any, last_arrival: Any, fault_counts: np.ndarray,
+                  stop_after: float | None) -> int:  # fmt: skip
+    """Tick until the run's end, END of a replay, a fault or a stop request (RUNNING is
+    left then, except at the run's end); returns the number of ticks (rows) done."""
+    period, n_ticks, chan, truth = s.period, s.n_ticks, s.chan, s.truth
+    fault_ticks = cfg.safety.fault_ticks
+    # a rig silent for this long is gone (its own watchdog has made it safe long before)
+    silence_ns = max(0.25, 10 * cfg.safety.watchdog) * 1e9
+    k = 0
+    tick(0, True, True)
+    ticks = 1
+    while k < n_ticks - 1 and sm.state == State.RUNNING:
+        gap = backend.read(chan, truth)
+        if gap == END:
+            break
+        if gap == TIMEOUT:
+            stats.timeouts += 1
+            if time.perf_counter_ns() - last_arrival() > silence_ns:
+                # the rig has been silent for its own watchdog time: it is safe
+                # already, or gone; either way the run cannot continue
+                fault_counts[0] += 1
+                sm.fire("fault")
+                stats.rig_silent = True
+                stats.fault_reason, stats.fault_t = "rig_silent", k * period
+                break
+            continue
+        if gap >= fault_ticks:
+            # the rig skipped more samples at once than the fault limit allows (an
+            # endpoint restarted, or another one's packets): nothing to hold over
+            fault_counts[0] += 1
+            sm.fire("fault")
+            stats.fault_reason, stats.fault_t = "sequence_jump", k * period
+            break
+        # samples that never arrived: rows marked lost, the safe-output rule
+        for _ in range(min(gap, n_ticks - 1 - k)):
+            k += 1
+            tick(k, False, False)
+            ticks += 1
+        if k >= n_ticks - 1 or sm.state != State.RUNNING:
+            break
+        k += 1
+        tick(k, True, True)
+        ticks += 1
+        if stop.estop:
+            sm.fire("estop")
+            break
+        if stop.requested or (stop_after is not None and k * period >= stop_after):
+            sm.fire("stop")
+            break
+    return ticks
+
+
+def _stop_sequence(cfg: Any, backend: Any, s: _RunSetup, sm: StateMachine, stats: LoopStats,
+                   stop: _StopFlag, ticks: int) -> None:  # fmt: skip
+    """STOPPING / FAULT / ESTOP: safe outputs until the rig confirms SAFE (at most
+    :data:`STOP_PACKETS` packets); a second Ctrl-C here still turns the STOP into an ESTOP.
+    Ends in IDLE (confirmed), FAULT (``safe_unconfirmed``) or the state it found."""
+    cmd_min = cfg.driver.command_min
+    if sm.state == State.RUNNING:
+        sm.fire("stop")  # the run's end (or END of a replay)
+    confirmed = not backend.paced
+    for _ in range(STOP_PACKETS):
+        if stop.estop and sm.state != State.ESTOP:
+            sm.fire("estop")
+        flags = W.CMD_ESTOP if sm.state == State.ESTOP else W.CMD_STOP
+        backend.write(cmd_min, 0, flags, int(sm.state))
+        if backend.rig_state == W.RIG_SAFE or not backend.paced:
+            confirmed = True
+            break
+        backend.read(s.chan, s.truth)
+    if stop.estop and sm.state != State.ESTOP:
+        sm.fire("estop")  # the last packet was a STOP: one ESTOP more
+        backend.write(cmd_min, 0, W.CMD_ESTOP, int(sm.state))
+    stats.safe_confirmed = confirmed
+    if not confirmed:
+        what = ("the rig is silent: its state is unknown" if stats.rig_silent else
+                f"the rig did not confirm SAFE after {STOP_PACKETS} "
+                f"{'ESTOP' if sm.state == State.ESTOP else 'STOP'} packets; it stays "
+                "active until its own watchdog trips")  # fmt: skip
+        stats.warnings.append(what)
+    if sm.state == State.STOPPING:
+        if confirmed:
+            sm.fire("done")
+        else:
+            sm.fire("fault")
+            stats.fault_reason, stats.fault_t = "safe_unconfirmed", ticks * s.period
+
+
+def _finish_stats(stats: LoopStats, backend: Any, sm: StateMachine, recorder: Any,
+                  pe: np.ndarray, fault_counts: np.ndarray, ticks: int,
+                  deadline_misses: int) -> None:  # fmt: skip
+    """Fill the loop summary from the loop's counters and the closed backend's."""
+    from semiactive.rig.timing import percentiles
+
+    stats.ticks = ticks
+    stats.period_error_us = percentiles(pe[:ticks])
+    stats.deadline_misses = int(deadline_misses)
+    stats.lost_packets = int(backend.lost)
+    stats.late_packets = int(backend.late_packets)
+    stats.duplicate_packets = int(backend.duplicate_packets)
+    stats.bad_packets = int(backend.bad_packets)
+    stats.rig_bad_packets = int(backend.rig_bad_packets)
+    stats.faults = {n: int(c) for n, c in zip(FAULT_NAMES, fault_counts, strict=True)}
+    stats.safe_state_events = [
+        e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"
+    ]
+    stats.rig_events = [e for e in getattr(backend, "events", []) if e.get("event") != "safe_state"]
+    stats.final_state = sm.state.name
+    stats.transitions = [f"{a.name}-{e}->{b.name}" for a, e, b in sm.history]
+    stats.record_overruns = recorder.overruns
+
+
 def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             disturbance: str = "sine:frequency=2", duration: float = 10.0,
             record: str | None = None, seed: int = 0, settle: float = 0.0,
@@ -539,277 +918,44 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
     import tempfile
     from pathlib import Path
 
-    from semiactive.base.errors import check_range
-    from semiactive.base.layout import pack
-    from semiactive.control.base import CompiledController
-    from semiactive.control.registry import parse_controller
-    from semiactive.io.results import versions, write_table
-    from semiactive.rig.disturbance import valve_pattern
-    from semiactive.rig.plant import channel_map
+    from semiactive.io.results import write_table
     from semiactive.rig.recording import (
         Recorder,
-        Ring,
         companion_path,
         read_recording,
         to_result_table,
     )
-    from semiactive.rig.sensing_adapter import estimator_arrays
-    from semiactive.rig.timing import percentiles, tune_process
-    from semiactive.simulation.assembly import configure_controller
+    from semiactive.rig.timing import tune_process
 
-    check_range("duration", duration, 2 * cfg.period, cfg.safety.max_duration, "s")
-    if record is not None:
-        from semiactive.io.results import SUFFIXES
-
-        if Path(record).suffix.lower() not in SUFFIXES:
-            raise ConfigError("record", record, "a file ending in " + ", ".join(SUFFIXES))
-    ctrl = parse_controller(controller) if isinstance(controller, str) else controller
-    if not isinstance(ctrl, CompiledController):
-        raise ConfigError(
-            "controller", getattr(ctrl, "name", ctrl), "a built-in controller (compiled step)"
-        )
-    ea = estimator_arrays(cfg)
-    estimator = ea.estimator  # None for ideal
-    period = cfg.period
-    n_ticks = int(round(duration / period))
-    pattern = valve_pattern(disturbance, n_ticks, period, cfg.shaker, seed)
-    v_max = cfg.damper.v_max
-    # The simulation's own set-up (a rig has no road preview, no parallel damping).
-    fp, ip, cst = configure_controller(ctrl, cfg.vehicle, cfg.damper, period, v_max, seed)
-    log = np.zeros(max(len(ctrl.log_names), 1))
-    lim = pack(RtLimits, travel_limit=cfg.safety.travel_limit, acc_limit=cfg.safety.acc_limit,
-               hold_ticks=cfg.safety.hold_ticks, stuck_ticks=cfg.safety.stuck_ticks,
-               v_max=v_max, cmd_min=cfg.driver.command_min, cmd_max=cfg.driver.command_max,
-               period=period, ideal=1.0 if estimator is None else 0.0)  # fmt: skip
-    rs = np.zeros(RtState.size)
-    rs[RtState.prev_raw : RtState.prev_raw + N_AI] = np.nan
-    qcode, scale, offset, vmin, vmax = channel_map(cfg)
-    meas = np.full(M.N_MEAS, np.nan)
-    chan = np.full(W.N_CHANNELS, np.nan)
-    truth = np.full(W.N_TRUTH, np.nan)
-    cols, units = record_columns(ctrl.log_names)
-    n_log = len(ctrl.log_names)
-    # the backend's own columns follow the controller logs (replay: the recorded commands)
-    extra = tuple(getattr(backend, "extra_columns", ()))
-    n_extra = len(extra)
-    cols += [name for name, _ in extra]
-    units.update(dict(extra))
-    x0 = RecRow.size + n_log
-    ring = Ring(len(cols))
-    efp, est, eo = ea.fp, ea.state, ea.out
-    like = ea.like  # the estimator's damper layout (a DamperVh tuple compiles the vh model)
-    _warm_up((True, chan, truth, 0.0, qcode, scale, offset, vmin, vmax, lim, rs, meas,
-              ctrl.kind, fp, ip, cst, log, ring.rows[0], True, efp, est, eo, like))  # fmt: skip
-    meta = {
-        "kind": "rig",
-        "rig_config": cfg.to_dict(),
-        "rig_toml": rig_text,
-        "calibration": {
-            c.quantity: {"ai": c.ai, "scale": c.scale, "offset": c.offset} for c in cfg.channels
-        },  # fmt: skip
-        "config": {
-            "controller": ctrl.config(),
-            "controller_spec": controller if isinstance(controller, str) else None,
-            "disturbance": disturbance,
-            "duration": duration,
-            "settle": settle,
-            "seed": seed,
-            "control_rate": cfg.loop_rate,
-            "vehicle": cfg.vehicle.to_dict(),
-            "damper": cfg.damper.to_dict(),
-        },  # fmt: skip
-        "run": {"settle": settle, "backend": backend.info()},
-        "sensing": {
-            "estimator": cfg.estimator,
-            "sensors": dict(cfg.sensors),
-            "design": ea.to_dict(),
-        },  # fmt: skip
-        "versions": versions(),
-    }
+    s = _prepare_run(cfg, backend, controller, disturbance, duration, record, seed)
+    _warm_up(s.kernel_args(s.ring.rows[0]))
+    meta = _run_metadata(cfg, backend, s, controller, disturbance, duration, settle, seed,
+                         rig_text)  # fmt: skip
     tmpdir = None
     if record is None:
         tmpdir = tempfile.TemporaryDirectory(prefix="semiactive-rig-")
         rec_path = Path(tmpdir.name) / "run.rec"
     else:
         rec_path = companion_path(record)
-    recorder = Recorder(ring, rec_path, cols, units, meta)
+    recorder = Recorder(s.ring, rec_path, s.cols, s.units, meta)
 
     sm = StateMachine()
     stats = LoopStats()
     stats.process = tune_process(realtime)
     fault_counts = np.zeros(len(FAULT_NAMES), dtype=np.int64)
-    pe = np.full(n_ticks, np.nan)
-    budget_ns = cfg.safety.overrun_fraction * period * 1e9
-    fault_ticks = cfg.safety.fault_ticks
-    rows, cap = ring.rows, ring.capacity
-    cmd_min = cfg.driver.command_min
+    pe = np.full(s.n_ticks, np.nan)
     ticks = 0
     deadline_misses = 0
     try:
-        sm.fire("arm")
-        # Before the rig starts (a full collection takes milliseconds): frozen objects are
-        # never scanned again, and collection stays off for the run (see below).
-        gc.collect()
-        gc.freeze()
-        recorder.start()  # before the rig starts: its watchdog runs from the RESET on
-        # the safe-output rule for lost samples, enforced by the rig (hold_ticks, then 0)
-        backend.valid_ticks = min(cfg.safety.hold_ticks + 1, 255)
-        # the handshake checks that both sides use the same rate, watchdog, range, channels
-        backend.config_crc, backend.config_text = W.config_crc(cfg), W.config_text(cfg)
-        backend.start(period)
-        stats.warnings += list(getattr(backend, "warnings", []))
-        if estimator is None and not backend.provides_truth:
-            raise ConfigError(
-                "estimator.kind", "ideal", "kalman (this backend measures no true states)"
-            )
-        backend.first_sample(chan, truth)
-        sm.fire("start")
-        seq0 = backend.seq
-        prev_arr = backend.arrival_ns
-        prev_late = backend.late_commands
-        late0 = prev_late
-        # a rig silent for this long is gone (its own watchdog has made it safe long before)
-        silence_ns = max(0.25, 10 * cfg.safety.watchdog) * 1e9
-        gc.disable()
-
-        def tick(k: int, have: bool, send: bool) -> int:
-            """One tick (row k); returns its fault bits."""
-            nonlocal prev_late, prev_arr
-            t_arr = time.perf_counter_ns()
-            row = rows[ring.written % cap]
-            running = sm.state == State.RUNNING
-            faults = control_compute(have, chan, truth, k * period, qcode, scale, offset,
-                                     vmin, vmax, lim, rs, meas, ctrl.kind, fp, ip, cst, log,
-                                     row, running, efp, est, eo, like)  # fmt: skip
-            t_ctrl = time.perf_counter_ns()
-            # An overrun is decided here, before anything is sent: a step that took longer
-            # than its budget has a late command, which the safe-output rule replaces.
-            if send and backend.paced and t_ctrl - t_arr > budget_ns:
-                faults |= F_OVERRUN
-            safe_output(running, faults, lim, rs, row)
-            row[RecRow.controller_us] = (t_ctrl - t_arr) * 1e-3
-            if have and backend.late_commands != prev_late:
-                faults |= F_LATE
-                prev_late = backend.late_commands
-            if have and backend.rig_state == W.RIG_SAFE:
-                faults |= F_RIG_SAFE  # the rig went safe on its own (its watchdog): stop too
-            if running and (faults & (F_SEVERE | F_RIG_SAFE) or rs[RtState.bad_run] >= fault_ticks):
-                sm.fire("fault")
-                stats.fault_reason = ("safety_limit" if faults & F_SEVERE else
-                                      "rig_safe" if faults & F_RIG_SAFE else "faulty_ticks")  # fmt: skip
-                stats.fault_t = k * period
-                running = False
-            if running:
-                valve = int(pattern[k])
-                cmd = row[RecRow.command]
-                flags = W.CMD_ARM | W.CMD_RUN_SHAKER
-            else:
-                valve, cmd, flags = 0, cmd_min, W.CMD_STOP
-                row[RecRow.voltage] = 0.0
-                row[RecRow.command] = cmd
-            if not math.isfinite(cmd):  # last guard before packing (control_tick is finite)
-                cmd = cmd_min
-                stats.nonfinite_commands_blocked += 1
-            if send:
-                backend.write(cmd, valve, flags, int(sm.state))
-            t_done = time.perf_counter_ns()
-            if have and k > 0 and backend.paced:
-                pe[k] = (backend.arrival_ns - prev_arr) * 1e-3 - period * 1e6
-            if have:
-                prev_arr = backend.arrival_ns
-            row[RecRow.t] = k * period
-            row[RecRow.seq] = seq0 + k
-            row[RecRow.lost] = 0.0 if have else 1.0
-            row[RecRow.faults] = faults
-            row[RecRow.state] = int(sm.state)
-            row[RecRow.period_error_us] = pe[k]
-            row[RecRow.step_us] = (t_done - t_arr) * 1e-3
-            row[RecRow.late_commands] = backend.late_commands - late0
-            row[RecRow.valve] = valve
-            if n_log:
-                row[RecRow.size : RecRow.size + n_log] = log[:n_log]
-            if n_extra:
-                backend.fill_extra(k, row[x0 : x0 + n_extra])
-            ring.written += 1
-            if faults:
-                for b in range(len(FAULT_NAMES)):
-                    if faults >> b & 1:
-                        fault_counts[b] += 1
-            return faults
-
+        _start_rig(cfg, backend, s, sm, stats, recorder)
+        late0 = backend.late_commands
+        tick, last_arrival = _make_tick(cfg, backend, s, sm, stats, pe, fault_counts)
+        gc.disable()  # no collection pauses inside the loop (objects frozen in _start_rig)
         with _StopFlag() as stop:
-            k = 0
-            tick(0, True, True)
-            ticks = 1
-            while k < n_ticks - 1 and sm.state == State.RUNNING:
-                gap = backend.read(chan, truth)
-                if gap == END:
-                    break
-                if gap == TIMEOUT:
-                    stats.timeouts += 1
-                    if time.perf_counter_ns() - prev_arr > silence_ns:
-                        # the rig has been silent for its own watchdog time: it is safe
-                        # already, or gone; either way the run cannot continue
-                        fault_counts[0] += 1
-                        sm.fire("fault")
-                        stats.rig_silent = True
-                        stats.fault_reason, stats.fault_t = "rig_silent", k * period
-                        break
-                    continue
-                if gap >= fault_ticks:
-                    # the rig skipped more samples at once than the fault limit allows (an
-                    # endpoint restarted, or another one's packets): nothing to hold over
-                    fault_counts[0] += 1
-                    sm.fire("fault")
-                    stats.fault_reason, stats.fault_t = "sequence_jump", k * period
-                    break
-                # samples that never arrived: rows marked lost, the safe-output rule
-                for _ in range(min(gap, n_ticks - 1 - k)):
-                    k += 1
-                    tick(k, False, False)
-                    ticks += 1
-                if k >= n_ticks - 1 or sm.state != State.RUNNING:
-                    break
-                k += 1
-                tick(k, True, True)
-                ticks += 1
-                if stop.estop:
-                    sm.fire("estop")
-                    break
-                if stop.requested or (stop_after is not None and k * period >= stop_after):
-                    sm.fire("stop")
-                    break
+            ticks = _control_loop(cfg, backend, s, sm, stats, stop, tick, last_arrival,
+                                  fault_counts, stop_after)  # fmt: skip
             deadline_misses = backend.late_commands - late0
-            # STOPPING / FAULT / ESTOP: safe outputs until the rig confirms SAFE (at most
-            # STOP_PACKETS packets); a second Ctrl-C here still turns the STOP into an ESTOP
-            if sm.state == State.RUNNING:
-                sm.fire("stop")  # the run's end (or END of a replay)
-            confirmed = not backend.paced
-            for _ in range(STOP_PACKETS):
-                if stop.estop and sm.state != State.ESTOP:
-                    sm.fire("estop")
-                flags = W.CMD_ESTOP if sm.state == State.ESTOP else W.CMD_STOP
-                backend.write(cmd_min, 0, flags, int(sm.state))
-                if backend.rig_state == W.RIG_SAFE or not backend.paced:
-                    confirmed = True
-                    break
-                backend.read(chan, truth)
-            if stop.estop and sm.state != State.ESTOP:
-                sm.fire("estop")  # the last packet was a STOP: one ESTOP more
-                backend.write(cmd_min, 0, W.CMD_ESTOP, int(sm.state))
-            stats.safe_confirmed = confirmed
-            if not confirmed:
-                what = ("the rig is silent: its state is unknown" if stats.rig_silent else
-                        f"the rig did not confirm SAFE after {STOP_PACKETS} "
-                        f"{'ESTOP' if sm.state == State.ESTOP else 'STOP'} packets; it stays "
-                        "active until its own watchdog trips")  # fmt: skip
-                stats.warnings.append(what)
-            if sm.state == State.STOPPING:
-                if confirmed:
-                    sm.fire("done")
-                else:
-                    sm.fire("fault")
-                    stats.fault_reason, stats.fault_t = "safe_unconfirmed", ticks * period
+            _stop_sequence(cfg, backend, s, sm, stats, stop, ticks)
     finally:
         gc.enable()
         gc.unfreeze()
@@ -817,24 +963,10 @@ def run_rig(cfg: Any, backend: Any, *, controller: Any = "passive",
             backend.close()
         finally:
             recorder.close()
-    stats.ticks = ticks
-    stats.period_error_us = percentiles(pe[:ticks])
-    stats.deadline_misses = int(deadline_misses)
-    stats.lost_packets = int(backend.lost)
-    stats.late_packets = int(backend.late_packets)
-    stats.duplicate_packets = int(backend.duplicate_packets)
-    stats.bad_packets = int(backend.bad_packets)
-    stats.rig_bad_packets = int(backend.rig_bad_packets)
-    stats.faults = {n: int(c) for n, c in zip(FAULT_NAMES, fault_counts, strict=True)}
-    stats.safe_state_events = [
-        e for e in getattr(backend, "events", []) if e.get("event") == "safe_state"
-    ]
-    stats.rig_events = [e for e in getattr(backend, "events", []) if e.get("event") != "safe_state"]
-    stats.final_state = sm.state.name
-    stats.transitions = [f"{a.name}-{e}->{b.name}" for a, e, b in sm.history]
-    stats.record_overruns = recorder.overruns
+    _finish_stats(stats, backend, sm, recorder, pe, fault_counts, ticks, deadline_misses)
     rec = read_recording(rec_path)
     rec.metadata["recording"]["complete"] = True
+    period = s.period
     table = to_result_table(rec, settle=min(settle, max(ticks * period - 1.0, 0.0)), stroke=None,
                             extra_metrics={"loop": stats.to_dict()})  # fmt: skip
     out = None

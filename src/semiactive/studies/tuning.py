@@ -78,6 +78,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -469,6 +470,81 @@ def resolve_controller(controller: str, params: Any = None) -> tuple[str, dict[s
     return spec.name, fixed, ps
 
 
+def _check_optimizer(maxiter: int, popsize: int, tol: float, digits: int, updating: str,
+                     client: Any) -> None:  # fmt: skip
+    """Check :func:`tune`'s optimiser settings.
+
+    Raises
+    ------
+    ConfigError
+        A setting out of range, or immediate updating with a Dask client.
+    """
+    if maxiter < 1:
+        raise ConfigError("maxiter", maxiter, ">= 1")
+    if popsize < 1:
+        raise ConfigError("popsize", popsize, ">= 1")
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ConfigError("tol", tol, ">= 0")
+    if not 1 <= digits <= 15:
+        raise ConfigError("digits", digits, "1 to 15")
+    if updating not in ("deferred", "immediate"):
+        raise ConfigError("updating", updating, "deferred or immediate")
+    if client is not None and updating != "deferred":
+        # Deferred updating evaluates whole generations, which is what a map parallelises.
+        raise ConfigError("updating", updating, "deferred (with a Dask client)")
+
+
+def _default_options(spec_of: Callable[[dict[str, str]], str], fixed: dict[str, str],
+                     ps: tuple[TuneParam, ...]) -> dict[str, str]:  # fmt: skip
+    """The default options: the spec as given (factory defaults for the tuned keys it
+    omits); where the controller needs a tuned key, the middle of its interval."""
+    default_opts = dict(fixed)
+    try:
+        parse_controller(spec_of(default_opts))
+    except SemiactiveError:
+        default_opts.update({p.key: _fmt(p.mid()) for p in ps if p.key not in default_opts})
+    return default_opts
+
+
+def _tune_record(name: str, spec: str, opts: dict[str, str], tuned: dict[str, float],
+                 ps: tuple[TuneParam, ...], w: Any, cases: list, base: dict[str, Any], res: Any,
+                 optimizer: dict[str, Any], *, default: tuple[str, float],
+                 objective_tuned: float, source: str, wall_s: float) -> dict[str, Any]:  # fmt: skip
+    """:func:`tune`'s result record (its Returns section lists the keys)."""
+    default_spec, obj_default = default
+    roads = list(dict.fromkeys(r for r, _ in cases))
+    return {
+        "controller": name,
+        "spec": spec,
+        "options": {k: _typed(v) for k, v in opts.items()},
+        "tuned": tuned,
+        "params": [p.as_dict() for p in ps],
+        "weighting": w.name,
+        "weights": {
+            "acc": w.w_acc,
+            "travel": w.w_travel,
+            "tyre": w.w_tyre,
+            "acc_metric": w.acc_metric,
+        },  # fmt: skip
+        "objective": w.text(),
+        "default_spec": default_spec,
+        "objective_default": obj_default,
+        "objective_tuned": objective_tuned,
+        "objective_best": float(res.fun),
+        "evaluations": int(res.nfev),
+        "roads": roads,
+        "seeds": [s for _, s in cases],
+        "cases": [{"road": r, "seeds": [s for rr, s in cases if rr == r]} for r in roads],
+        "duration": base["duration"],
+        "vehicle": base["vehicle"],
+        "damper": base["damper"],
+        "sensors": base["sensors"],
+        "optimizer": optimizer,
+        "source_hash": source,
+        "wall_s": wall_s,
+    }
+
+
 def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = "balanced",
          road: Any = TUNING_ROAD, seeds: Any = TUNING_SEEDS, duration: float = 20.0,
          vehicle: str = "paper-sim", damper: str = "paper", sensors: str = "ideal",
@@ -520,19 +596,7 @@ def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = 
     """
     from semiactive.base.provenance import source_hash
 
-    if maxiter < 1:
-        raise ConfigError("maxiter", maxiter, ">= 1")
-    if popsize < 1:
-        raise ConfigError("popsize", popsize, ">= 1")
-    if not (math.isfinite(tol) and tol >= 0):
-        raise ConfigError("tol", tol, ">= 0")
-    if not 1 <= digits <= 15:
-        raise ConfigError("digits", digits, "1 to 15")
-    if updating not in ("deferred", "immediate"):
-        raise ConfigError("updating", updating, "deferred or immediate")
-    if client is not None and updating != "deferred":
-        # Deferred updating evaluates whole generations, which is what a map parallelises.
-        raise ConfigError("updating", updating, "deferred (with a Dask client)")
+    _check_optimizer(maxiter, popsize, tol, digits, updating, client)
     w = _weighting(weighting)
     cases = _cases(road, seeds)
     name, fixed, ps = resolve_controller(controller, params)
@@ -541,13 +605,7 @@ def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = 
     SimulationConfig.build(controller="passive", road=cases[0][0], **base)  # one-line errors
     free = {k: v for k, v in fixed.items() if k not in {p.key for p in ps}}
     spec_of = Objective(name, free, ps, (), np.ones(3), w, {}).spec
-    # Default options: the spec as given (factory defaults for the tuned keys it omits);
-    # where the controller needs a tuned key, the middle of its interval.
-    default_opts = dict(fixed)
-    try:
-        parse_controller(spec_of(default_opts))
-    except SemiactiveError:
-        default_opts.update({p.key: _fmt(p.mid()) for p in ps if p.key not in default_opts})
+    default_opts = _default_options(spec_of, fixed, ps)
     default_spec = spec_of(default_opts)
     extra: dict[str, Any] = {}
     if start_default:
@@ -572,47 +630,20 @@ def tune(controller: str = "fuzzy-pid", params: Any = None, *, weighting: str = 
                             for i, (k, v) in enumerate(tuned.items())}}  # fmt: skip
     spec = obj.spec(opts)
     obj_tuned = obj.of_spec(spec)
-    roads = list(dict.fromkeys(r for r, _ in cases))
-    return {
-        "controller": name,
-        "spec": spec,
-        "options": {k: _typed(v) for k, v in opts.items()},
-        "tuned": tuned,
-        "params": [p.as_dict() for p in ps],
-        "weighting": w.name,
-        "weights": {
-            "acc": w.w_acc,
-            "travel": w.w_travel,
-            "tyre": w.w_tyre,
-            "acc_metric": w.acc_metric,
-        },  # fmt: skip
-        "objective": w.text(),
-        "default_spec": default_spec,
-        "objective_default": obj_default,
-        "objective_tuned": obj_tuned,
-        "objective_best": float(res.fun),
-        "evaluations": int(res.nfev),
-        "roads": roads,
-        "seeds": [s for _, s in cases],
-        "cases": [{"road": r, "seeds": [s for rr, s in cases if rr == r]} for r in roads],
-        "duration": float(duration),
-        "vehicle": vehicle,
-        "damper": damper,
-        "sensors": sensors,
-        "optimizer": {
-            "method": "scipy.optimize.differential_evolution",
-            "seed": seed,
-            "popsize": popsize,
-            "maxiter": maxiter,
-            "polish": False,
-            "tol": tol,
-            "updating": updating,
-            "digits": digits,
-            **({"x0": default_spec} if start_default else {}),
-        },  # fmt: skip
-        "source_hash": src,
-        "wall_s": time.perf_counter() - t0,
+    optimizer = {
+        "method": "scipy.optimize.differential_evolution",
+        "seed": seed,
+        "popsize": popsize,
+        "maxiter": maxiter,
+        "polish": False,
+        "tol": tol,
+        "updating": updating,
+        "digits": digits,
+        **({"x0": default_spec} if start_default else {}),
     }
+    return _tune_record(name, spec, opts, tuned, ps, w, cases, base, res, optimizer,
+                        default=(default_spec, obj_default), objective_tuned=obj_tuned,
+                        source=src, wall_s=time.perf_counter() - t0)  # fmt: skip
 
 
 def _default_x0(spec: str, opts: dict[str, str], ps: tuple[TuneParam, ...]) -> list[float]:
