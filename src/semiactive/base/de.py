@@ -717,6 +717,63 @@ def _check_float(field: str, value: Any, valid: str, ok: Callable[[float], bool]
     return v
 
 
+def _check_bounds(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds (contiguous float64) of :func:`differential_evolution`.
+
+    Raises
+    ------
+    ConfigError
+        Not a sequence of finite (low, high) pairs with low < high.
+    """
+    try:
+        b = np.array(bounds, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError("bounds", bounds, "a sequence of (low, high) pairs") from None
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+        raise ConfigError("bounds", bounds, "a sequence of (low, high) pairs, length >= 1")
+    lower = np.ascontiguousarray(b[:, 0])
+    upper = np.ascontiguousarray(b[:, 1])
+    if not (np.all(np.isfinite(b)) and np.all(lower < upper)):
+        raise ConfigError("bounds", bounds, "finite (low, high) pairs with low < high")
+    return lower, upper
+
+
+def _check_x0(x0: Any, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """The starting point (member 0): ``x0``, or the box centre without it.
+
+    Raises
+    ------
+    ConfigError
+        ``x0`` is not ``lower.size`` numbers inside the bounds.
+    """
+    dim = lower.size
+    if x0 is None:
+        return 0.5 * (lower + upper)
+    try:
+        x_ref = np.array(x0, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError("x0", x0, f"{dim} numbers inside the bounds") from None
+    if x_ref.size != dim or not np.all((x_ref >= lower) & (x_ref <= upper)):
+        raise ConfigError("x0", x0, f"{dim} numbers inside the bounds")
+    return x_ref
+
+
+def _check_data(data: Any) -> np.ndarray:
+    """The objective's data array (an empty one without ``data``).
+
+    Raises
+    ------
+    ConfigError
+        ``data`` is not 1-D.
+    """
+    if data is None:
+        return np.zeros(0)
+    data_arr = np.ascontiguousarray(data, dtype=np.float64)
+    if data_arr.ndim != 1:
+        raise ConfigError("data", data, "a 1-D array of floats")
+    return data_arr
+
+
 def differential_evolution(
     func: Callable[[np.ndarray, np.ndarray], float],
     bounds: Sequence[tuple[float, float]] | np.ndarray,
@@ -782,32 +839,9 @@ def differential_evolution(
     """
     if not isinstance(func, CPUDispatcher):
         raise ConfigError("func", func, "an @numba.njit function func(x, data) -> float")
-    try:
-        b = np.array(bounds, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError("bounds", bounds, "a sequence of (low, high) pairs") from None
-    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-        raise ConfigError("bounds", bounds, "a sequence of (low, high) pairs, length >= 1")
-    lower = np.ascontiguousarray(b[:, 0])
-    upper = np.ascontiguousarray(b[:, 1])
-    if not (np.all(np.isfinite(b)) and np.all(lower < upper)):
-        raise ConfigError("bounds", bounds, "finite (low, high) pairs with low < high")
-    dim = lower.size
-    if x0 is None:
-        x_ref = 0.5 * (lower + upper)
-    else:
-        try:
-            x_ref = np.array(x0, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise ConfigError("x0", x0, f"{dim} numbers inside the bounds") from None
-        if x_ref.size != dim or not np.all((x_ref >= lower) & (x_ref <= upper)):
-            raise ConfigError("x0", x0, f"{dim} numbers inside the bounds")
-    if data is None:
-        data_arr = np.zeros(0)
-    else:
-        data_arr = np.ascontiguousarray(data, dtype=np.float64)
-        if data_arr.ndim != 1:
-            raise ConfigError("data", data, "a 1-D array of floats")
+    lower, upper = _check_bounds(bounds)
+    x_ref = _check_x0(x0, lower, upper)
+    data_arr = _check_data(data)
     pop_size = _check_int("pop_size", pop_size, 4)
     max_gen = _check_int("max_gen", max_gen, 1)
     F = _check_float("F", F, "0 < F <= 2", lambda v: 0.0 < v <= 2.0)
@@ -833,7 +867,7 @@ def differential_evolution(
     state = rng_new(seed)
 
     f_ref = float(func(x_ref, data_arr))
-    work_pop, work_fit, out_x = de_workspace(pop_size, dim)
+    work_pop, work_fit, out_x = de_workspace(pop_size, lower.size)
     n_gen, n_eval, improved, f_best, status = _full_kernel()(
         func, data_arr, x_ref, f_ref, lower, upper, pop_size, F, CR, max_gen, spread, state,
         work_pop, work_fit, out_x, tol, vtr, n_max_eval, t_max,

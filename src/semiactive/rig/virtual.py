@@ -27,6 +27,7 @@ import json
 import socket
 import sys
 import time
+from dataclasses import dataclass
 from typing import Any, TextIO
 
 import numpy as np
@@ -39,6 +40,40 @@ from semiactive.rig.config import QUANTITIES, RigConfig
 from semiactive.rig.faults import FaultSpec
 from semiactive.rig.sensing_adapter import N_CHANNELS, virtual_sensor_model
 from semiactive.rig.timing import sleep_until, tune_process
+
+
+@dataclass(frozen=True)
+class _SessionIO:
+    """What one session of :class:`VirtualRig` allocates before its clock starts: the fault
+    generator, constants, the physics' work arrays and the packet buffers."""
+
+    rng: np.random.Generator
+    #: Analog inputs with a sensing channel (the NaN fault picks one of them).
+    fitted: np.ndarray
+    #: Analog input of the stuck fault (-1: none).
+    stuck_ai: int
+    period_ns: int
+    wd_ns: int
+    v_max: float
+    cmin: float
+    cmax: float
+    s: np.ndarray
+    sh: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    tmp: np.ndarray
+    der: np.ndarray
+    meas: np.ndarray
+    phys: np.ndarray
+    sensors: Any
+    chan: np.ndarray
+    truth: np.ndarray
+    sbuf: bytearray
+    #: The sensor packet as a structured array over ``sbuf``.
+    spkt: np.ndarray
+    rbuf: bytearray
+    #: The command packet as a structured array over ``rbuf``.
+    cview: np.ndarray
 
 
 class VirtualRig:
@@ -171,38 +206,68 @@ class VirtualRig:
                 self.config_ok = c.config_crc == self.config_crc
                 return addr
 
-    def _session(self, addr: tuple[str, int]) -> None:  # noqa: C901 - one tick, in order
-        cfg = self.cfg
-        sock = self.sock
-        sock.setblocking(False)
-        fs = self.faults
-        rng = np.random.default_rng(fs.seed if fs.seed is not None else cfg.virtual.seed)
-        qcode, scale, offset, vmin, vmax = self.cmap
-        fitted = np.flatnonzero(qcode >= 0)
+    def _sample_clock(self, t0: int, k: int, period_ns: int) -> tuple[int, int]:
+        """Wait for tick ``k`` of the clock started at ``t0`` [ns]; returns the time [ns]
+        and the clock's start, re-anchored when the process fell behind."""
+        now = sleep_until(t0 + k * period_ns)
+        if now - (t0 + k * period_ns) > 2 * period_ns:
+            # Fell behind (the OS did not run us): a hardware sample clock does not
+            # burst to catch up either; re-anchor the clock and count the miss.
+            self.missed_clocks += 1
+            t0 = now - k * period_ns
+        return now, t0
+
+    def _session_io(self) -> _SessionIO:
+        """A session's generators, constants and preallocated buffers (:class:`_SessionIO`)."""
+        cfg, fs = self.cfg, self.faults
+        qcode = self.cmap[0]
         stuck_ai = -1
         if fs.stuck:
             ch = cfg.channel(fs.stuck)
             stuck_ai = ch.ai if ch is not None else -1
-        stuck_val = np.nan
-        period_ns = int(round(cfg.period * 1e9))
-        wd_ns = int(round(cfg.safety.watchdog * 1e9))
-        v_max = cfg.damper.v_max
-        cmin, cmax = cfg.driver.command_min, cfg.driver.command_max
-        delay0 = cfg.virtual.actuation_delay == 0
-
-        s = np.zeros(N_STATE)
-        sh = np.zeros(P.ShakerState.size)
-        k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(4))
-        meas = np.zeros(M.N_MEAS)
-        phys = np.zeros(N_CHANNELS)
-        sensors = virtual_sensor_model(cfg, cfg.virtual.seed)
-        chan = np.zeros(W.N_CHANNELS)
-        truth = np.zeros(W.N_TRUTH)
         sbuf = bytearray(W.SENSOR_SIZE)
         spkt = np.frombuffer(sbuf, dtype=W.SENSOR_DTYPE)
         spkt["magic"], spkt["version"], spkt["type"] = W.MAGIC, W.VERSION, W.TYPE_SENSOR
         rbuf = bytearray(2048)
-        cview = np.frombuffer(rbuf, dtype=W.COMMAND_DTYPE, count=1)
+        k1, k2, tmp, der = (np.zeros(N_STATE) for _ in range(4))
+        return _SessionIO(
+            rng=np.random.default_rng(fs.seed if fs.seed is not None else cfg.virtual.seed),
+            fitted=np.flatnonzero(qcode >= 0),
+            stuck_ai=stuck_ai,
+            period_ns=int(round(cfg.period * 1e9)),
+            wd_ns=int(round(cfg.safety.watchdog * 1e9)),
+            v_max=cfg.damper.v_max,
+            cmin=cfg.driver.command_min,
+            cmax=cfg.driver.command_max,
+            s=np.zeros(N_STATE),
+            sh=np.zeros(P.ShakerState.size),
+            k1=k1, k2=k2, tmp=tmp, der=der,
+            meas=np.zeros(M.N_MEAS),
+            phys=np.zeros(N_CHANNELS),
+            sensors=virtual_sensor_model(cfg, cfg.virtual.seed),
+            chan=np.zeros(W.N_CHANNELS),
+            truth=np.zeros(W.N_TRUTH),
+            sbuf=sbuf, spkt=spkt, rbuf=rbuf,
+            cview=np.frombuffer(rbuf, dtype=W.COMMAND_DTYPE, count=1),
+        )  # fmt: skip
+
+    def _session(self, addr: tuple[str, int]) -> None:  # noqa: C901 - one tick, in order
+        """Serve the host at ``addr`` until ``linger`` after SAFE (or divergence): per tick,
+        read its commands, check the deadline and watchdog, integrate, sample and send."""
+        cfg = self.cfg
+        sock = self.sock
+        sock.setblocking(False)
+        fs = self.faults
+        io = self._session_io()
+        rng, fitted, stuck_ai, sensors = io.rng, io.fitted, io.stuck_ai, io.sensors
+        qcode, scale, offset, vmin, vmax = self.cmap
+        period_ns, wd_ns, v_max = io.period_ns, io.wd_ns, io.v_max
+        cmin, cmax = io.cmin, io.cmax
+        delay0 = cfg.virtual.actuation_delay == 0
+        s, sh, k1, k2, tmp, der = io.s, io.sh, io.k1, io.k2, io.tmp, io.der
+        meas, phys, chan, truth = io.meas, io.phys, io.chan, io.truth
+        sbuf, spkt, rbuf, cview = io.sbuf, io.spkt, io.rbuf, io.cview
+        stuck_val = np.nan
         queue: collections.deque = collections.deque()
 
         state = W.RIG_ACTIVE
@@ -229,12 +294,7 @@ class VirtualRig:
         k = 0
         while True:
             if k > 0:
-                now = sleep_until(t0 + k * period_ns)
-                if now - (t0 + k * period_ns) > 2 * period_ns:
-                    # Fell behind (the OS did not run us): a hardware sample clock does not
-                    # burst to catch up either; re-anchor the clock and count the miss.
-                    self.missed_clocks += 1
-                    t0 = now - k * period_ns
+                now, t0 = self._sample_clock(t0, k, period_ns)
                 # 1. every command that arrived during the last period
                 while True:
                     try:
@@ -249,15 +309,8 @@ class VirtualRig:
                         bad += 1
                         continue
                     c = cview[0]
-                    cseq = int(c["seq"])
-                    # dropped_commands: gaps between the newest command seqs received since
-                    # the RESET (the first one is the baseline); a repeat or an older
-                    # (reordered) command is no gap and does not move the baseline back
-                    if last_cmd_seq < 0:
-                        last_cmd_seq = cseq
-                    elif W.seq_newer(last_cmd_seq, cseq):
-                        dropped += W.seq_gap(last_cmd_seq, cseq)
-                        last_cmd_seq = cseq
+                    last_cmd_seq, gap = _newest_command_seq(last_cmd_seq, int(c["seq"]))
+                    dropped += gap
                     last_cmd_ns = time.perf_counter_ns()
                     flags = int(c["flags"])
                     if state == W.RIG_ACTIVE and flags & (W.CMD_STOP | W.CMD_ESTOP):
@@ -281,13 +334,7 @@ class VirtualRig:
                 # 3. the command in force over the period that just ended
                 if delay0:
                     applied = kept
-                dcmd, valve, flags, _, _ = applied
-                if state != W.RIG_ACTIVE or not flags & W.CMD_ARM or not np.isfinite(dcmd):
-                    u, valve = 0.0, 0
-                else:
-                    u = v_max * (min(max(dcmd, cmin), cmax) - cmin) / (cmax - cmin)
-                    if not flags & W.CMD_RUN_SHAKER:
-                        valve = 0
+                u, valve = _damper_input(applied, state == W.RIG_ACTIVE, v_max, cmin, cmax)
                 if not delay0:
                     applied = kept
                 ok = P.rig_advance(s, sh, self.shp, valve, u, self.n_sub, self.h, self.vp,
@@ -304,44 +351,14 @@ class VirtualRig:
             P.rig_sample(s, sh, self.t, cfg.period, self.vp, self.dp, der, meas, phys, truth)
             y = phys if sensors is None else sensors.apply(phys)
             P.to_volts(y, qcode, scale, offset, vmin, vmax, chan)
-            # Faults are injected while ACTIVE only (a SAFE rig's packets are not read), and
-            # counted when the faulty packet is sent: the counts are what a host can see.
-            draw_nan, draw_drop = rng.random(2)
-            pick = fitted[int(rng.integers(fitted.size))]
-            faulty = state == W.RIG_ACTIVE
-            drop = faulty and draw_drop < fs.drop
-            if faulty and stuck_ai >= 0 and self.t >= fs.stuck_at:
-                if np.isnan(stuck_val):
-                    stuck_val = float(np.float32(chan[stuck_ai]))
-                chan[stuck_ai] = stuck_val
-                inj["stuck"] += 0 if drop else 1
-            if faulty and draw_nan < fs.nan and not drop:
-                chan[pick] = np.nan
-                inj["nan"] += 1
-            p = spkt[0]
-            p["seq"] = k
-            p["time_ns"] = time.perf_counter_ns()
-            p["ack_seq"] = max(latest[3], 0)
-            p["rig_state"] = state
-            p["flags"] = (W.SEN_TRUTH | watchdog_flag | (W.SEN_CMD_LATE if cmd_late else 0)
-                          | (W.SEN_CONFIG_OK if self.config_ok else 0))  # fmt: skip
-            p["valve"] = valve
-            p["bad_commands"] = min(bad, 255)
-            p["late_commands"] = late
-            p["dropped_commands"] = dropped
-            p["channels"] = chan
-            p["truth"] = truth
+            drop, stuck_val = _inject_faults(chan, rng, fs, fitted, stuck_ai, stuck_val,
+                                             state == W.RIG_ACTIVE, self.t, inj)  # fmt: skip
+            flags = (W.SEN_TRUTH | watchdog_flag | (W.SEN_CMD_LATE if cmd_late else 0)
+                     | (W.SEN_CONFIG_OK if self.config_ok else 0))  # fmt: skip
+            _fill_sensor_packet(spkt[0], k, max(latest[3], 0), state, flags, valve, bad, late,
+                                dropped, chan, truth)  # fmt: skip
             W.seal(sbuf, W.SENSOR_SIZE)
-            if drop:
-                inj["drop"] += 1
-            elif fs.delay:
-                queue.append((k + fs.delay, bytes(sbuf)))
-            else:
-                sock.sendto(sbuf, addr)
-                sent += 1
-            while queue and queue[0][0] <= k:
-                sock.sendto(queue.popleft()[1], addr)
-                sent += 1
+            sent += _send_packet(sock, addr, sbuf, k, drop, fs.delay, queue, inj)
             k += 1
         self.emit("idle", ticks=k, sent=sent, injected=inj, late_commands=late,
                   dropped_commands=dropped, bad_packets=bad, expired_commands=expired,
@@ -354,6 +371,95 @@ def command_expired(ack_seq: int, valid_ticks: int, k: int) -> bool:
     ``k`` (docs/rig-protocol.md, ``valid_ticks``: ticks ``ack_seq + 1`` to
     ``ack_seq + valid_ticks``; 0 = no limit)."""
     return valid_ticks > 0 and k - ack_seq > valid_ticks
+
+
+def _newest_command_seq(last: int, seq: int) -> tuple[int, int]:
+    """The newest command sequence number after receiving ``seq`` (``last`` < 0: none
+    yet), and the commands this one shows were dropped.
+
+    ``dropped_commands`` counts the gaps between the newest command seqs received since
+    the RESET (the first one is the baseline); a repeat or an older (reordered) command is
+    no gap and does not move the baseline back.
+    """
+    if last < 0:
+        return seq, 0
+    if W.seq_newer(last, seq):
+        return seq, W.seq_gap(last, seq)
+    return last, 0
+
+
+def _inject_faults(chan: np.ndarray, rng: np.random.Generator, fs: FaultSpec,
+                   fitted: np.ndarray, stuck_ai: int, stuck_val: float, active: bool, t: float,
+                   inj: dict[str, int]) -> tuple[bool, float]:  # fmt: skip
+    """Inject the configured faults into the packet's channels ``chan`` (in place) and count
+    them in ``inj``; returns whether to drop the packet and the stuck input's held value.
+
+    The generator draws the same numbers every tick, whatever the state.  Faults are
+    injected while ACTIVE only (a SAFE rig's packets are not read), and counted when the
+    faulty packet is sent: the counts are what a host can see.
+    """
+    draw_nan, draw_drop = rng.random(2)
+    pick = fitted[int(rng.integers(fitted.size))]
+    drop = active and draw_drop < fs.drop
+    if active and stuck_ai >= 0 and t >= fs.stuck_at:
+        if np.isnan(stuck_val):
+            stuck_val = float(np.float32(chan[stuck_ai]))
+        chan[stuck_ai] = stuck_val
+        inj["stuck"] += 0 if drop else 1
+    if active and draw_nan < fs.nan and not drop:
+        chan[pick] = np.nan
+        inj["nan"] += 1
+    return drop, stuck_val
+
+
+def _send_packet(sock: socket.socket, addr: tuple[str, int], sbuf: bytearray, k: int,
+                 drop: bool, delay: int, queue: collections.deque,
+                 inj: dict[str, int]) -> int:  # fmt: skip
+    """Send tick ``k``'s sealed packet (or drop it, or queue it ``delay`` ticks) and the
+    queued packets now due; returns the number of packets sent."""
+    sent = 0
+    if drop:
+        inj["drop"] += 1
+    elif delay:
+        queue.append((k + delay, bytes(sbuf)))
+    else:
+        sock.sendto(sbuf, addr)
+        sent += 1
+    while queue and queue[0][0] <= k:
+        sock.sendto(queue.popleft()[1], addr)
+        sent += 1
+    return sent
+
+
+def _damper_input(applied: tuple, active: bool, v_max: float, cmin: float,
+                 cmax: float) -> tuple[float, int]:  # fmt: skip
+    """The damper input [V] and valve state that the command ``applied`` (damper command,
+    valve, flags, ...) puts in force: 0 and exhausted unless the rig is ACTIVE and the
+    command armed and finite; the valve only with ``CMD_RUN_SHAKER``."""
+    dcmd, valve, flags = applied[0], applied[1], applied[2]
+    if not active or not flags & W.CMD_ARM or not np.isfinite(dcmd):
+        return 0.0, 0
+    u = v_max * (min(max(dcmd, cmin), cmax) - cmin) / (cmax - cmin)
+    if not flags & W.CMD_RUN_SHAKER:
+        valve = 0
+    return u, valve
+
+
+def _fill_sensor_packet(p: Any, k: int, ack_seq: int, state: int, flags: int, valve: int,
+                        bad: int, late: int, dropped: int, chan: np.ndarray,
+                        truth: np.ndarray) -> None:  # fmt: skip
+    """Write one sensor packet's fields (not the CRC) into the record ``p`` (in place)."""
+    p["seq"] = k
+    p["time_ns"] = time.perf_counter_ns()
+    p["ack_seq"] = ack_seq
+    p["rig_state"] = state
+    p["flags"] = flags
+    p["valve"] = valve
+    p["bad_commands"] = min(bad, 255)
+    p["late_commands"] = late
+    p["dropped_commands"] = dropped
+    p["channels"] = chan
+    p["truth"] = truth
 
 
 def main_virtual(rig: str = "paper-rig", host: str = "127.0.0.1", port: int = 0,
