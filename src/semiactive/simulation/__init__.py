@@ -22,8 +22,18 @@ _LAZY = {
     "SimulationResult": "semiactive.simulation.result",
 }
 
-__all__ = ["Plant", "RunPlan", "RunSetup", "SimulationConfig", "SimulationResult", "plan",
-           "prepare", "resolve", "run", "simulate"]
+__all__ = [
+    "Plant",
+    "RunPlan",
+    "RunSetup",
+    "SimulationConfig",
+    "SimulationResult",
+    "plan",
+    "prepare",
+    "resolve",
+    "run",
+    "simulate",
+]
 
 
 def __getattr__(name: str) -> Any:
