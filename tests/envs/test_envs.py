@@ -230,10 +230,14 @@ def test_divergence_terminates_with_the_reason(how):
         env.step(np.array([0.0]))
 
 
-def test_vector_env_cars_reproduce_the_single_env_across_autoresets():
+@pytest.mark.parametrize("parallel", [True, False])
+def test_vector_env_cars_reproduce_the_single_env_across_autoresets(parallel):
+    """Car i of the vector env (the prange kernel, or the serial one) is the single env
+    reset with seed + i, then autoreset twice, bit for bit."""
     n, seed, steps = 3, 20, 2102  # two 1 s episodes and the start of a third
     envs = gym.make_vec("semiactive/QuarterCarMeasured-v0", num_envs=n, road=ROAD, duration=1.0,
-                        vectorization_mode="vector_entry_point")  # fmt: skip
+                        vectorization_mode="vector_entry_point", parallel=parallel)  # fmt: skip
+    assert envs.unwrapped._batch.parallel is parallel
     acts = np.random.default_rng(3).uniform(-1.2, 1.2, (steps, n, 1)).astype(np.float32)
     obs, info = envs.reset(seed=seed)
     np.testing.assert_array_equal(info["run_seed"], seed + np.arange(n))

@@ -59,6 +59,9 @@ DEFAULT_ROAD = "iso8608:class=C,speed=20,method=filter"
 """Road of the environments unless one is given: ISO 8608 class C at 20 m/s, synthesised by
 the filter method (1 ms per 5 s episode against 13 ms for the harmonic method; a vector
 environment synthesises one road per car and episode)."""
+PARALLEL_MIN_CARS = 64
+"""Fewest cars a :class:`CarBatch` steps in parallel by default (a car-step costs about 1 us,
+waking numba's threads some 10 us, far more on a loaded machine)."""
 DEFAULT_DURATION = 5.0
 """Episode length of the environments unless one is given [s]."""
 
@@ -255,6 +258,10 @@ class CarBatch:
         Reward weights, >= 0 (:class:`semiactive.envs.QuarterCarEnv`).
     divergence_penalty : float
         Cost of a step that diverges, >= 0.
+    parallel : bool, optional
+        Step the cars on all of numba's threads (:func:`batch_step`) or on one
+        (:func:`batch_step_serial`); default: parallel from :data:`PARALLEL_MIN_CARS` cars
+        (below, waking the threads costs more than the cars).
 
     Notes
     -----
@@ -276,7 +283,7 @@ class CarBatch:
         self.config = config
         self.sim = sim
         self.n = n
-        self.parallel = n > 1 if parallel is None else bool(parallel)
+        self.parallel = n >= PARALLEL_MIN_CARS if parallel is None else bool(parallel)
         self.action = action
         self.plant = sim.plant
         self.road = sim.road

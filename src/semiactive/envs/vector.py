@@ -31,6 +31,9 @@ class QuarterCarVectorEnv(VectorEnv):
         Number of cars, >= 1.
     config, action, w_comfort, w_travel, w_tyre, divergence_penalty, **fields :
         As for :class:`~semiactive.envs.QuarterCarEnv` (the same defaults).
+    parallel : bool, optional
+        Step the cars on all of numba's threads (``numba.set_num_threads`` sets how many)
+        or on one; default: parallel from 64 cars.
 
     Notes
     -----
@@ -58,12 +61,14 @@ class QuarterCarVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, config: SimulationConfig | None = None, *,
                  action: str = "normalised", w_comfort: float = 1.0, w_travel: float = 1.0,
                  w_tyre: float = 1.0, divergence_penalty: float = 1e4,
-                 render_mode: str | None = None, **fields: Any) -> None:  # fmt: skip
+                 parallel: bool | None = None, render_mode: str | None = None,
+                 **fields: Any) -> None:  # fmt: skip
         fields.pop("max_episode_steps", None)  # set by make_vec only from a spec that has it
         self.config = build_config(config, fields)
         self._batch = CarBatch(self.config, num_envs, action=action, w_comfort=w_comfort,
                                w_travel=w_travel, w_tyre=w_tyre,
-                               divergence_penalty=divergence_penalty)  # fmt: skip
+                               divergence_penalty=divergence_penalty,
+                               parallel=parallel)  # fmt: skip
         self.num_envs = self._batch.n
         self.single_observation_space, self.single_action_space = spaces_of(self._batch)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
