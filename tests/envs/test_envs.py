@@ -298,3 +298,25 @@ def test_bad_options_fail_naming_the_field():
         E.QuarterCarVectorEnv(num_envs=0)
     with pytest.raises(ConfigError, match="duration"):
         E.QuarterCarEnv(duration=-1.0)
+
+
+@pytest.mark.parametrize("sensors", ["ideal", "car"])
+def test_random_commands_equal_simulate_of_their_replay(sensors):
+    """Random voltages in the environment = ``simulate`` with the ``replay`` controller of
+    the same sequence: the state columns bit for bit."""
+    from semiactive.control.replay import Replay
+
+    dur, seed = 1.0, 8
+    env = E.QuarterCarEnv(road=ROAD, duration=dur, sensors=sensors, action="volts")
+    volts = np.random.default_rng(4).uniform(0.0, env.v_max, 1000)
+    env.reset(seed=seed)
+    states = [env._batch.S[0].copy()]
+    for v in volts[:-1]:
+        env.step(np.array([v]))
+        states.append(env._batch.S[0].copy())
+    r = simulate(road=ROAD, duration=dur, sensors=sensors, seed=seed,
+                 controller=Replay(voltage=volts))  # fmt: skip
+    states = np.array(states)
+    np.testing.assert_array_equal(r["voltage"], volts)
+    for j, c in enumerate(STATE_COLUMNS):
+        np.testing.assert_array_equal(states[:, j], r[c], err_msg=c)
