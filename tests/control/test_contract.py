@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from semiactive.control import PythonController, parse_controller
+from semiactive.control.registry import EXAMPLE_SPECS
 from semiactive.simulation import simulate
 
 # Fuzzy-DE-PID's default stops on generation counts (no clock): deterministic and
@@ -29,6 +30,7 @@ CONTROLLERS = [
     "add:mode=force",
     "sh-add",
     "sh-add:sensors=1,mode=force",
+    EXAMPLE_SPECS["policy"],
 ]
 HARSH_ROADS = [
     "sine:amplitude=0.12,frequency=2",

@@ -54,6 +54,7 @@ class Kind(IntEnum):
     CLIPPED_LQ = 15, "semiactive.control.clipped_lq:clipped_lq_step"
     MPC = 16, "semiactive.control.mpc:mpc_step"
     REPLAY = 20, "semiactive.control.replay:replay_step"
+    POLICY = 21, "semiactive.control.policy:policy_step"
 
 
 @typeof_impl.register(Kind)

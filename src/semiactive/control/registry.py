@@ -33,6 +33,9 @@ mpc                horizon [s] (a multiple of the control period, <= 100 periods
                    and re-prediction rounds)
 replay             file=PATH (.npy, or .csv with one voltage per line or a ``voltage``
                    column) [V per control period], after [V] (command past its end)
+policy             file=PATH.npz: a linear or one-hidden-layer policy over measurement
+                   slots (:mod:`semiactive.control.policy`; e.g. trained in
+                   ``semiactive.envs``)
 =================  =====================================================================
 
 Every controller also takes ``tuned=NAME|PATH``: the options of a saved tuning
@@ -208,6 +211,13 @@ def _mpc(spec: Spec, fis: Any) -> Controller:
                outer=_int(spec, "outer", 1), **_lq_kwargs(spec))  # fmt: skip
 
 
+def _policy(spec: Spec, fis: Any) -> Controller:
+    from semiactive.control.policy import Policy
+
+    spec.check_keys({"file"})
+    return Policy(file=spec.str("file"))
+
+
 def _replay(spec: Spec, fis: Any) -> Controller:
     from semiactive.control.replay import Replay
 
@@ -229,6 +239,7 @@ CONTROLLERS: dict[str, Callable[[Spec, Any], Controller]] = {
     "clipped-lq": _clipped_lq,
     "mpc": _mpc,
     "replay": _replay,
+    "policy": _policy,
 }
 """Factories by controller name; each validates its options."""
 
@@ -247,6 +258,8 @@ EXAMPLE_SPECS: dict[str, str] = {
     "mpc": "mpc",
     "replay": "replay:file="
     + str(Path(__file__).resolve().parent.parent / "data" / "replay-example.csv"),
+    "policy": "policy:file="
+    + str(Path(__file__).resolve().parent.parent / "data" / "policy-example.npz"),
 }
 """A valid spec of every controller, its required options given (``semiactive warmup``
 compiles each; ``tests/control/test_registry.py`` checks that every name has one)."""
