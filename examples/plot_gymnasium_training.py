@@ -10,9 +10,10 @@ population of parameter vectors, runs every member on the same training roads *a
 (one car per member and road, all stepped by one compiled call), and refits the sampling
 distribution to the best members.
 
-The policy is linear in three features of the observation, the body velocity, the travel
-rate and their product (skyhook's switching function), squashed by ``tanh`` into the
-normalised action [-1, 1] (0 to v_max volts).  It is trained on ISO 8608 class C roads at
+The policy is linear in three slots of the observation, the body velocity, the travel rate
+and the travel, squashed by ``tanh`` into the normalised action [-1, 1] (0 to v_max volts).
+Saved as an ``.npz`` file it runs as the ``policy`` controller of ``simulate`` (and of the
+rig), evaluated in the compiled control step.  It is trained on ISO 8608 class C roads at
 20 m/s synthesised by the filter method with seeds 1000-1003, roads of no table of the
 study, and evaluated on eight other seeds (9000-9007) against the damper held at 0 V, at
 v_max, and an on-off skyhook written on the same observations.  The reward weights travel
@@ -40,12 +41,9 @@ probe = gym.make(ENV, **OPTIONS)
 names = probe.unwrapped.observation_names
 print("observation:", ", ".join(names))
 I_VS, I_VREL = names.index("body_vel"), names.index("susp_vel")
-
-
-def features(obs):
-    """Body velocity, travel rate and their product, scaled to order one."""
-    vs, vrel = obs[:, I_VS] / 0.2, obs[:, I_VREL] / 0.5
-    return np.stack([vs, vrel, vs * vrel, np.ones_like(vs)], axis=1)
+SLOTS = ("body_vel", "susp_vel", "susp_travel")  # what the policy reads
+COLS = [names.index(n) for n in SLOTS]
+SCALE = np.array([0.2, 0.5, 0.02])  # [m/s, m/s, m]: the slots to order one
 
 
 def episode_costs(policies, seeds):
@@ -66,15 +64,16 @@ def episode_costs(policies, seeds):
 
 
 class Linear:
-    """``n`` linear policies (rows of ``theta``) over :func:`features`, each for a block of
-    cars (one car per seed)."""
+    """``n`` linear policies a = tanh(w . x + b) over the scaled slots x (rows of ``theta``:
+    w, then b), each for a block of cars (one car per seed)."""
 
     def __init__(self, theta, per):
         self.theta, self.n, self.per = np.atleast_2d(theta), len(np.atleast_2d(theta)), per
 
     def __call__(self, obs):
-        w = np.repeat(self.theta, self.per, axis=0)
-        return np.tanh(np.sum(features(obs) * w, axis=1, keepdims=True))
+        th = np.repeat(self.theta, self.per, axis=0)
+        x = obs[:, COLS] / SCALE
+        return np.tanh(np.sum(x * th[:, :3], axis=1) + th[:, 3])[:, None]
 
 
 class Fixed:
@@ -102,7 +101,7 @@ for generation in range(8):
     mean, std = elite.mean(axis=0), elite.std(axis=0) + 0.05
     history.append((cost.min(), cost.mean()))
     print(f"generation {generation}: best {cost.min():.4f}, mean {cost.mean():.4f}")
-print("policy weights (vs, vrel, vs*vrel, bias):", np.round(mean, 2))
+print("policy weights (body_vel, susp_vel, susp_travel; bias):", np.round(mean, 2))
 
 # %%
 # Evaluation on the held-out seeds: the mean cost per step (lower is better).
@@ -127,3 +126,23 @@ ax2.set(ylabel="cost per step, held-out seeds", title="evaluation")
 ax2.tick_params(axis="x", labelrotation=20)
 fig.tight_layout()
 plt.show()
+
+# %%
+# The trained policy as a controller of :func:`semiactive.simulate`: the same law, now
+# evaluated in the compiled control step (``policy:file=...``), on a held-out road.
+import tempfile
+from pathlib import Path
+
+from semiactive import simulate
+from semiactive.control.policy import PolicyWeights, save_policy
+
+weights = PolicyWeights(SLOTS, w=mean[:3], b=float(mean[3]), obs_scale=SCALE)
+path = save_policy(Path(tempfile.mkdtemp()) / "cem-policy.npz", weights)
+for controller in (f"policy:file={path}", "constant:voltage=0", "skyhook"):
+    r = simulate(
+        controller=controller,
+        sensors="car",
+        seed=TEST_SEEDS[0],
+        **{k: v for k, v in OPTIONS.items() if k != "w_travel"},
+    )
+    print(f"{controller.split(':')[0]:9s} rms_body_acc_wk {r.metrics['rms_body_acc_wk']:.3f} m/s^2")
