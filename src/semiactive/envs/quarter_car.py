@@ -100,8 +100,9 @@ class QuarterCarEnv(gym.Env):
     for bit), ``stroke`` the configuration's travel limit (the vehicle's by default) and
     g = 9.80665 m/s^2.  The mean reward of an episode is thus minus the weighted sum of
     the mean squares behind ``rms_body_acc_wk`` (settle 0), the travel and the dynamic tyre
-    load.  ``info`` carries the three terms (``aw`` [m/s^2], ``travel_ratio``,
-    ``tyre_load_ratio``) and the time ``t`` [s].
+    load (over t_1 .. t_n, where the run's record holds t_0 .. t_{n-1}).  ``info``
+    carries the three terms (``aw`` [m/s^2], ``travel_ratio``, ``tyre_load_ratio``) and
+    the time ``t`` [s].
 
     **Episodes**: :meth:`reset` with ``seed`` runs the road and sensor noise of run seed
     ``seed`` (the same as ``simulate(seed=seed)``); without it the next run seed is drawn
