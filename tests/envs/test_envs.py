@@ -60,6 +60,19 @@ def test_semiactive_imports_without_gymnasium():
     assert res.returncode == 0, res.stderr
 
 
+def test_envs_import_no_upper_layer():
+    """envs sits above simulation and below studies: importing it loads no studies, app,
+    cli or rig module."""
+    code = (
+        "import sys, semiactive.envs\n"
+        "bad = [m for m in sys.modules if m.split('.')[:2] in (['semiactive', 'studies'],"
+        " ['semiactive', 'app'], ['semiactive', 'cli'], ['semiactive', 'rig'])]\n"
+        "assert not bad, bad\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
 def test_registered_ids_and_make_vec_returns_a_vector_env():
     for env_id in E.ENV_IDS:
         assert env_id in gym.registry
