@@ -22,7 +22,17 @@ def closed_loop_like(kind, fp, ip, st, m, log):
     return controller_step(kind, fp, ip, st, m, log)
 
 
+_ARGS = {"constant": ":voltage=1", "hybrid": ":alpha=0.5", "replay": ":file=v.npy",
+         "policy": ":file=p.npz"}  # fmt: skip
+
+
 def _compiled_classes():
+    # The registry imports a controller's module on first use: load every one first.
+    for name in CONTROLLERS:
+        try:
+            parse_controller(name + _ARGS.get(name, ""))
+        except ConfigError:
+            pass  # a spec needing a file: its module is imported all the same
     seen, todo = set(), [CompiledController]
     while todo:
         c = todo.pop()
@@ -47,7 +57,12 @@ def test_every_builtin_class_has_a_kind_of_the_table():
 
 def test_kind_ids_are_unique_and_every_kind_is_used():
     assert len({int(k) for k in Kind}) == len(Kind)
-    args = {"constant": ":voltage=1", "hybrid": ":alpha=0.5", "replay": ":file=v.npy"}
+    args = {
+        "constant": ":voltage=1",
+        "hybrid": ":alpha=0.5",
+        "replay": ":file=v.npy",
+        "policy": ":file=p.npz",
+    }
     used = {parse_controller(name + args.get(name, "")).kind for name in CONTROLLERS}
     # HYBRID_FT is the skyhook family's continuous mode (the inverse-model force tracking).
     used.add(parse_controller("skyhook:mode=continuous").kind)
