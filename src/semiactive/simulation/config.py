@@ -181,10 +181,16 @@ def cli_args(fields: dict[str, Any], *, out: str | None = None) -> list[str]:
         An unknown field.
     """
     known = SimulationConfig.model_fields
+    kinds = field_kinds()
     args = ["semiactive", "simulate"]
     for k, v in fields.items():
         if k not in known:
             raise ConfigError(k, v, "a field of SimulationConfig: " + ", ".join(known))
+        if kinds[k] != "spec" and isinstance(v, str):  # a form's text box: compare as a number
+            try:
+                v = float(v) if kinds[k] != "int" else int(v)
+            except ValueError:
+                pass  # written as given; the command reports it
         if v is None or (k not in _ALWAYS and v == known[k].default):
             continue
         args += ["--" + k.replace("_", "-"), f"{v:g}" if isinstance(v, float) else str(v)]
