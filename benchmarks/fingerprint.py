@@ -16,7 +16,6 @@ import hashlib
 import json
 import sys
 from collections import defaultdict
-from dataclasses import replace
 
 import numpy as np
 
@@ -24,7 +23,7 @@ from semiactive.control.base import Controller
 from semiactive.simulation import SimulationConfig, run
 from semiactive.simulation.batch import simulate_batch
 from semiactive.simulation.stepper import QuarterCarSim
-from semiactive.studies.paper import StudySettings, paper_study
+from semiactive.studies.paper import StudySettings, distinct_runs
 
 ROAD = "iso8608:class=C,speed=20"
 
@@ -51,12 +50,7 @@ class _Sky(Controller):
 
 def fingerprints() -> dict[str, str]:
     """Hash of every face's output arrays, keyed ``face:run_id``."""
-    seen, specs = set(), []
-    for s in paper_study(StudySettings.quick()):
-        key = (s.vehicle, s.road_key, s.controller_key, s.sensors)
-        if key not in seen and s.seed == 1:
-            seen.add(key)
-            specs.append(replace(s, duration=2.0, settle=0.0))
+    specs = distinct_runs(StudySettings.quick(), duration=2.0)
     cfgs = [s.config() for s in specs]
     out = {}
     for s, c in zip(specs, cfgs, strict=True):

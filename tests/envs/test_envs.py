@@ -21,18 +21,10 @@ from semiactive.control import measurements as M  # noqa: E402
 from semiactive.metrics import apply_weighting  # noqa: E402
 from semiactive.metrics.performance import static_tyre_load  # noqa: E402
 from semiactive.models.vehicle import QuarterCar  # noqa: E402
+from semiactive.simulation.plant import STATE_NAMES  # noqa: E402
 from semiactive.simulation.stepper import QuarterCarSim  # noqa: E402
 
 ROAD = "iso8608:class=D,speed=15,method=filter"
-STATE_COLUMNS = (
-    "body_disp",
-    "wheel_disp",
-    "body_vel",
-    "wheel_vel",
-    "damper_y",
-    "damper_z",
-    "voltage_eff",
-)  # fmt: skip  (the stepper's STATE_NAMES order)
 
 
 def _rollout(env, seed, actions):
@@ -165,7 +157,7 @@ def test_constant_voltage_episode_equals_simulate_and_the_metric(sensors):
         assert not term
     assert trunc
     states, observations = np.array(states)[:n], np.array(observations)[:n]
-    for j, c in enumerate(STATE_COLUMNS):
+    for j, c in enumerate(STATE_NAMES):
         np.testing.assert_array_equal(states[:, j], r[c], err_msg=c)
     col = {n: (f"meas_{n}" if M.MEAS_KIND[n] == "measured" else f"est_{n}") for n in M.MEAS_NAMES}
     col.update(body_acc="meas_body_acc", wheel_acc="meas_wheel_acc", susp_travel="meas_susp_travel",
@@ -331,5 +323,5 @@ def test_random_commands_equal_simulate_of_their_replay(sensors):
                  controller=Replay(voltage=volts))  # fmt: skip
     states = np.array(states)
     np.testing.assert_array_equal(r["voltage"], volts)
-    for j, c in enumerate(STATE_COLUMNS):
+    for j, c in enumerate(STATE_NAMES):
         np.testing.assert_array_equal(states[:, j], r[c], err_msg=c)

@@ -10,8 +10,6 @@ which must reproduce its states and measurements bit for bit.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -19,23 +17,13 @@ from semiactive.control import measurements as M
 from semiactive.simulation import run
 from semiactive.simulation.batch import simulate_batch
 from semiactive.simulation.stepper import QuarterCarSim
-from semiactive.studies.paper import StudySettings, paper_study
+from semiactive.studies.paper import StudySettings, distinct_runs
 
 COLUMNS = ("body_disp", "wheel_disp", "body_vel", "wheel_vel", "body_acc", "damper_force",
            "damper_z", "voltage", "meas_body_acc", "est_body_vel", "est_wheel_disp")  # fmt: skip
 
 
-def _study_configs():
-    seen, out = set(), []
-    for s in paper_study(StudySettings.quick()):
-        key = (s.vehicle, s.road_key, s.controller_key, s.sensors)
-        if key not in seen and s.seed == 1:
-            seen.add(key)
-            out.append(replace(s, duration=1.0, settle=0.0))
-    return out
-
-
-SPECS = _study_configs()
+SPECS = distinct_runs(StudySettings.quick(), duration=1.0)
 
 
 def _same(a, b, what):

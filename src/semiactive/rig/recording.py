@@ -5,17 +5,8 @@ While the loop runs, every tick's row (float64) goes into a preallocated ring bu
 :class:`Recorder` thread drains it every ``flush_interval`` (50 ms) and appends the rows to
 the companion file ``<record>.rec`` with one ``os.write`` (the data is then in the kernel's
 page cache: a kill -9 of the runtime loses only the rows not yet drained, at most
-``flush_interval`` plus one drain).  The companion format:
-
-=======  ==========================================================================
-bytes    content
-=======  ==========================================================================
-0-7      magic ``b"SARIGREC"``
-8-11     header length H (u32, little-endian)
-12..     H bytes of UTF-8 JSON: ``format``, ``columns``, ``units``, ``metadata``
-then     rows of ``len(columns)`` little-endian float64, appended; a partial last row
-         (a crash mid-write) is ignored by the reader
-=======  ==========================================================================
+``flush_interval`` plus one drain).  The companion format is described (and read) in
+:mod:`semiactive.io.recording`.
 
 :func:`~semiactive.io.recording.read_recording` reads it as a :class:`~semiactive.io.results.ResultTable` (so
 :func:`semiactive.plotting.plot_timeseries` and pandas work on it), and

@@ -22,7 +22,7 @@ same ranges serve Fuzzy-DE-PID.  Nothing is tuned to the paper's numbers.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from semiactive.simulation.config import SimulationConfig
 
@@ -209,6 +209,23 @@ FIGURE_VEHICLE = "paper-sim"
 FIGURE_PSD_CONTROLLERS = ("passive", "fuzzy-pid", "fuzzy-de-pid", "skyhook")
 #: The random road of the paper's Figures 20 and 21 (seed 1).
 FIGURE_RANDOM_ROAD = "random-9cm"
+
+
+def distinct_runs(settings: StudySettings | None = None, *, duration: float | None = None
+                  ) -> list[RunSpec]:  # fmt: skip
+    """One run per distinct (vehicle, road, controller, sensor set) of the study, seed 1.
+
+    Used to hold the faces of a run to one another (``tests/simulation/test_faces_agree.py``)
+    and to fingerprint a revision (``benchmarks/fingerprint.py``).  ``duration`` [s], when
+    given, shortens every run (settle 0).
+    """
+    seen, out = set(), []
+    for s in paper_study(settings):
+        key = (s.vehicle, s.road_key, s.controller_key, s.sensors)
+        if key not in seen and s.seed == 1:
+            seen.add(key)
+            out.append(s if duration is None else replace(s, duration=duration, settle=0.0))
+    return out
 
 
 def figure_series(spec: RunSpec) -> tuple[str, ...]:
